@@ -1,0 +1,43 @@
+"""trijax: a differentiable JAX simulator of Vladimirov's triangular micro-robot.
+
+Importing trijax switches on float64 in JAX (`jax_enable_x64`); see `trijax._precision`.
+"""
+
+from ._precision import enable_float64 as _enable_float64
+
+_enable_float64()
+
+from ._gait import Gait as Gait, stack as stack_gaits
+from ._geometry import body_positions as body_positions, lab_positions as lab_positions
+from ._hydro import mobility_matrix as mobility_matrix, resistance_matrix as resistance_matrix
+from ._library import (
+    SEED_GAITS as SEED_GAITS,
+    fixed_angle_gait as fixed_angle_gait,
+    generic_gait as generic_gait,
+    isosceles_gait as isosceles_gait,
+    travelling_wave_gait as travelling_wave_gait,
+)
+from ._period import (
+    default_nodes as default_nodes,
+    mean_motion as mean_motion,
+    net_motion as net_motion,
+    net_motion_and_error as net_motion_and_error,
+)
+from ._robot import MODELS as MODELS, Robot as Robot
+from ._se2 import (
+    MeanMotion as MeanMotion,
+    compose as compose_motions,
+    inverse as inverse_motion,
+    mean_motion_from_net as mean_motion_from_net,
+    power as power_motion,
+)
+from ._simulate import Trajectory as Trajectory, simulate as simulate
+from ._solve import (
+    Solution as Solution,
+    dissipation_metric as dissipation_metric,
+    local_connection as local_connection,
+    solve_shape as solve_shape,
+)
+from ._validate import validate as validate
+
+__version__ = "0.1.0"

@@ -1,0 +1,67 @@
+"""Named gaits: the seed's examples, for an equilateral mean triangle of side `L`.
+
+Amplitudes are absolute (`eps * L`), phases as in the seed's section "Examples of
+rectilinear self-propulsion" and its remarks on pure rotation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._gait import Gait
+
+
+def _gait(cos, sin, length):
+    return Gait(np.full(3, float(length)), np.asarray(cos, float), np.asarray(sin, float))
+
+
+def isosceles_gait(eps: float = 0.1, length: float = 1.0) -> Gait:
+    """Isosceles oscillations `k~ = l~ = eps cos tau`, `m~ = eps sin tau` (`k~ = l~ != m~`).
+
+    Mirror symmetric about the body x-axis: no rotation, motion along sphere 1's axis.
+    """
+    a = eps * length
+    return _gait([[a], [a], [0.0]], [[0.0], [0.0], [a]], length)
+
+
+def travelling_wave_gait(eps: float = 0.1, length: float = 1.0) -> Gait:
+    """A wave running round the triangle: `side_j = L + eps L cos(tau - 2 pi j / 3)`, j = 0, 1, 2
+    for (k, l, m). Three-fold symmetric, so at leading order it only rotates."""
+    ph = 2 * np.pi * np.arange(3) / 3
+    a = eps * length
+    return _gait((a * np.cos(ph))[:, None], (a * np.sin(ph))[:, None], length)
+
+
+def fixed_angle_gait(eps: float = 0.1, length: float = 1.0, harmonics: int = 12) -> Gait:
+    """Fixed angle `pi/3` between sides `k` and `l` (the seed's `phi~ = 0` example):
+    `k = L + eps L cos tau`, `l = L + eps L sin tau`, `m = sqrt(k^2 + l^2 - k l)` exactly,
+    represented by its first `harmonics` Fourier modes (the truncation error decays
+    geometrically, below 1e-13 relative at 12 harmonics for `eps <= 0.3`)."""
+    n = 1024
+    tau = 2 * np.pi * np.arange(n) / n
+    k = length * (1 + eps * np.cos(tau))
+    l = length * (1 + eps * np.sin(tau))
+    m = np.sqrt(k * k + l * l - k * l)
+    spec = np.fft.rfft(np.stack([k, l, m]), axis=-1) / n
+    mean = spec[:, 0].real
+    cos = 2 * spec[:, 1 : harmonics + 1].real
+    sin = -2 * spec[:, 1 : harmonics + 1].imag
+    cos[:2, 1:] = 0.0  # k and l are exactly single-harmonic
+    sin[:2, 1:] = 0.0
+    return Gait(mean, cos, sin)
+
+
+def generic_gait(eps: float = 0.1, length: float = 1.0) -> Gait:
+    """A generic two-harmonic gait with no symmetry: it both translates and rotates."""
+    a = eps * length
+    cos = np.array([[1.0, 0.2], [0.3, 0.0], [-0.5, 0.1]]) * a
+    sin = np.array([[0.0, -0.1], [0.8, 0.2], [0.4, 0.0]]) * a
+    return _gait(cos, sin, length)
+
+
+SEED_GAITS = {
+    "isosceles": isosceles_gait,
+    "fixed-angle": fixed_angle_gait,
+    "travelling-wave": travelling_wave_gait,
+    "generic": generic_gait,
+}

@@ -1,0 +1,93 @@
+"""Figures: trajectories with the sphere paths, gaits over a period, shape-space loops."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+SPHERE_COLOURS = ("tab:red", "tab:green", "tab:blue")
+
+
+def plot_trajectory(traj, radius=None, ax=None, circle=None, snapshots: int = 6, title=None):
+    """Centroid and sphere paths of a `Trajectory`; robot drawn (to scale) at `snapshots` times.
+
+    `circle`: optional `(centre, radius)` of the exact per-period circle, drawn dashed.
+    """
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5.5, 5.0))
+    spheres = np.asarray(traj.spheres)
+    centroid = np.asarray(traj.centroid)
+    for i in range(3):
+        ax.plot(spheres[:, i, 0], spheres[:, i, 1], lw=0.6, color=SPHERE_COLOURS[i],
+                label=f"sphere {i + 1}")
+    ax.plot(centroid[:, 0], centroid[:, 1], "k-", lw=1.2, label="centroid")
+    per = (len(centroid) - 1)
+    for j in np.linspace(0, per, snapshots).astype(int):
+        tri = np.vstack([spheres[j], spheres[j][:1]])
+        ax.plot(tri[:, 0], tri[:, 1], color="0.5", lw=0.8)
+        if radius is not None:
+            for i in range(3):
+                ax.add_patch(plt.Circle(spheres[j, i], float(radius), color=SPHERE_COLOURS[i], alpha=0.35))
+    if circle is not None and np.isfinite(circle[1]):
+        t = np.linspace(0, 2 * np.pi, 400)
+        c, r = np.asarray(circle[0]), float(circle[1])
+        ax.plot(c[0] + r * np.cos(t), c[1] + r * np.sin(t), "k--", lw=0.8, label="exact circle")
+    ax.set_aspect("equal")
+    ax.set_xlabel("X / L")
+    ax.set_ylabel("Y / L")
+    ax.legend(fontsize=7, loc="best")
+    if title:
+        ax.set_title(title, fontsize=9)
+    return ax
+
+
+def plot_sides(gait, ax=None, samples: int = 400):
+    """The three sides over one period."""
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5.0, 3.2))
+    tau = np.linspace(0, 2 * np.pi, samples)
+    sides = np.asarray(gait.sides(tau))
+    for i, name in enumerate("klm"):
+        ax.plot(tau, sides[:, i], label=name)
+    ax.set_xlabel(r"fast time $\tau$")
+    ax.set_ylabel("side length / L")
+    ax.set_xlim(0, 2 * np.pi)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def plot_shape_loop(gait, ax=None, samples: int = 400):
+    """The gait's loop in shape space (k, l, m) - mean, projected on three planes."""
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5.0, 4.0))
+    tau = np.linspace(0, 2 * np.pi, samples)
+    dev = np.asarray(gait.sides(tau)) - np.asarray(gait.mean)
+    for (i, j), style in zip(((0, 1), (1, 2), (2, 0)), ("-", "--", ":")):
+        ax.plot(dev[:, i], dev[:, j], style, label=f"({'klm'[i]}, {'klm'[j]})")
+        ax.plot(dev[0, i], dev[0, j], "ko", ms=3)
+    ax.set_aspect("equal")
+    ax.set_xlabel("side deviation / L")
+    ax.set_ylabel("side deviation / L")
+    ax.legend(fontsize=8)
+    return ax
+
+
+def save(fig, path_stem):
+    """Save a figure as PNG and PDF; returns the paths."""
+    paths = [f"{path_stem}.png", f"{path_stem}.pdf"]
+    for p in paths:
+        fig.savefig(p, dpi=150, bbox_inches="tight")
+    _plt().close(fig)
+    return paths
