@@ -33,7 +33,9 @@ def is_traced(*trees) -> bool:
 
 
 def _where(index, batch_shape):
-    return f"gait{list(np.unravel_index(index, batch_shape))}" if batch_shape else "gait"
+    if not batch_shape:
+        return "gait"
+    return "gait[" + ", ".join(str(int(i)) for i in np.unravel_index(index, batch_shape)) + "]"
 
 
 def _grid(h: int, n: int):
