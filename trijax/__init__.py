@@ -22,6 +22,8 @@ from ._period import (
     mean_motion as mean_motion,
     net_motion as net_motion,
     net_motion_and_error as net_motion_and_error,
+    PeriodSummary as PeriodSummary,
+    period_summary as period_summary,
 )
 from ._robot import MODELS as MODELS, Robot as Robot
 from ._se2 import (
@@ -37,6 +39,20 @@ from ._solve import (
     dissipation_metric as dissipation_metric,
     local_connection as local_connection,
     solve_shape as solve_shape,
+)
+from ._theory import (
+    OBJECTIVES as OBJECTIVES,
+    Connection as Connection,
+    OptimalStroke as OptimalStroke,
+    SeedSurrogate as SeedSurrogate,
+    SmallAmplitude as SmallAmplitude,
+    SurrogateErrors as SurrogateErrors,
+    averages as averages,
+    connection as connection,
+    optimal_stroke as optimal_stroke,
+    paper_surrogate as paper_surrogate,
+    small_amplitude as small_amplitude,
+    surrogate_errors as surrogate_errors,
 )
 from ._validate import validate as validate
 

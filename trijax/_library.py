@@ -32,11 +32,20 @@ def travelling_wave_gait(eps: float = 0.1, length: float = 1.0) -> Gait:
     return _gait((a * np.cos(ph))[:, None], (a * np.sin(ph))[:, None], length)
 
 
-def fixed_angle_gait(eps: float = 0.1, length: float = 1.0, harmonics: int = 12) -> Gait:
-    """Fixed angle `pi/3` between sides `k` and `l` (the seed's `phi~ = 0` example):
-    `k = L + eps L cos tau`, `l = L + eps L sin tau`, `m = sqrt(k^2 + l^2 - k l)` exactly,
-    represented by its first `harmonics` Fourier modes (the truncation error decays
-    geometrically, below 1e-13 relative at 12 harmonics for `eps <= 0.3`)."""
+def fixed_angle_gait(eps: float = 0.1, length: float = 1.0, exact: bool = False, harmonics: int = 12) -> Gait:
+    """The seed's fixed-angle example (`phi~ = 0`, angle `pi/3` between sides `k` and `l`):
+    `k = L + eps L cos tau`, `l = L + eps L sin tau` and
+
+    - `exact=False` (default, the seed's first-order sense): `m~ = (k~ + l~)/2`, the law of
+      cosines linearised at the equilateral triangle, so the mean triangle stays equilateral
+      and the angle is fixed to first order in `eps`;
+    - `exact=True`: `m = sqrt(k^2 + l^2 - k l)`, the angle fixed exactly, represented by its
+      first `harmonics` Fourier modes (truncation error below 1e-13 relative at 12 harmonics
+      for `eps <= 0.3`); its mean `m` exceeds `L` by `O(eps^2)`.
+    """
+    if not exact:
+        a = eps * length
+        return _gait([[a], [0.0], [a / 2]], [[0.0], [a], [a / 2]], length)
     n = 1024
     tau = 2 * np.pi * np.arange(n) / n
     k = length * (1 + eps * np.cos(tau))

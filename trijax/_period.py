@@ -97,7 +97,12 @@ def _antiderivative_matrix(nodes: int) -> np.ndarray:
 
 
 def motion_from_twist(vx, vy, omega) -> Motion:
-    """The exact rigid motion over a period from the twist on `N` equispaced nodes (even `N`).
+    """The exact rigid motion over a period from the twist on `N` equispaced nodes (even `N`)."""
+    return _motion_and_mean_angle(vx, vy, omega)[0]
+
+
+def _motion_and_mean_angle(vx, vy, omega):
+    """`(motion, mean_angle)`: the per-period map and `<theta(tau) - Omega_bar tau>`.
 
     `vx`, `vy`, `omega` have shape `(..., N)`; the result `(..., 3)`. Writing
     `Omega_bar + n = delta + j` with `delta = Omega_bar - round(Omega_bar)` in `[-1/2, 1/2]`
@@ -124,7 +129,8 @@ def motion_from_twist(vx, vy, omega) -> Motion:
     nyq = freq == -(n_nodes // 2)
     weight = jnp.where(nyq, 0.5 * (q(freq) + q(-freq)), q(freq))
     dz = factor[..., 0] * jnp.sum(g_hat * weight, axis=-1)
-    return jnp.stack([dz.real, dz.imag, 2.0 * jnp.pi * omega_bar[..., 0]], axis=-1)
+    motion = jnp.stack([dz.real, dz.imag, 2.0 * jnp.pi * omega_bar[..., 0]], axis=-1)
+    return motion, jnp.mean(theta, axis=-1)
 
 
 def _node_violation(gait: Gait, robot: Robot, nodes: int):
@@ -180,6 +186,50 @@ def _over_batch(fn, gait: Gait):
     size = flat.mean.shape[0]
     out = jax.lax.map(fn, flat, batch_size=min(size, CHUNK))
     return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
+
+
+class PeriodSummary(eqx.Module):
+    """Per-period quantities from one quadrature (see `period_summary`)."""
+
+    net: Motion  # (dX, dY, dtheta), starting frame
+    mean_power: Float[Array, "..."]  # <P> over the period, units 6 pi eta R L^2 omega^2
+    mean_angle: Float[Array, "..."]  # <theta(tau) - Omega_bar tau>: the seed's mean axis at tau = 0
+    mean: MeanMotion  # exact mean twist, circle
+
+    @property
+    def velocity_mean_axes(self) -> Float[Array, "... 2"]:
+        """Mean velocity in the seed's mean body axes (`a^`, `a^'` at `theta_bar`), the
+        frame of its eq. (eqn-X-theta): the body-frame mean velocity rotated by
+        `-mean_angle`."""
+        c, s = jnp.cos(self.mean_angle), jnp.sin(self.mean_angle)
+        v = self.mean.velocity
+        return jnp.stack([c * v[..., 0] + s * v[..., 1], c * v[..., 1] - s * v[..., 0]], axis=-1)
+
+    @property
+    def speed_per_power(self) -> Float[Array, "..."]:
+        """Scale-free efficiency `|V_bar| / <P>` (seed units; see README)."""
+        return self.mean.speed / self.mean_power
+
+
+@functools.partial(jax.jit, static_argnames=("nodes",))
+def _period_summary(gait: Gait, robot: Robot, nodes: int):
+    def one(g):
+        sides, rates = sides_at_nodes(g, nodes)
+        twist, _, power, _ = solve_components(sides, rates, robot.radius, robot.model)
+        net, angle = _motion_and_mean_angle(*twist)
+        net = _check_traced(net, g, robot, nodes)
+        return net, jnp.mean(power, axis=-1), angle
+
+    net, power, angle = _over_batch(one, gait)
+    return PeriodSummary(net=net, mean_power=power, mean_angle=angle, mean=mean_motion_from_net(net))
+
+
+def period_summary(gait: Gait, robot: Robot, *, nodes: int | None = None) -> PeriodSummary:
+    """Net motion, mean power `<P>`, the mean orientation and the exact mean motion of a
+    gait, from one quadrature (same accuracy as `net_motion`; the mean power is the
+    spectrally accurate trapezoidal mean of `P = T . q_dot` on the nodes)."""
+    nodes = _prepare(gait, robot, nodes)
+    return _period_summary(gait, robot, nodes)
 
 
 def _prepare(gait: Gait, robot: Robot, nodes):
