@@ -17,6 +17,21 @@ from ._library import (
     isosceles_gait as isosceles_gait,
     travelling_wave_gait as travelling_wave_gait,
 )
+from ._objectives import (
+    EVALUATORS as EVALUATORS,
+    Measures as Measures,
+    Problem as Problem,
+    Scales as Scales,
+    make_evaluator as make_evaluator,
+    towing_drag as towing_drag,
+)
+from ._optimize import (
+    Interrupted as Interrupted,
+    OptimizeConfig as OptimizeConfig,
+    OptimizeResult as OptimizeResult,
+    optimize as optimize,
+)
+from ._param import GaitSpace as GaitSpace, max_feasible_eps as max_feasible_eps
 from ._period import (
     default_nodes as default_nodes,
     mean_motion as mean_motion,

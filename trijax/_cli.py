@@ -99,6 +99,86 @@ def _simulate_cmd(args):
     return 0
 
 
+def _optimize_cmd(args):
+    import time
+
+    import numpy as np
+
+    from ._objectives import Problem
+    from ._optimize import Interrupted, OptimizeConfig, optimize
+    from ._param import GaitSpace
+    from ._report import write_report
+
+    robot = _make_robot(args)
+    mean = _parse_mean(args.mean)
+    if args.direction is not None and args.objective != "speed-along":
+        raise ValueError("--direction only applies to --objective speed-along")
+    problem = Problem(
+        objective=args.objective,
+        direction=float(args.direction or 0.0),
+        zero_rotation=args.zero_rotation,
+        no_translation=args.no_translation,
+        target_omega=args.target_omega,
+        target_radius=args.target_radius,
+        min_speed=args.min_speed,
+        tol=args.tol,
+    )
+    space = GaitSpace(mean=mean, harmonics=args.harmonics, eps_max=args.eps_max, radius=float(robot.radius),
+                      gap=args.gap, margin=args.margin, free_mean=args.free_mean)
+    config = OptimizeConfig(
+        starts=args.starts, steps=args.steps, optimizer=args.optimizer, learning_rate=args.lr,
+        evaluator=args.evaluator, refine_steps=args.refine_steps, refine_top=args.refine_top, seed=args.seed,
+        checkpoint_every=args.checkpoint_every, nodes=args.nodes,
+    )
+    os.makedirs(args.out, exist_ok=True)
+    print(f"trijax optimize: {problem.describe()}; model {robot.model}, R = {float(robot.radius):.4g} L, "
+          f"eps_max = {args.eps_max:g}, H = {args.harmonics}, {args.starts} starts -> {args.out}", file=sys.stderr)
+    t0 = time.time()
+    try:
+        result = optimize(space, robot, problem, config, checkpoint_dir=args.out, resume=args.resume,
+                          progress=not args.quiet)
+    except Interrupted as e:
+        print(f"trijax: interrupted at step {e.step}; state saved in {e.checkpoint}; "
+              f"rerun the same command with --resume to continue", file=sys.stderr)
+        return 130
+    wall = time.time() - t0
+    summary = write_report(args.out, result, space, robot, problem, config, vars(args), wall, plots=not args.no_plot)
+    width = max(len(k) for k, _ in summary)
+    for k, v in summary:
+        print(f"{k:<{width}}  {v}")
+    return 0 if result.feasible else 1
+
+
+def _parse_mean(text):
+    try:
+        vals = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise ValueError(f"--mean must be three comma-separated side lengths, got {text!r}") from None
+    if len(vals) != 3:
+        raise ValueError(f"--mean must be three comma-separated side lengths, got {text!r}")
+    return vals
+
+
+def _nonnegative(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative number, got {text!r}")
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"expected a non-negative number, got {text!r}")
+    return value
+
+
+def _finite(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}")
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
 def build_parser():
     from ._library import SEED_GAITS
 
@@ -113,7 +193,56 @@ def build_parser():
     sim.add_argument("--out", default="runs/simulate", help="output folder")
     sim.add_argument("--no-plot", action="store_true")
     sim.set_defaults(func=_simulate_cmd)
+
+    from ._objectives import EVALUATORS, OBJECTIVES
+    from ._optimize import OPTIMIZERS
+
+    opt = sub.add_parser("optimize", help="find an optimal gait (the main job)",
+                         description="Multi-start gait optimisation; writes result.json, history.csv and "
+                                     "figures to --out, checkpoints as it goes (--resume continues).")
+    opt.add_argument("--objective", choices=OBJECTIVES, default="efficiency",
+                     help="what to maximise (efficiency = mean speed / mean power; power is minimised)")
+    opt.add_argument("--direction", type=_finite, default=None, help="body-axis angle for speed-along (rad)")
+    opt.add_argument("--zero-rotation", action="store_true", help="constrain Omega = 0 (a straight swimmer)")
+    opt.add_argument("--no-translation", action="store_true", help="constrain V = 0 (a pure rotor)")
+    opt.add_argument("--target-omega", type=_finite, default=None, help="constrain Omega to this value (units omega)")
+    opt.add_argument("--target-radius", type=_finite, default=None, help="turn on a circle of this radius (L; >0 CCW)")
+    opt.add_argument("--min-speed", type=_positive(), default=None, help="constrain |V| >= this (units L omega)")
+    opt.add_argument("--tol", type=_positive(), default=1e-6, help="constraint tolerance (normalised, default 1e-6)")
+    _robot_args(opt)
+    opt.add_argument("--eps-max", type=_positive(), default=0.2, help="side amplitude bound, fraction of each mean side")
+    opt.add_argument("--harmonics", type=_positive(int), default=2)
+    opt.add_argument("--mean", default="1,1,1", help="mean sides k,l,m (default 1,1,1)")
+    opt.add_argument("--free-mean", action="store_true", help="also optimise the mean shape (perimeter fixed)")
+    opt.add_argument("--gap", type=_nonnegative, default=0.0, help="minimum gap between spheres (L)")
+    opt.add_argument("--margin", type=_nonnegative, default=0.01, help="triangle margin, fraction of the perimeter")
+    opt.add_argument("--starts", type=_positive(int), default=256)
+    opt.add_argument("--steps", type=_positive(int), default=300)
+    opt.add_argument("--optimizer", choices=OPTIMIZERS, default="adam")
+    opt.add_argument("--lr", type=_positive(), default=0.05, help="Adam learning rate (decays 1000x)")
+    opt.add_argument("--evaluator", choices=EVALUATORS, default="full",
+                     help="full model, or a surrogate for fast search (refined on the full model)")
+    opt.add_argument("--refine-steps", type=_positive(int), default=150)
+    opt.add_argument("--refine-top", type=_positive(int), default=8)
+    opt.add_argument("--nodes", type=_positive(int), default=None, help="quadrature nodes (even)")
+    opt.add_argument("--seed", type=_nonnegative_int, default=0)
+    opt.add_argument("--checkpoint-every", type=_positive(int), default=50)
+    opt.add_argument("--out", default="runs/optimize", help="output folder")
+    opt.add_argument("--resume", action="store_true", help="continue the run checkpointed in --out")
+    opt.add_argument("--no-plot", action="store_true")
+    opt.add_argument("--quiet", action="store_true", help="no progress bar")
+    opt.set_defaults(func=_optimize_cmd)
     return parser
+
+
+def _nonnegative_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return value
 
 
 def main(argv=None) -> int:

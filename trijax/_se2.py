@@ -74,8 +74,8 @@ class MeanMotion(eqx.Module):
     velocity: Float[Array, "... 2"]  # V_bar, body frame at tau = 0
     speed: Float[Array, "..."]  # |V_bar|
     curvature: Float[Array, "..."]  # Omega_bar / |V_bar| (signed, 0 for a straight swimmer)
-    centre: Float[Array, "... 2"]  # fixed point of the per-period map (inf if Omega_bar = 0)
-    radius: Float[Array, "..."]  # |V_bar| / |Omega_bar| (inf if Omega_bar = 0)
+    centre: Float[Array, "... 2"]  # fixed point of the per-period map (inf if no rotation)
+    radius: Float[Array, "..."]  # |V_bar| / |Omega_bar| (inf if |dtheta| < 64 eps: straight)
 
 
 def mean_motion_from_net(net: Motion) -> MeanMotion:
@@ -84,7 +84,8 @@ def mean_motion_from_net(net: Motion) -> MeanMotion:
     v = xi[..., 0] + 1j * xi[..., 1]
     omega = xi[..., 2]
     speed = jnp.abs(v)
-    with_rotation = omega != 0
+    # A rotation per period at rounding level (|dtheta| < 64 eps) is a straight swimmer.
+    with_rotation = jnp.abs(net[..., 2]) > 64 * jnp.finfo(jnp.float64).eps
     safe = jnp.where(with_rotation, omega, 1.0)
     centre = jnp.where(with_rotation, 1j * v / safe, jnp.inf)
     return MeanMotion(

@@ -33,6 +33,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._geometry import body_components
 from ._hydro import RESISTANCE_MODELS, SIDE_ENDS, pair_coefficients
@@ -185,22 +186,26 @@ def body_twist(sides: Sides, rates: Sides, radius, model: str) -> Twist:
 
 def local_connection(sides: Sides, radius, model: str) -> Float[Array, "... 3 3"]:
     """The local connection `A(q)`, `xi = A(q) q_dot` (column `j`: unit rate of side `j`)."""
-    eye = jnp.broadcast_to(jnp.eye(3), sides.shape[:-1] + (3, 3))
-    return jnp.stack(
-        [body_twist(sides, eye[..., j, :], radius, model) for j in range(3)], axis=-1
-    )
+    batch = sides.shape[:-1]
+    eye = jnp.broadcast_to(jnp.eye(3), batch + (3, 3))  # one solve for the three unit rates
+    twist = body_twist(jnp.broadcast_to(sides[..., None, :], batch + (3, 3)), eye, radius, model)
+    return jnp.swapaxes(twist, -1, -2)
 
 
 def dissipation_metric(sides: Sides, radius, model: str) -> Float[Array, "... 3 3"]:
     """The metric `G(q)` of shape space, power `P = q_dot^T G(q) q_dot` (seed units).
 
-    The power is exactly quadratic in the rate, so `G` is half its Hessian in the rate.
+    The power is exactly quadratic in the rate, so `G` follows by polarisation from six
+    solves, `G_ij = (P(e_i + e_j) - P(e_i) - P(e_j)) / 2`, with no differentiation (which
+    keeps derivatives of `G`, needed by the small-amplitude theory, first order).
     """
-
-    def power(s, q):
-        return solve_shape(s, q, radius, model).power
-
-    hess = jax.hessian(power, argnums=1)
-    for _ in sides.shape[:-1]:
-        hess = jax.vmap(hess)
-    return 0.5 * hess(sides, jnp.zeros_like(sides))
+    eye = np.eye(3)
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    rates = np.concatenate([eye, np.stack([eye[i] + eye[j] for i, j in pairs])])  # (6, 3)
+    batch = sides.shape[:-1]
+    rates = jnp.broadcast_to(jnp.asarray(rates), batch + (6, 3))
+    p = solve_shape(jnp.broadcast_to(sides[..., None, :], batch + (6, 3)), rates, radius, model).power
+    diag = [p[..., i] for i in range(3)]
+    off = {pair: 0.5 * (p[..., 3 + n] - diag[pair[0]] - diag[pair[1]]) for n, pair in enumerate(pairs)}
+    rows = [[diag[i] if i == j else off[(min(i, j), max(i, j))] for j in range(3)] for i in range(3)]
+    return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)

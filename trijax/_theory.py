@@ -51,6 +51,8 @@ dissipation metric `G(q_bar)`, `<P> = sum_n n^2 (c_n^T G c_n + s_n^T G s_n) / 2`
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -108,6 +110,11 @@ def paper_surrogate(gait: Gait, robot: Robot, *, as_printed: bool = False) -> Se
     module docstring), for comparison.
     """
     _require_equilateral(gait)
+    return _paper_surrogate(gait, robot, as_printed)
+
+
+@functools.partial(jax.jit, static_argnames=("as_printed",))
+def _paper_surrogate(gait: Gait, robot: Robot, as_printed: bool) -> SeedSurrogate:
     length = gait.length_scale
     w = averages(gait) / (length**2)[..., None, None]
     w_kl, w_lm, w_mk = w[..., 0, 1], w[..., 1, 2], w[..., 2, 0]
@@ -147,6 +154,7 @@ class Connection(eqx.Module):
     G: Float[Array, "... 3 3"]
 
 
+@jax.jit
 def connection(mean, robot: Robot) -> Connection:
     """Connection, curvature and metric at mean sides `mean` (`(..., 3)`), by autodiff."""
 
@@ -182,9 +190,13 @@ class SmallAmplitude(eqx.Module):
 def small_amplitude(gait: Gait, robot: Robot, conn: Connection | None = None) -> SmallAmplitude:
     """The generalised small-amplitude theory for `gait` (module docstring). `conn` may be
     passed to reuse a precomputed `connection(gait.mean, robot)` across many gaits."""
+    return _small_amplitude(gait, robot, connection(gait.mean, robot) if conn is None else conn)
+
+
+@jax.jit
+def _small_amplitude(gait: Gait, robot: Robot, conn: Connection) -> SmallAmplitude:
     from ._se2 import exp
 
-    conn = connection(gait.mean, robot) if conn is None else conn
     w = averages(gait)
     twist = 0.5 * jnp.einsum("...xji,...ji->...x", conn.F, w)
     n2 = jnp.arange(1, gait.harmonics + 1, dtype=jnp.float64) ** 2
@@ -243,7 +255,9 @@ def optimal_stroke(mean, robot: Robot, objective: str = "speed", amplitude: floa
     solving a small eigenproblem:
 
     - `"speed"`: maximise `|(m_x . u, m_y . u)|`: top singular vector of `[m_x m_y]`
-      (or, with `direction = (e_x, e_y)` in body axes, `u ~ e_x m_x + e_y m_y`);
+      (or, with `direction = (e_x, e_y)` in body axes, `u ~ e_x m_x + e_y m_y`; when the top
+      singular value is double, as for the equilateral triangle, every direction is optimal
+      and the one along the body x-axis is returned);
     - `"speed-zero-rotation"`: the same restricted to `u _|_ m_Omega`;
     - `"rotation"`: `u ~ m_Omega`;
     - `"pure-rotation"`: `u ~ m_x x m_y` (no translation).
@@ -253,6 +267,14 @@ def optimal_stroke(mean, robot: Robot, objective: str = "speed", amplitude: floa
     if objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r}; choose one of {OBJECTIVES}")
     mean = jnp.asarray(mean, jnp.float64)
+    if mean.shape != (3,):
+        raise ValueError(f"mean must be the three mean sides, got shape {mean.shape}")
+    d = None if direction is None else jnp.asarray(direction, jnp.float64)
+    return _optimal_stroke(mean, robot, jnp.asarray(amplitude, jnp.float64), d, objective)
+
+
+@functools.partial(jax.jit, static_argnames=("objective",))
+def _optimal_stroke(mean, robot, amplitude, direction, objective):
     conn = connection(mean, robot)
     chol = jnp.linalg.cholesky(conn.G)
     inv = jnp.linalg.inv(chol)
@@ -262,12 +284,14 @@ def optimal_stroke(mean, robot: Robot, objective: str = "speed", amplitude: floa
         if objective == "speed-zero-rotation":
             n_om = m[2] / jnp.linalg.norm(m[2])
             mv = mv - jnp.outer(n_om, n_om @ mv)
-        if direction is None:
-            u_svd, _, _ = jnp.linalg.svd(mv, full_matrices=False)
-            u = u_svd[:, 0]
-        else:
-            e = jnp.asarray(direction, jnp.float64)
-            u = mv @ (e / jnp.linalg.norm(e))
+        u_svd, sv, _ = jnp.linalg.svd(mv, full_matrices=False)
+        # A double singular value (the equilateral triangle: every swimming direction is
+        # equally good) leaves the optimum a ring; pick the member swimming along the
+        # body x-axis so that the result does not depend on rounding.
+        e = jnp.array([1.0, 0.0]) if direction is None else direction / jnp.linalg.norm(direction)
+        along = mv @ e
+        ring = sv[1] >= (1.0 - 1e-8) * sv[0]
+        u = along if direction is not None else jnp.where(ring, along, u_svd[:, 0])
     elif objective == "rotation":
         u = m[2]
     else:
@@ -275,8 +299,12 @@ def optimal_stroke(mean, robot: Robot, objective: str = "speed", amplitude: floa
     u = u / jnp.linalg.norm(u)
     if objective in ("rotation", "pure-rotation"):
         u = u * jnp.sign(m[2] @ u)  # turn counter-clockwise
-    elif direction is not None:
-        u = u * jnp.sign(jnp.asarray(direction, jnp.float64) @ (mv.T @ u))
+    else:
+        # Deterministic sign: swim along +e (a given direction, or +x on a ring); otherwise
+        # with a positive x-velocity.
+        v = mv.T @ u
+        ref = v @ e if direction is not None else jnp.where(ring, v @ e, v[0])
+        u = u * jnp.where(ref < 0, -1.0, 1.0)
     # An orthonormal pair (c', s') with c' x s' = u, then back to shape coordinates.
     trial = jnp.eye(3)[jnp.argmin(jnp.abs(u))]
     cw = jnp.cross(u, trial)
@@ -340,7 +368,7 @@ def surrogate_errors(shape: Gait, eps, delta, model: str = "oseen-linear", *, no
     equilateral = bool(np.ptp(np.asarray(shape.mean)) <= 1e-9 * float(np.max(np.asarray(shape.mean))))
     floor = 1e-9 * (eps / length) ** 2  # below this a simulated rotation is zero by symmetry
 
-    def for_radius(radius):
+    def for_radius(gaits, radius):
         robot = Robot(radius, model)
         sim = _period_summary(gaits, robot, nodes)
         th = small_amplitude(gaits, robot)
@@ -356,5 +384,6 @@ def surrogate_errors(shape: Gait, eps, delta, model: str = "oseen-linear", *, no
             out = [jnp.full_like(out[0], jnp.nan)] * 2 + out
         return out
 
-    sv, so, tv, to = (x.T for x in jax.vmap(for_radius)(radii))
+    batched = jax.jit(jax.vmap(for_radius, in_axes=(None, 0)))
+    sv, so, tv, to = (x.T for x in batched(gaits, radii))
     return SurrogateErrors(eps=eps, delta=delta, seed_velocity=sv, seed_omega=so, theory_velocity=tv, theory_omega=to)
