@@ -48,7 +48,7 @@ from ._se2 import (
     mean_motion_from_net as mean_motion_from_net,
     power as power_motion,
 )
-from ._simulate import Trajectory as Trajectory, simulate as simulate
+from ._simulate import Trajectory as Trajectory, simulate as simulate, simulate_batch as simulate_batch
 from ._solve import (
     Solution as Solution,
     dissipation_metric as dissipation_metric,
@@ -70,5 +70,12 @@ from ._theory import (
     surrogate_errors as surrogate_errors,
 )
 from ._validate import validate as validate
+from ._sharding import batch_mesh as batch_mesh, shard_gaits as shard_gaits
+from ._sweep import (
+    load_sweep as load_sweep,
+    read_manifest as read_sweep_manifest,
+    summary_fields as summary_fields,
+    sweep as sweep,
+)
 
 __version__ = "0.1.0"

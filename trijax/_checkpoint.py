@@ -27,6 +27,24 @@ def fingerprint(config: dict) -> str:
     return hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
+def atomic_write(path: str, write, prefix: str = ".tmp-") -> None:
+    """`write(file)` into a temporary file next to `path`, synced, then moved into place with
+    `os.replace` (atomic on POSIX): readers see the old file or the new one, never a part."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=os.path.basename(path), dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
 def save(path: str, tree, config: dict, extra: dict | None = None) -> None:
     leaves, treedef = jax.tree_util.tree_flatten(tree)
     header = {
@@ -39,19 +57,7 @@ def save(path: str, tree, config: dict, extra: dict | None = None) -> None:
     }
     arrays = {f"leaf_{i}": np.asarray(x) for i, x in enumerate(leaves)}
     arrays["__header__"] = np.array(json.dumps(header, default=str))
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".ckpt-", suffix=".npz", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    atomic_write(path, lambda f: np.savez(f, **arrays), prefix=".ckpt-")
 
 
 def read_header(path: str) -> dict:

@@ -32,7 +32,9 @@ from ._gait import Gait
 from ._geometry import heron16
 from ._robot import Robot
 from ._se2 import MeanMotion, mean_motion_from_net
+from ._sharding import batch_size, local_part, over_devices, pad_rows
 from ._solve import solve_components
+from ._trig import cos_sin
 from ._typing import Array, Float, Motion
 from ._validate import is_traced, validate
 
@@ -114,7 +116,7 @@ def _motion_and_mean_angle(vx, vy, omega):
     freq = np.fft.fftfreq(n_nodes, d=1.0 / n_nodes)
     omega_bar = jnp.mean(omega, axis=-1, keepdims=True)
     theta = (omega - omega_bar) @ _antiderivative_matrix(n_nodes)
-    c, s = jnp.cos(theta), jnp.sin(theta)
+    c, s = cos_sin(theta)  # vectorised; libm's cos and sin are scalar calls on the CPU
     g_hat = jnp.fft.fft((c * vx - s * vy) + 1j * (s * vx + c * vy), axis=-1) / n_nodes
     shift = jnp.round(omega_bar)
     delta = omega_bar - shift
@@ -173,18 +175,37 @@ CHUNK = 256
 
 
 def _over_batch(fn, gait: Gait):
-    """Apply a per-gait `fn` over the batch axes of `gait`, `CHUNK` gaits at a time.
+    """Apply a per-gait `fn` over the batch axes of `gait`, at most `CHUNK` gaits at a time.
 
     The chunks are vmapped and looped over (`lax.map`): the intermediates of one chunk
     (about 30 arrays of `CHUNK x N`) stay in cache, which is about twice as fast on the CPU
     as one vmap over a large batch.
+
+    Under reverse-mode differentiation each chunk is rematerialised (`jax.checkpoint`): the
+    backward pass recomputes the chunk's forward pass rather than reading back residuals
+    stored for the whole batch (about 300 arrays of `N` values per gait), so the gradient
+    also stays in cache and its memory is `O(CHUNK N)` instead of `O(batch N)`; about twice
+    as fast. The forward pass is unchanged.
+
+    With several devices the flattened batch is split over them first (`_sharding`); each
+    device loops over the chunks of its own slice.
     """
     batch = gait.batch_shape
     if not batch:
         return fn(gait)
     flat = jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[len(batch):]), gait)
-    size = flat.mean.shape[0]
-    out = jax.lax.map(fn, flat, batch_size=min(size, CHUNK))
+
+    def chunked(g):
+        # Equal chunks of at most CHUNK gaits, the batch padded by fewer gaits than there
+        # are chunks: one compiled loop body and no separate remainder (half the compile
+        # time of lax.map's remainder branch).
+        size = batch_size(g)
+        chunks = -(-size // CHUNK)
+        per = -(-size // chunks)
+        out = jax.lax.map(jax.checkpoint(fn), pad_rows(g, per), batch_size=per)
+        return jax.tree_util.tree_map(lambda x: x[:size], out)
+
+    out = over_devices(chunked)(flat)
     return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
 
 
@@ -211,25 +232,29 @@ class PeriodSummary(eqx.Module):
         return self.mean.speed / self.mean_power
 
 
-@functools.partial(jax.jit, static_argnames=("nodes",))
-def _period_summary(gait: Gait, robot: Robot, nodes: int):
+@functools.partial(jax.jit, static_argnames=("nodes", "check"))
+def _period_summary(gait: Gait, robot: Robot, nodes: int, check: bool = True):
     def one(g):
         sides, rates = sides_at_nodes(g, nodes)
         twist, _, power, _ = solve_components(sides, rates, robot.radius, robot.model)
         net, angle = _motion_and_mean_angle(*twist)
-        net = _check_traced(net, g, robot, nodes)
+        if check:
+            net = _check_traced(net, g, robot, nodes)
         return net, jnp.mean(power, axis=-1), angle
 
     net, power, angle = _over_batch(one, gait)
     return PeriodSummary(net=net, mean_power=power, mean_angle=angle, mean=mean_motion_from_net(net))
 
 
-def period_summary(gait: Gait, robot: Robot, *, nodes: int | None = None) -> PeriodSummary:
+def period_summary(
+    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True
+) -> PeriodSummary:
     """Net motion, mean power `<P>`, the mean orientation and the exact mean motion of a
     gait, from one quadrature (same accuracy as `net_motion`; the mean power is the
-    spectrally accurate trapezoidal mean of `P = T . q_dot` on the nodes)."""
+    spectrally accurate trapezoidal mean of `P = T . q_dot` on the nodes). Validation and
+    `check` as for `net_motion`."""
     nodes = _prepare(gait, robot, nodes)
-    return _period_summary(gait, robot, nodes)
+    return _period_summary(gait, robot, nodes, check)
 
 
 def _prepare(gait: Gait, robot: Robot, nodes):
@@ -241,7 +266,7 @@ def _prepare(gait: Gait, robot: Robot, nodes):
     if not isinstance(nodes, int) or nodes < 8 or nodes % 2:
         raise ValueError(f"nodes must be an even integer >= 8, got {nodes!r}")
     if not is_traced(gait, robot):
-        validate(gait, robot)
+        validate(local_part(gait), robot)  # under jax.distributed: this process's gaits
     return nodes
 
 

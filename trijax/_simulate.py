@@ -22,7 +22,9 @@ from ._geometry import lab_positions
 from ._precision import as_float64
 from ._robot import Robot
 from ._se2 import PERIOD, compose as se2_compose, inverse as se2_inverse, power as se2_power
+from ._sharding import batch_size, local_part, over_devices, pad_rows
 from ._solve import solve_components
+from ._trig import cos_sin
 from ._typing import Array, Float
 from ._validate import is_traced, validate
 
@@ -166,4 +168,170 @@ def simulate(
         max_steps=int(max_steps),
         adjoint=adjoint,
         compose=bool(compose),
+    )
+
+
+def _max_rms(error):
+    """Step-size norm for a batch integrated as one system, state `(X, Y, theta)` of `(B,)`
+    arrays: the worst gait's RMS scaled error, so that every gait meets the tolerance it
+    would meet alone."""
+    return jnp.max(jnp.sqrt((error[0] ** 2 + error[1] ** 2 + error[2] ** 2) / 3.0))
+
+
+def _batch_vector_field(tau, y, args):
+    """`d(X, Y, theta)/dtau` for the batch, each a `(B,)` array; coefficients batch-last.
+
+    The state is a tuple, not a stacked array (XLA evaluates a stacked result row by row,
+    recomputing what the rows share), and `cos(theta)`, `sin(theta)` are the vectorised
+    `_trig.cos_sin` (libm's are scalar calls on the CPU, repeated in every kernel that
+    reads them)."""
+    mean, cos, sin, radius, model = args
+    n = jnp.arange(1, cos.shape[1] + 1, dtype=jnp.float64)
+    c, s = jnp.cos(n * tau), jnp.sin(n * tau)  # once for the whole batch
+    sides, rates = [], []
+    for i in range(3):
+        side, rate = mean[i], jnp.zeros_like(mean[i])
+        for h in range(cos.shape[1]):
+            side = side + cos[i, h] * c[h] + sin[i, h] * s[h]
+            rate = rate + n[h] * (sin[i, h] * c[h] - cos[i, h] * s[h])
+        sides.append(side)
+        rates.append(rate)
+    vx, vy, omega = solve_components(tuple(sides), tuple(rates), radius, model)[0]
+    ct, st = cos_sin(y[2])
+    return (ct * vx - st * vy, st * vx + ct * vy, omega)
+
+
+def _integrate_batch(gait, robot, pose0, rtol, atol, *, periods, samples, solver, max_steps, adjoint, compose):
+    """Poses `(B, T, 3)` and steps for a flat batch, integrated as one system."""
+    integrate_periods = 1 if compose else periods
+    ts = jnp.linspace(0.0, PERIOD * integrate_periods, samples * integrate_periods + 1)
+    coefficients = (
+        gait.mean.T,
+        jnp.moveaxis(gait.cos, 0, -1),  # (3, H, B): the batch is the fast axis
+        jnp.moveaxis(gait.sin, 0, -1),
+        robot.radius,
+    )
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(lambda t, y, a: _batch_vector_field(t, y, (*a, robot.model))),
+        solver,
+        t0=0.0,
+        t1=PERIOD * integrate_periods,
+        dt0=None,
+        y0=tuple(pose0[:, i] for i in range(3)),
+        args=coefficients,
+        saveat=diffrax.SaveAt(ts=ts),
+        stepsize_controller=diffrax.ClipStepSizeController(
+            diffrax.PIDController(rtol=rtol, atol=atol, norm=_max_rms),
+            step_ts=PERIOD * jnp.arange(1, integrate_periods + 1, dtype=jnp.float64),
+        ),
+        adjoint=adjoint,
+        max_steps=max_steps,
+    )
+    poses = jnp.stack([jnp.moveaxis(x, -1, 0) for x in sol.ys], axis=-1)  # (B, T, 3)
+    if compose and periods > 1:
+        lab_map = se2_compose(poses[:, -1], se2_inverse(pose0))  # (B, 3)
+        shifts = se2_power(lab_map[:, None, :], jnp.arange(periods + 1))  # (B, P + 1, 3)
+        first = se2_compose(shifts[:, :-1, None, :], poses[:, None, :-1, :])
+        first = first.reshape(poses.shape[0], -1, 3)
+        poses = jnp.concatenate([first, se2_compose(shifts[:, -1], pose0)[:, None]], axis=1)
+    steps = jnp.broadcast_to(sol.stats["num_steps"], poses.shape[:1])
+    return poses, steps
+
+
+@functools.partial(
+    jax.jit,
+    static_argnames=("periods", "samples", "solver", "max_steps", "adjoint", "compose", "chunk"),
+)
+def _simulate_batch(gait, robot, pose0, rtol, atol, chunk, **static):
+    batch = gait.batch_shape
+    flat = jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[len(batch):]), (gait, pose0))
+
+    def chunked(gp):
+        # Equal chunks of at most `chunk` gaits (padded with copies of the last gait), each
+        # integrated as one system, one after the other.
+        size = batch_size(gp)
+        chunks = -(-size // chunk)
+        per = -(-size // chunks)
+        parts = jax.tree_util.tree_map(lambda x: x.reshape((chunks, per) + x.shape[1:]), pad_rows(gp, per))
+        poses, steps = jax.lax.map(
+            lambda p: _integrate_batch(p[0], robot, p[1], rtol, atol, **static), parts
+        )
+        return poses.reshape((-1,) + poses.shape[2:])[:size], steps.reshape(-1)[:size]
+
+    poses, steps = over_devices(chunked)(flat)
+    periods, samples = static["periods"], static["samples"]
+    ts = jnp.linspace(0.0, PERIOD * periods, samples * periods + 1)
+    g = flat[0]
+    sides = jax.vmap(lambda t: _sides_and_rates(g, t)[0], out_axes=1)(ts)  # (B, T, 3)
+    unflat = lambda x: x.reshape(batch + x.shape[1:])  # noqa: E731
+    return Trajectory(
+        times=jnp.broadcast_to(ts, batch + ts.shape),
+        centroid=unflat(poses[..., :2]),
+        theta=unflat(poses[..., 2]),
+        spheres=unflat(lab_positions(sides, poses)),
+        sides=unflat(sides),
+        steps=unflat(steps),
+    )
+
+
+def simulate_batch(
+    gaits: Gait,
+    robot: Robot,
+    periods: int = 1,
+    *,
+    samples_per_period: int = 128,
+    rtol: float = 1e-12,
+    atol: float = 1e-13,
+    solver: diffrax.AbstractSolver = diffrax.Dopri8(),
+    max_steps: int = 100_000,
+    adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint(),
+    compose: bool = False,
+    initial_pose=(0.0, 0.0, 0.0),
+    chunk: int = 1024,
+) -> Trajectory:
+    """`simulate` for a batch of gaits in one solve: a `Trajectory` with the gaits' batch
+    axes in front of every field (as `jax.vmap(simulate)` gives).
+
+    The batch is integrated in chunks of at most `chunk` gaits, each chunk as one ODE
+    system (the poses of its gaits side by side) under one step-size sequence: the error
+    norm is the worst gait's RMS scaled error, so every gait meets `rtol`/`atol` as it would
+    alone, and the chunk takes the steps its hardest gait needs (as under `vmap`). Compared
+    with `vmap` over `simulate`, the solver's stage buffers then need no per-step transposes
+    and the time basis `cos(n tau)` is evaluated once per stage for the whole chunk; small
+    chunks keep those buffers in cache. With several devices the batch is split over them
+    (`trijax._sharding`; each device steps its own chunks). `initial_pose` is `(3,)` or one
+    pose per gait (`batch + (3,)`); the other arguments as for `simulate`.
+    """
+    if not isinstance(gaits, Gait) or not isinstance(robot, Robot):
+        raise ValueError("simulate_batch(gaits, robot, ...) needs a trijax.Gait and a trijax.Robot")
+    batch = gaits.batch_shape
+    if not batch:
+        raise ValueError("simulate_batch takes a batch of gaits (leading batch axes); use simulate for one")
+    for name, value in (("periods", periods), ("samples_per_period", samples_per_period), ("chunk", chunk)):
+        if not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    if not (0 < rtol < 1 and 0 < atol < 1):
+        raise ValueError(f"rtol and atol must lie in (0, 1), got {rtol}, {atol}")
+    pose0 = as_float64(initial_pose, "initial_pose")
+    if pose0.shape == (3,):
+        pose0 = jnp.broadcast_to(pose0, batch + (3,))
+    if pose0.shape != batch + (3,):
+        raise ValueError(f"initial_pose must be (3,) or {batch + (3,)}, got shape {pose0.shape}")
+    if not is_traced(gaits, robot, pose0):
+        if not np.isfinite(np.asarray(pose0)).all():
+            raise ValueError("initial_pose must be finite")
+        validate(local_part(gaits), robot)
+    return _simulate_batch(
+        gaits,
+        robot,
+        pose0,
+        rtol,
+        atol,
+        periods=int(periods),
+        samples=int(samples_per_period),
+        solver=solver,
+        max_steps=int(max_steps),
+        adjoint=adjoint,
+        compose=bool(compose),
+        chunk=int(chunk),
     )

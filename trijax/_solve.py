@@ -112,8 +112,8 @@ def _solve_mobility(shape, rates):
             f[node][1] = f[node][1] + sign * tension[s] * e[s][1]
     f = [tuple(fi) for fi in f]
     u = shape.couple(f, 1.0)
-    vx = (u[0][0] + u[1][0] + u[2][0]) / 3.0
-    vy = (u[0][1] + u[1][1] + u[2][1]) / 3.0
+    vx = (u[0][0] + u[1][0] + u[2][0]) * (1.0 / 3.0)  # a product: divisions are slow
+    vy = (u[0][1] + u[1][1] + u[2][1]) * (1.0 / 3.0)
     omega = (u[0][1] - vy) / shape.rho[0][0]
     power = tension[0] * rates[0] + tension[1] * rates[1] + tension[2] * rates[2]
     forces = [(-fi[0], -fi[1]) for fi in f]

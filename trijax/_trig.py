@@ -1,0 +1,63 @@
+"""`cos` and `sin` together, as vectorisable float64 arithmetic.
+
+On the CPU, XLA evaluates `cos` and `sin` of float64 arrays as scalar libm calls, one
+element at a time, and it recomputes them inside every kernel that reads them. The
+per-period map needs `exp(i theta)` at every node: in its gradient that became about 20
+libm calls per node. Here the same functions are written with the classical algorithm of
+fdlibm/musl (Cody-Waite reduction by `pi/2`, minimax polynomials on `[-pi/4, pi/4]`), in
+plain multiply-adds that XLA vectorises and may duplicate cheaply; the derivative reuses
+the values (`d cos = -sin dx`, `d sin = cos dx`).
+
+Accuracy: within a few ulp of libm for `|x| < 1e5` (the reduction carries `pi/2` to 85
+bits); the arguments in trijax are angles of a few turns.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+_INV_PIO2 = 6.36619772367581382433e-01
+_PIO2_1 = 1.57079632673412561417e00  # first 33 bits of pi/2
+_PIO2_1T = 6.07710050650619224932e-11  # pi/2 - _PIO2_1
+
+# fdlibm's __kernel_sin / __kernel_cos coefficients (|error| < 2^-58 on [-pi/4, pi/4]).
+_S = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+      2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+      -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+
+
+def _kernels(x, y):
+    """`(sin, cos)` of `x + y`, `|x| <= pi/4`, `y` the tail of the reduced argument."""
+    z = x * x
+    w = z * z
+    r = _S[1] + z * (_S[2] + z * _S[3]) + z * w * (_S[4] + z * _S[5])
+    v = z * x
+    sin = x - ((z * (0.5 * y - v * r) - y) - v * _S[0])
+    r = z * (_C[0] + z * (_C[1] + z * _C[2])) + w * w * (_C[3] + z * (_C[4] + z * _C[5]))
+    hz = 0.5 * z
+    w = 1.0 - hz
+    cos = w + (((1.0 - w) - hz) + (z * r - x * y))
+    return sin, cos
+
+
+@jax.custom_jvp
+def cos_sin(x):
+    """`(cos x, sin x)` for a float64 array `x` (see the module docstring)."""
+    n = jnp.round(x * _INV_PIO2)
+    r = x - n * _PIO2_1
+    w = n * _PIO2_1T
+    hi = r - w
+    lo = (r - hi) - w
+    s, c = _kernels(hi, lo)
+    q = n - 4.0 * jnp.floor(0.25 * n)  # quadrant, 0..3
+    cos = jnp.where(q == 0, c, jnp.where(q == 1, -s, jnp.where(q == 2, -c, s)))
+    sin = jnp.where(q == 0, s, jnp.where(q == 1, c, jnp.where(q == 2, -s, -c)))
+    return cos, sin
+
+
+@cos_sin.defjvp
+def _cos_sin_jvp(primals, tangents):
+    c, s = cos_sin(primals[0])
+    return (c, s), (-s * tangents[0], c * tangents[0])
