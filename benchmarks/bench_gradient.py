@@ -1,0 +1,82 @@
+"""Cost of the gradient of the per-period map, as a ratio to the forward pass.
+
+The scalar is the squared net displacement summed over the batch,
+`L = sum_b |dZ_b|^2` (`dZ = dX + i dY` from `tj.net_motion`), differentiated with
+`jax.grad` with respect to `gait.cos` and `gait.sin` (RPY, benchmark gait set, batch 10^4
+by default). Correctness first: the gradient's directional derivative along a random
+direction matches a central finite difference of `L`. Then forward and gradient are timed
+under `jax.jit`, best of several blocked calls after compilation.
+
+    python benchmarks/bench_gradient.py [--batches 10000] [--model rpy]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import trijax as tj  # noqa: E402
+from _common import (  # noqa: E402
+    RADIUS, RESULTS, baseline, benchmark_gaits, best_time, fmt_ratio, ratio, take, write_json,
+)
+
+
+def functions(robot, mean):
+    def loss(cos, sin):
+        net = tj.net_motion(tj.Gait(mean, cos, sin), robot)
+        return jnp.sum(net[..., 0] ** 2 + net[..., 1] ** 2)
+
+    forward = jax.jit(lambda cos, sin: tj.net_motion(tj.Gait(mean, cos, sin), robot))
+    return loss, forward, jax.jit(jax.grad(loss, argnums=(0, 1)))
+
+
+def check_gradient(robot, gait, h=1e-6):
+    """Relative difference of the directional derivative to a central finite difference."""
+    loss, _, grad = functions(robot, gait.mean)
+    rng = np.random.default_rng(0)
+    dc, ds = rng.standard_normal(gait.cos.shape), rng.standard_normal(gait.sin.shape)
+    gc, gs = grad(gait.cos, gait.sin)
+    exact = float(jnp.sum(gc * dc) + jnp.sum(gs * ds))
+    f = jax.jit(loss)
+    fd = (float(f(gait.cos + h * dc, gait.sin + h * ds)) - float(f(gait.cos - h * dc, gait.sin - h * ds))) / (2 * h)
+    return abs(exact - fd) / abs(fd)
+
+
+def main(argv=None, base=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--batches", default="10000")
+    p.add_argument("--model", default="rpy")
+    p.add_argument("--out", default=RESULTS)
+    args = p.parse_args(argv)
+    base = base if base is not None else baseline()
+    batches = [int(b) for b in args.batches.split(",")]
+    robot = tj.Robot(RADIUS, args.model)
+    gaits = benchmark_gaits(max(batches))
+    fd_err = check_gradient(robot, take(gaits, slice(0, 4)))
+    print(f"gradient of sum |dZ|^2 w.r.t. gait.cos, gait.sin ({args.model}, H=2): directional derivative "
+          f"vs central finite difference: rel. diff {fd_err:.1e}; load average {os.getloadavg()[0]:.2f}")
+    if not fd_err < 1e-5:
+        raise RuntimeError(f"gradient check failed: {fd_err}")
+    print(f"{'batch':>7s} {'forward /s':>11s} {'gradient /s':>12s} {'grad/forward':>13s} {'grad vs scipy fwd':>18s}")
+    rows = []
+    for b in batches:
+        g = take(gaits, slice(0, b))
+        _, forward, grad = functions(robot, g.mean)
+        tf = best_time(forward, g.cos, g.sin, repeats=5)
+        tg = best_time(grad, g.cos, g.sin, repeats=5)
+        r = dict(batch=b, forward_rate=b / tf, gradient_rate=b / tg, ratio=tg / tf,
+                 gradient_vs_scipy=ratio(b / tg, args.model, base), fd_rel_diff=fd_err)
+        rows.append(r)
+        print(f"{b:7d} {b / tf:11.3g} {b / tg:12.3g} {tg / tf:13.2f} {fmt_ratio(r['gradient_vs_scipy']):>18s}", flush=True)
+    write_json(args.out, "bench_gradient.json", dict(model=args.model, rows=rows))
+    return rows
+
+
+if __name__ == "__main__":
+    main()
