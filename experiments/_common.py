@@ -1,0 +1,378 @@
+"""Shared helpers for the experiments: command line, figures, tables, gaits.
+
+Every experiment is a script `experiments/<name>.py` with a `main(argv=None)` that parses
+`[--quick] [--out DIR]` (plus its own options), writes figures (PNG and PDF) and tables
+(CSV, plus `summary.json` with the headline numbers) into the output folder (default
+`experiments/out/<name>/`, ignored by git) and returns the summary dict, so that tests can
+run it in-process.
+
+Only the public API of trijax is used (`import trijax as tj`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+
+try:  # installed (pip install .) or on PYTHONPATH
+    import trijax as tj  # noqa: F401
+except ImportError:  # run from a checkout: `python experiments/<name>.py`
+    sys.path.insert(0, str(REPO))
+    import trijax as tj  # noqa: F401
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+COLUMN = 3.4  # single-column figure width, inches
+SPHERE_COLOURS = ("tab:red", "tab:green", "tab:blue")
+MODEL_STYLE = {"oseen-linear": "-", "oseen": "-.", "rpy": "--", "stokes": ":"}
+
+plt.rcParams.update(
+    {
+        "font.size": 8,
+        "axes.titlesize": 8,
+        "axes.labelsize": 8,
+        "legend.fontsize": 6.5,
+        "xtick.labelsize": 7,
+        "ytick.labelsize": 7,
+        "lines.linewidth": 1.0,
+        "figure.dpi": 100,
+        "savefig.dpi": 200,
+        "pdf.fonttype": 42,
+    }
+)
+
+
+# ----------------------------------------------------------------------------- command line
+
+
+def parser(name: str, doc: str | None) -> argparse.ArgumentParser:
+    """The common options; an experiment adds its own before calling `parse`."""
+    p = argparse.ArgumentParser(
+        prog=f"python experiments/{name}.py",
+        description=(doc or "").strip().splitlines()[0] if doc else None,
+    )
+    p.add_argument("--quick", action="store_true", help="small grids, for tests (seconds)")
+    p.add_argument("--out", type=Path, default=None, help=f"output folder (default experiments/out/{name}/)")
+    return p
+
+
+def parse(p: argparse.ArgumentParser, name: str, argv=None) -> argparse.Namespace:
+    args = p.parse_args(argv)
+    args.out = Path(args.out) if args.out is not None else HERE / "out" / name
+    args.out.mkdir(parents=True, exist_ok=True)
+    # Quick runs are for tests: the same figures at screen resolution.
+    plt.rcParams["savefig.dpi"] = 72 if args.quick else 200
+    args.name = name
+    args.started = time.perf_counter()
+    return args
+
+
+# ----------------------------------------------------------------------------- output
+
+
+def figure(height: float = 2.6, width: float = COLUMN, **kw):
+    """A single-column figure (`width` inches)."""
+    return plt.subplots(figsize=(width, height), constrained_layout=True, **kw)
+
+
+def save_figure(fig, out: Path, stem: str, tight: bool = False) -> list[str]:
+    """Save `fig` as `<stem>.png` and `<stem>.pdf` in `out`; returns the file names.
+    Figures from `figure()` use constrained layout; `tight=True` also crops to the drawn
+    extent (for legends placed outside the axes)."""
+    names = []
+    for ext in ("png", "pdf"):
+        path = Path(out) / f"{stem}.{ext}"
+        fig.savefig(path, bbox_inches="tight" if tight else None)
+        names.append(path.name)
+    plt.close(fig)
+    return names
+
+
+def _plain(x):
+    """JSON-able plain Python value; non-finite floats become None."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _plain(x.tolist())
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)) or hasattr(x, "__float__"):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    return x
+
+
+def write_table(out: Path, stem: str, rows: list[dict]) -> str:
+    """Write `rows` (dicts with the same keys) as `<stem>.csv`; floats at full precision,
+    non-finite values as `inf`, `-inf`, `nan`. Returns the file name."""
+    path = Path(out) / f"{stem}.csv"
+    keys = list(rows[0].keys())
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (repr(float(v)) if isinstance(v, (float, np.floating)) else v) for k, v in r.items()})
+    return path.name
+
+
+def read_table(path) -> list[dict]:
+    """Read a table written by `write_table`; numeric fields come back as floats."""
+
+    def conv(v):
+        try:
+            return float(v)
+        except ValueError:
+            return v
+
+    with open(path, newline="") as fh:
+        return [{k: conv(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def write_summary(args, summary: dict) -> dict:
+    """Write `summary.json` (headline numbers, the run's settings and wall time)."""
+    summary = dict(summary)
+    summary.setdefault("experiment", args.name)
+    summary["quick"] = bool(args.quick)
+    summary["wall_time_s"] = round(time.perf_counter() - args.started, 2)
+    summary["trijax_version"] = tj.__version__
+    summary["out"] = str(args.out)
+    summary = _plain(summary)
+    with open(Path(args.out) / "summary.json", "w") as fh:
+        json.dump(summary, fh, indent=2)
+    return summary
+
+
+# ----------------------------------------------------------------------------- gaits
+
+
+def scaled(gait, eps: float, samples: int = 4096):
+    """`gait` rescaled (about its mean) to peak relative side amplitude `eps`
+    (`Gait.amplitude`, trijax's definition of the seed's `eps`)."""
+    factor = eps / float(gait.amplitude(samples))
+    return tj.Gait(gait.mean, gait.cos * factor, gait.sin * factor)
+
+
+def seed_gait(name: str, eps: float):
+    """The seed's gait `name` (`tj.SEED_GAITS`) at peak relative amplitude exactly `eps`.
+
+    The library's `generic_gait(e)` peaks at `1.21 e`; rescaling makes all four gaits'
+    `eps` mean the same thing (for the other three it changes nothing)."""
+    return scaled(tj.SEED_GAITS[name](1.0), eps)
+
+
+def pad_harmonics(gait, harmonics: int):
+    """The same gait with zero coefficients appended up to `harmonics` harmonics (so gaits
+    of different `H` stack into one batch and share one compiled kernel)."""
+    h = gait.harmonics
+    if h == harmonics:
+        return gait
+    pad = [(0, 0)] * (gait.cos.ndim - 1) + [(0, harmonics - h)]
+    return tj.Gait(gait.mean, np.pad(np.asarray(gait.cos), pad), np.pad(np.asarray(gait.sin), pad))
+
+
+def gait_from_json(path):
+    """A gait from `{"mean": [3], "cos": [[H] x 3], "sin": [[H] x 3]}` (optional "name").
+    Returns `(name, gait)`."""
+    with open(path) as fh:
+        d = json.load(fh)
+    try:
+        gait = tj.Gait(np.asarray(d["mean"], float), np.asarray(d["cos"], float), np.asarray(d["sin"], float))
+    except KeyError as e:
+        raise SystemExit(f"{path}: gait JSON needs keys 'mean', 'cos', 'sin' (missing {e})")
+    return d.get("name", Path(path).stem), gait
+
+
+def gait_to_json(gait, name: str | None = None) -> dict:
+    d = {"mean": np.asarray(gait.mean).tolist(), "cos": np.asarray(gait.cos).tolist(),
+         "sin": np.asarray(gait.sin).tolist()}
+    if name:
+        d["name"] = name
+    return d
+
+
+_connection = jax.jit(tj.connection)
+_small_amplitude = jax.jit(tj.small_amplitude)
+
+
+def small_amplitude(gait, robot):
+    """`tj.small_amplitude`, jitted, with the connection computed once for a batch that
+    shares one mean triangle (eagerly each call costs seconds of op-by-op dispatch)."""
+    mean = np.asarray(gait.mean).reshape(-1, 3)
+    shared = bool(np.all(mean == mean[0]))
+    conn = _connection(mean[0] if shared else gait.mean, robot)
+    return _small_amplitude(gait, robot, conn)
+
+
+def robot(delta: float, model: str, gait=None):
+    """The robot with the seed's `delta = 3R/(4L)` for the gait's `L` (default `L = 1`)."""
+    length = 1.0 if gait is None else float(np.asarray(gait.length_scale).ravel()[0])
+    return tj.Robot.from_delta(delta, model, length)
+
+
+def rel(pred, ref):
+    """Relative difference `|pred - ref| / |ref|` of vectors (last axis) or scalars."""
+    pred, ref = np.asarray(pred, float), np.asarray(ref, float)
+    if pred.ndim and pred.shape[-1] == 2:
+        return np.linalg.norm(pred - ref, axis=-1) / np.linalg.norm(ref, axis=-1)
+    return np.abs(pred - ref) / np.abs(ref)
+
+
+def body_span(radius: float, mean=(1.0, 1.0, 1.0)) -> float:
+    """Overall size of the robot at its mean shape: the largest distance across it,
+    longest mean side plus a sphere diameter."""
+    return float(np.max(mean)) + 2.0 * float(radius)
+
+
+# ----------------------------------------------------------------------------- optimisation
+
+# The optimisation problems of the experiments: key -> (objective, constraints, the
+# closed-form counterpart of `tj.optimal_stroke`, label).
+PROBLEMS = {
+    "fastest-zr": ("speed", dict(zero_rotation=True), "speed-zero-rotation", "fastest, zero rotation"),
+    "efficient": ("efficiency", {}, "speed", "most efficient"),
+    "efficient-zr": ("efficiency", dict(zero_rotation=True), "speed-zero-rotation", "most efficient, zero rotation"),
+    "rotor": ("rotation-efficiency", dict(no_translation=True), "pure-rotation", r"pure rotor, max $\Omega/\langle P\rangle$"),
+}
+
+# Quick modes (tests) optimise with these settings and eps_max = QUICK_EPS_MAX, delta 0.1,
+# RPY, so that the experiments share one set of compiled kernels in the test process
+# (`GaitSpace` and `Problem` fields are static: each new combination compiles anew, which
+# costs 10-30 s; means and sphere radii are array leaves and do not recompile). Steps below
+# the optimiser's multiplier interval (20) also skip compiling its multiplier update.
+QUICK_OPTIMISE = dict(harmonics=1, starts=4, steps=19)
+QUICK_EPS_MAX = 0.1
+
+
+def problem(key: str):
+    objective, constraints, _, _ = PROBLEMS[key]
+    return tj.Problem(objective, **constraints)
+
+
+def optimise(key: str, robot, eps_max: float, harmonics: int, starts: int, steps: int, seed: int = 0,
+             mean=(1.0, 1.0, 1.0)):
+    """`tj.optimize` of problem `key` (`PROBLEMS`) over gaits with `harmonics` harmonics whose
+    sides stay within `mean_i (1 +- eps_max)`, full model; returns `(result, wall seconds)`."""
+    t = time.perf_counter()
+    space = tj.GaitSpace(mean=tuple(float(m) for m in mean), harmonics=harmonics, eps_max=eps_max,
+                         radius=float(robot.radius))
+    res = tj.optimize(space, robot, problem(key), tj.OptimizeConfig(starts=starts, steps=steps, seed=seed))
+    return res, time.perf_counter() - t
+
+
+def measures(gait, robot) -> dict:
+    """The full model's per-period numbers of one gait: mean velocity (body axes at
+    `tau = 0` and the seed's mean axes), `Omega`, speed, mean power, the efficiencies
+    (`|V|/<P>`, `|Omega|/<P>`, Lighthill's `c |V|^2/<P>` with `c` the towing drag of the
+    rigid mean triangle along the mean-axes velocity) and the peak relative amplitude."""
+    s = tj.period_summary(gait, robot)
+    speed, power, omega = float(s.mean.speed), float(s.mean_power), float(s.mean.omega)
+    v_mean = np.asarray(s.velocity_mean_axes)
+    drag = float(tj.towing_drag(gait.mean, robot, v_mean)) if speed > 0 else float("nan")
+    return dict(
+        speed=speed, omega=omega, abs_omega=abs(omega), power=power, efficiency=speed / power,
+        rotation_efficiency=abs(omega) / power, towing_drag=drag, lighthill=drag * speed**2 / power,
+        vx=float(s.mean.velocity[0]), vy=float(s.mean.velocity[1]), vx_mean_axes=float(v_mean[0]),
+        vy_mean_axes=float(v_mean[1]), radius_circle=float(s.mean.radius), amplitude=float(gait.amplitude(4096)),
+        net_dx=float(s.net[0]), net_dy=float(s.net[1]), net_dtheta=float(s.net[2]),
+    )
+
+
+def scaled_by(gait, factor: float):
+    """`gait` with its oscillation multiplied by `factor` (mean unchanged)."""
+    return tj.Gait(gait.mean, gait.cos * factor, gait.sin * factor)
+
+
+def at_power(gait, robot, target: float, iterations: int = 30, rtol: float = 1e-12):
+    """`gait` rescaled about its mean so that its mean power is `target` (fixed point of
+    `s <- s sqrt(target / P(s))`, exact for `P ~ s^2`). Raises `ValueError` when the rescaled
+    gait is invalid (contact or degenerate triangle)."""
+    factor = 1.0
+    for _ in range(iterations):
+        g = scaled_by(gait, factor)
+        p = float(tj.period_summary(g, robot).mean_power)
+        if abs(p / target - 1) < rtol:
+            break
+        factor *= math.sqrt(target / p)
+    return g, factor
+
+
+def harmonic_shares(gait, metric) -> tuple[np.ndarray, np.ndarray]:
+    """Per harmonic `n`: share of the leading-order mean power,
+    `n^2 (c_n^T G c_n + s_n^T G s_n) / 2` with `G` the dissipation metric at the mean shape,
+    and share of the squared amplitude `sum_i c_in^2 + s_in^2`."""
+    c, s, g = np.asarray(gait.cos), np.asarray(gait.sin), np.asarray(metric)
+    n = np.arange(1, c.shape[-1] + 1)
+    power = 0.5 * n**2 * (np.einsum("in,ij,jn->n", c, g, c) + np.einsum("in,ij,jn->n", s, g, s))
+    amp = np.sum(c**2 + s**2, axis=0)
+    return power / power.sum(), amp / amp.sum()
+
+
+def first_harmonic(gait):
+    """The gait with every harmonic above the first dropped."""
+    return tj.Gait(gait.mean, gait.cos[..., :1], gait.sin[..., :1])
+
+
+def resistance_route(gait, robot, nodes: int = 1024):
+    """The net motion over one period and the mean power by a route independent of trijax's
+    solver and quadrature: at `2 nodes` equispaced times the body-frame sphere centres and
+    their shape velocities (`tj.body_positions`, forward-mode derivative), the dense 6x6
+    resistance `F = -R v` (`tj.resistance_matrix`), the force- and torque-free rigid-body
+    velocity from the 3x3 system `K^T R (K xi + u) = 0` (`K` the rigid-body modes), the
+    pose integrated by classical RK4 with `nodes` steps, and `<P> = <v^T R v>`.
+    Returns `(net (3,), mean power)`."""
+    h = 2 * np.pi / nodes
+    tau = np.arange(2 * nodes) * (h / 2)
+    rho, drho = jax.vmap(lambda s, r: jax.jvp(tj.body_positions, (s,), (r,)))(gait.sides(tau), gait.rates(tau))
+    res = np.asarray(tj.resistance_matrix(rho, robot.radius, robot.model))
+    rho, u = np.asarray(rho), np.asarray(drho).reshape(-1, 6)
+    k = np.zeros((tau.size, 6, 3))
+    for nu in range(3):
+        k[:, 2 * nu, 0] = k[:, 2 * nu + 1, 1] = 1.0
+        k[:, 2 * nu, 2], k[:, 2 * nu + 1, 2] = -rho[:, nu, 1], rho[:, nu, 0]
+    kr = np.einsum("tai,tab->tib", k, res)
+    xi = -np.linalg.solve(kr @ k, np.einsum("tib,tb->ti", kr, u)[..., None])[..., 0]
+    v = np.einsum("tai,ti->ta", k, xi) + u
+    power = float(np.einsum("ta,tab,tb->t", v, res, v).mean())
+
+    def rate(j, th):
+        c, s = math.cos(th), math.sin(th)
+        return np.array([c * xi[j, 0] - s * xi[j, 1], s * xi[j, 0] + c * xi[j, 1], xi[j, 2]])
+
+    y = np.zeros(3)
+    for n in range(nodes):
+        j, jm, jn = 2 * n, 2 * n + 1, (2 * n + 2) % (2 * nodes)
+        k1 = rate(j, y[2])
+        k2 = rate(jm, y[2] + 0.5 * h * k1[2])
+        k3 = rate(jm, y[2] + 0.5 * h * k2[2])
+        k4 = rate(jn, y[2] + h * k3[2])
+        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return y, power
+
+
+def write_gait_json(out: Path, stem: str, gait, name: str, **meta) -> str:
+    """`<stem>.json` in `out`: the gait (`gait_to_json`) plus `meta` (how it was found)."""
+    d = gait_to_json(gait, name)
+    d.update(_plain(meta))
+    path = Path(out) / f"{stem}.json"
+    with open(path, "w") as fh:
+        json.dump(d, fh, indent=1)
+    return path.name

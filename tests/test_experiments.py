@@ -1,0 +1,220 @@
+"""Every experiment in `experiments/` runs in `--quick` mode, writes its files, and its table
+holds the physics it claims. All run in this one process (they share compiled kernels)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
+
+
+def _module(name, path):
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+# Loaded by path, under its own name: another `_common` (benchmarks/ has one) must not clash.
+C = _module("experiments_common", EXPERIMENTS / "_common.py")
+
+
+def _load(name):
+    """An experiment script, its `import _common` bound to experiments/_common.py."""
+    saved = sys.modules.get("_common")
+    sys.modules["_common"] = C
+    try:
+        return _module(f"experiment_{name}", EXPERIMENTS / f"{name}.py")
+    finally:
+        if saved is None:
+            sys.modules.pop("_common", None)
+        else:
+            sys.modules["_common"] = saved
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    done = {}
+
+    def go(name, *extra):
+        if name not in done:
+            out = tmp_path_factory.mktemp(name)
+            summary = _load(name).main(["--quick", "--out", str(out), *extra])
+            for f in summary["files"]:
+                assert (out / f).is_file() and (out / f).stat().st_size > 0, f"{name}: missing {f}"
+            assert (out / "summary.json").is_file()
+            for f in summary["files"]:
+                if f.endswith(".png"):
+                    assert (out / f.replace(".png", ".pdf")).is_file(), f"{name}: {f} without its PDF"
+            done[name] = (out, summary)
+        return done[name]
+
+    return go
+
+
+def _rows(path, **where):
+    return [r for r in C.read_table(path) if all(r[k] == v for k, v in where.items())]
+
+
+def test_seed_reproduction(run):
+    out, s = run("seed_reproduction")
+    e0, d0 = s["headline_at"]["eps"], s["headline_at"]["delta"]
+    table = out / "comparison.csv"
+    # Small gaps at small eps and delta, for the seed's own model and for RPY.
+    for g in ("isosceles", "fixed-angle"):
+        for model, slope in (("oseen-linear", 6.0), ("rpy", 1.75)):
+            r = _rows(table, gait=g, model=model, eps=e0, delta=d0)[0]
+            assert r["gap_V"] < 0.01
+            assert r["gap_V"] / d0 == pytest.approx(slope, rel=0.1)  # first order in delta
+            if g == "fixed-angle":  # B is its only coefficient: the printed sign swims backwards
+                assert r["gap_V_printed"] > 1.9
+            else:  # isosceles: B = 0, D = 0, and A is printed right
+                assert r["gap_V_printed"] == pytest.approx(r["gap_V"])
+            big = _rows(table, gait=g, model=model, eps=e0, delta=max(s["delta"]))[0]
+            assert big["gap_V"] > r["gap_V"]  # the gap grows with delta
+    r = _rows(table, gait="generic", model="oseen-linear", eps=e0, delta=d0)[0]
+    assert r["gap_V"] < 0.03 and r["gap_Omega"] < 0.01 and r["gap_radius"] < 0.05
+    # Symmetric gaits: what the seed says is zero is zero (isosceles) or beyond its order.
+    for r in _rows(table, gait="isosceles"):
+        assert abs(r["Omega_sim_over_eps2"]) < 1e-10
+    tw = _rows(table, gait="travelling-wave", model="oseen-linear", eps=e0, delta=d0)[0]
+    assert tw["gap_Omega"] < 0.01 and tw["gap_Omega_printed"] > 1.9
+    # Each correction: the simulation sides with the corrected value, not the printed one.
+    for r in C.read_table(out / "corrections.csv"):
+        assert abs(r["simulated"] - r["corrected"]) < 0.05 * abs(r["corrected"]), r
+        assert abs(r["simulated"] - r["printed"]) > 0.4 * abs(r["corrected"]), r
+
+
+def test_ptolemaic_orbits(run):
+    out, s = run("ptolemaic_orbits")
+    o = s["orbit"]
+    assert o["Omega_exact"] != 0 and np.isfinite(o["radius_exact"])
+    # The exact circle passes through the centroid at every period start, for the directly
+    # integrated trajectory too (independent of the per-period map).
+    assert o["max_period_start_off_circle"] < 1e-9 * o["radius_exact"]
+    assert o["max_direct_period_start_off_circle"] < 1e-9 * o["radius_exact"]
+    assert o["compose_vs_direct_max"] < 1e-8
+    # Corrected seed sign of Omega; asymptotic theories approach the exact values as eps drops.
+    rows = sorted(C.read_table(out / "eps_sweep.csv"), key=lambda r: r["eps"])
+    for r in rows:
+        assert np.sign(r["Omega_seed"]) == np.sign(r["Omega_exact"]) == np.sign(r["Omega_small_amplitude"])
+    err = [r["err_Omega_small_amplitude"] for r in rows]
+    assert err == sorted(err) and err[0] < 0.05
+    assert all(r["err_radius_small_amplitude"] < r["err_radius_seed"] for r in rows)
+
+
+def test_validity_map(run):
+    out, s = run("validity_map")
+    eps, delta = s["eps"], s["delta"]
+    for g in ("isosceles", "generic"):
+        for model in s["models"]:
+            rows = _rows(out / "errors.csv", gait=g, model=model)
+            seed = np.array([r["seed_error"] for r in rows]).reshape(len(eps), len(delta))
+            theory = np.array([r["theory_error"] for r in rows]).reshape(len(eps), len(delta))
+            assert seed[0, 0] < 0.05  # the seed is right in its limit ...
+            assert seed[0, -1] > 10 * seed[0, 0]  # ... and wrong at large delta
+            if model != "rpy":  # (RPY's error is not monotonic: its speed peaks near delta 0.05)
+                assert np.all(np.diff(seed[0]) > 0)
+            assert np.nanmax(theory[0]) < 0.05  # exact in delta: good at small eps for every delta
+            assert theory[0, -1] < seed[0, -1]
+            assert np.nanmin(seed) < 0.05 < np.nanmax(seed)  # a 5% contour exists
+
+
+def test_landscape(run):
+    out, s = run("landscape")
+    value = s["closed_form_value"]
+    if s["closed_form_zero_rotation_value"] is not None:  # full runs only
+        assert s["closed_form_zero_rotation_value"] == pytest.approx(value, rel=1e-9)
+    assert abs(s["closed_form_theory_omega"]) < 1e-12  # equilateral: the optimum does not rotate
+    assert s["max_abs_omega_on_isosceles_lines"] < 1e-12 * s["max_abs_omega_phase_plane"]
+    assert s["max_abs_omega_mirror_symmetric"] < 1e-12 * s["max_abs_omega_phase_plane"]
+    optima = {r["what"]: r for r in s["optima"]}
+    best = optima["best efficiency, 4-D grid refined"]["efficiency"]
+    cf = optima["closed-form optimal stroke 'speed' (simulated)"]["efficiency"]
+    assert 0.9 * value < best < 1.02 * value  # no grid gait beats the leading-order optimum by much
+    assert cf == pytest.approx(value, rel=0.02)
+    for r in s["optima"]:
+        assert r["efficiency"] is None or r["efficiency"] <= 1.02 * value
+    assert optima["seed gait travelling-wave"]["omega"] > 0  # the wave k -> l -> m turns left
+    rows = C.read_table(out / "phase_plane.csv")
+    assert len(rows) == 16 * 16
+
+
+def test_dimensional_estimate(run, tmp_path):
+    path = tmp_path / "extra.json"
+    path.write_text(json.dumps(C.gait_to_json(C.seed_gait("isosceles", 0.1), "iso-copy")))
+    out, s = run("dimensional_estimate", "--gait-json", str(path))
+    assert s["headline"]["seed_estimate_L_per_s"] == pytest.approx(30 * 0.2**2 * 0.2)
+    rows = C.read_table(out / "speeds.csv")
+    by = {(r["gait"], r["model"]): r for r in rows}
+    opt = by["optimised (per model): fastest, zero rotation", "rpy"]
+    # The optimiser's gait stays in the seed gaits' amplitude box and swims straight.
+    assert opt["eps"] <= 0.2 * (1 + 1e-9) and opt["speed_L_per_s"] > 0
+    assert abs(opt["Omega_rad_per_s"]) < 1e-3 * opt["speed_L_per_s"]
+    iso = by["isosceles", "rpy"]
+    # The JSON gait is rescaled to eps = 0.2: the same gait as the seed's isosceles one.
+    assert by["json: iso-copy", "rpy"]["speed_L_per_s"] == pytest.approx(iso["speed_L_per_s"], rel=1e-9)
+    assert iso["speed_L_per_s"] == pytest.approx(iso["speed_L_omega"] * 30)
+    assert iso["speed_L_per_s"] < iso["seed_estimate_L_per_s"]
+    assert iso["straight"] in (True, "True")
+
+
+def test_animation(run):
+    from PIL import Image
+
+    out, s = run("animation")
+    im = Image.open(out / "swimming.gif")
+    assert im.n_frames == s["frames"] == 8
+    assert s["max_error_vs_per_period_map"] < 1e-9
+    # The default gait is the optimiser's zero-rotation swimmer: straight, up to its tolerance.
+    assert s["mean_speed"] > 0 and abs(s["mean_omega"]) < 1e-3 * s["mean_speed"]
+    assert (out / "gait.json").is_file()
+
+
+def test_optimal_gaits(run):
+    out, s = run("optimal_gaits")
+    rows = {r["problem"]: r for r in C.read_table(out / "optima.csv")}
+    assert set(rows) == {"efficient-zr", "rotor"}
+    for r in rows.values():
+        assert r["amplitude"] <= r["eps_max"] * (1 + 1e-9)  # the amplitude box holds
+        # Near the closed-form small-amplitude optimum (quick runs take few steps).
+        assert 0.8 < r["ratio_to_closed_form"] < 1.1
+    assert rows["efficient-zr"]["abs_omega"] < 1e-3 * rows["efficient-zr"]["speed"]
+    assert rows["rotor"]["speed"] < 1e-3 * rows["rotor"]["abs_omega"]
+    worst = s["headline"]["worst_check"]
+    assert worst["net_vs_resistance_route"] < 1e-6 and worst["power_vs_resistance_route"] < 1e-6
+    assert worst["net_vs_simulate"] < 1e-9
+
+
+def test_non_equilateral(run):
+    out, s = run("non_equilateral")
+    grid = C.read_table(out / "closed_form_grid.csv")
+    equi = [r for r in grid if r["alpha1_deg"] == 60 and r["alpha2_deg"] == 60]
+    assert len(equi) == 1
+    for kind in ("speed", "speed-zero-rotation", "pure-rotation"):
+        assert equi[0][f"{kind}_over_equilateral"] == pytest.approx(1.0, rel=1e-12)
+    # Relabelling the spheres permutes the angles and leaves the optimal efficiency unchanged.
+    by = {(r["alpha1_deg"], r["alpha2_deg"]): r for r in grid}
+    for (a1, a2), r in by.items():
+        a3 = 180 - a1 - a2
+        if (a2, a3) in by:
+            assert by[a2, a3]["speed_value"] == pytest.approx(r["speed_value"], rel=1e-9)
+    # Near the equilateral triangle the optimal efficiency grows linearly in the distortion t
+    # of the sides (1 - t, 1, 1 + t), equally for t and -t (the same triangle mirrored).
+    near = {r["t"]: r for r in C.read_table(out / "near_equilateral.csv")}
+    for t in (0.005, 0.01, 0.02):
+        assert near[t]["speed_over_equilateral"] == pytest.approx(near[-t]["speed_over_equilateral"], rel=1e-9)
+        assert near[t]["speed_over_equilateral"] > 1 + 2 * t
+    slope = [(near[t]["speed_over_equilateral"] - 1) / t for t in (0.005, 0.01, 0.02)]
+    assert max(slope) < 1.2 * min(slope)  # linear: a cone, not a quadratic minimum
+    assert s["headline"]["worst_check"]["net_vs_resistance_route"] < 1e-8
+    assert s["headline"]["worst_check"]["power_vs_resistance_route"] < 1e-10
+    opt = {r["shape"]: r for r in C.read_table(out / "optimised.csv")}
+    assert opt["equilateral"]["efficiency_over_closed_form"] == pytest.approx(1.0, abs=0.1)
+    assert opt["isosceles 30"]["amplitude"] <= 0.1 * (1 + 1e-9)
