@@ -107,6 +107,14 @@ def _simulate(gait, robot, pose0, rtol, atol, *, periods, samples, solver, max_s
     )
 
 
+def _check_options(rtol, atol, **counts):
+    for name, value in counts.items():
+        if not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    if not (0 < rtol < 1 and 0 < atol < 1):
+        raise ValueError(f"rtol and atol must lie in (0, 1), got {rtol}, {atol}")
+
+
 def simulate(
     gait: Gait,
     robot: Robot,
@@ -142,13 +150,9 @@ def simulate(
         raise ValueError("simulate(gait, robot, ...) needs a trijax.Gait and a trijax.Robot")
     if gait.batch_shape:
         raise ValueError(
-            f"simulate takes one gait; got a batch {gait.batch_shape} (use jax.vmap over it)"
+            f"simulate takes one gait; got a batch {gait.batch_shape} (use tj.simulate_batch, or jax.vmap over it)"
         )
-    for name, value in (("periods", periods), ("samples_per_period", samples_per_period)):
-        if not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    if not (0 < rtol < 1 and 0 < atol < 1):
-        raise ValueError(f"rtol and atol must lie in (0, 1), got {rtol}, {atol}")
+    _check_options(rtol, atol, periods=periods, samples_per_period=samples_per_period)
     pose0 = as_float64(initial_pose, "initial_pose")
     if pose0.shape != (3,):
         raise ValueError(f"initial_pose must be (X, Y, theta), got shape {pose0.shape}")
@@ -307,11 +311,7 @@ def simulate_batch(
     batch = gaits.batch_shape
     if not batch:
         raise ValueError("simulate_batch takes a batch of gaits (leading batch axes); use simulate for one")
-    for name, value in (("periods", periods), ("samples_per_period", samples_per_period), ("chunk", chunk)):
-        if not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    if not (0 < rtol < 1 and 0 < atol < 1):
-        raise ValueError(f"rtol and atol must lie in (0, 1), got {rtol}, {atol}")
+    _check_options(rtol, atol, periods=periods, samples_per_period=samples_per_period, chunk=chunk)
     pose0 = as_float64(initial_pose, "initial_pose")
     if pose0.shape == (3,):
         pose0 = jnp.broadcast_to(pose0, batch + (3,))
