@@ -229,12 +229,13 @@ def figures(args, grid, family, opt, equi):
             order = np.argsort(x)
             ax.plot(np.array(x)[order], np.array(y)[order], mk, ms=3.5, mfc="none", color="k",
                     label=f"optimised, $\\varepsilon_{{max}}$ = {sel[0]['eps_max']:g}: "
-                          f"{C.PROBLEMS[key][3]} (efficiency)")
+                          f"{C.PROBLEMS[key][3]}")
     ax.axhline(1, color="0.5", lw=0.5)
     ax.axvline(60, color="0.5", lw=0.5, ls=":")
     ax.set_xlabel(r"apex angle $\phi$ at sphere 1 (deg), $k = l$")
     ax.set_ylabel("efficiency / equilateral")
-    ax.legend(fontsize=5.5, frameon=False)
+    ax.set_ylim(top=1.25 * ax.get_ylim()[1])  # room for the legend above the curves
+    ax.legend(fontsize=5.5, frameon=False, loc="upper center")
     files += C.save_figure(fig, args.out, "isosceles_family")
     plt.close("all")
     return files

@@ -324,7 +324,7 @@ def figures(args, rows, comp, gaits, eps_list, harmonics, keys, compare, robot, 
         ax.annotate("", xy=(xy[j, 0] / eps, xy[j, 1] / eps), xytext=(xy[0, 0] / eps, xy[0, 1] / eps),
                     arrowprops=dict(arrowstyle="->", color=COLOURS[key], lw=0.8))
         ax.set_aspect("equal")
-        ax.set_title(f"$\\varepsilon_{{max}}$ = {eps:g}: efficiency {m['ratio_to_closed_form']:.3f} x closed form",
+        ax.set_title(f"$\\varepsilon_{{max}}$ = {eps:g}\nefficiency {m['ratio_to_closed_form']:.3f} x closed form",
                      fontsize=6)
         ax.tick_params(labelsize=6)
     for ax in axes.flat[n:]:
@@ -334,7 +334,8 @@ def figures(args, rows, comp, gaits, eps_list, harmonics, keys, compare, robot, 
     for ax in axes[:, 0]:
         ax.set_ylabel(r"$\tilde q \cdot e_2 / (\varepsilon_{max} L)$", fontsize=7)
     axes.flat[0].legend(fontsize=5.5, loc="lower left", frameon=False)
-    fig.suptitle(f"{C.PROBLEMS[key][3]}: sides $\\tilde q = (k, l, m) - L$ on the ellipse's plane", fontsize=7)
+    fig.suptitle(f"{C.PROBLEMS[key][3]}: loop of $\\tilde q = (k, l, m) - L$\non the plane of the "
+                 "closed-form ellipse", fontsize=7)
     files += C.save_figure(fig, args.out, "shape_loops")
 
     # 4. All problems at the largest amplitude: side oscillations over one period.
