@@ -14,17 +14,28 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def _positive(kind=float):
+def _number(kind, what, ok, unparsable=None):
+    """An argparse type: `kind(text)`, finite, and `ok(value)`; else a one-line error."""
+
     def parse(text):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}, got {text!r}")
-        if not (value > 0) or (kind is float and not math.isfinite(value)):
-            raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"expected {unparsable or what}, got {text!r}") from None
+        if not ((kind is int or math.isfinite(value)) and ok(value)):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
         return value
 
     return parse
+
+
+def _positive(kind=float):
+    return _number(kind, f"a positive {kind.__name__}", lambda v: v > 0)
+
+
+_nonnegative = _number(float, "a non-negative number", lambda v: v >= 0)
+_nonnegative_int = _number(int, "a non-negative integer", lambda v: v >= 0)
+_finite = _number(float, "a finite number", lambda v: True, unparsable="a number")
 
 
 def _robot_args(p):
@@ -159,26 +170,6 @@ def _parse_mean(text):
     return vals
 
 
-def _nonnegative(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative number, got {text!r}")
-    if not (value >= 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"expected a non-negative number, got {text!r}")
-    return value
-
-
-def _finite(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}")
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
-
-
 def build_parser():
     from ._library import SEED_GAITS
 
@@ -233,16 +224,6 @@ def build_parser():
     opt.add_argument("--quiet", action="store_true", help="no progress bar")
     opt.set_defaults(func=_optimize_cmd)
     return parser
-
-
-def _nonnegative_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return value
 
 
 def main(argv=None) -> int:
