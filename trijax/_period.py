@@ -32,7 +32,7 @@ from ._gait import Gait
 from ._geometry import heron16
 from ._robot import Robot
 from ._se2 import MeanMotion, mean_motion_from_net
-from ._sharding import batch_size, local_part, over_devices, pad_rows
+from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over_devices, pad_rows
 from ._solve import solve_components
 from ._trig import cos_sin
 from ._typing import Array, Float, Motion
@@ -77,9 +77,10 @@ def sides_at_nodes(gait: Gait, nodes: int):
 
 
 def period_twist(gait: Gait, robot: Robot, nodes: int):
-    """Body twist `(V_x, V_y, Omega)` at the `nodes` quadrature nodes, a 3-tuple of `(..., N)`."""
+    """Sides and body twist `(V_x, V_y, Omega)` at the `nodes` quadrature nodes, each a
+    3-tuple of `(..., N)` arrays (the sides serve the run-time check)."""
     sides, rates = sides_at_nodes(gait, nodes)
-    return solve_components(sides, rates, robot.radius, robot.model)[0]
+    return sides, solve_components(sides, rates, robot.radius, robot.model)[0]
 
 
 @functools.lru_cache(maxsize=None)
@@ -135,14 +136,14 @@ def _motion_and_mean_angle(vx, vy, omega):
     return motion, jnp.mean(theta, axis=-1)
 
 
-def _node_violation(gait: Gait, robot: Robot, nodes: int):
-    """True where the sides at the nodes are not a valid, non-overlapping triangle."""
-    sides = jnp.stack(sides_at_nodes(gait, nodes)[0], axis=-1)
+def _node_violation(sides, robot: Robot):
+    """True where the sides at the nodes (a 3-tuple) are not a valid, non-overlapping triangle."""
+    sides = jnp.stack(sides, axis=-1)
     return jnp.any(heron16(sides) <= 0.0) | jnp.any(sides < 2.0 * robot.radius)
 
 
-def _check_traced(net, gait, robot, nodes):
-    bad = _node_violation(gait, robot, nodes) | ~jnp.all(jnp.isfinite(net))
+def _check_traced(net, sides, robot):
+    bad = _node_violation(sides, robot) | ~jnp.all(jnp.isfinite(net))
     return eqx.error_if(
         net,
         bad,
@@ -154,8 +155,9 @@ def _check_traced(net, gait, robot, nodes):
 @functools.partial(jax.jit, static_argnames=("nodes", "check"))
 def _net_motion(gait: Gait, robot: Robot, nodes: int, check: bool) -> Motion:
     def one(g):
-        net = motion_from_twist(*period_twist(g, robot, nodes))
-        return _check_traced(net, g, robot, nodes) if check else net
+        sides, twist = period_twist(g, robot, nodes)
+        net = motion_from_twist(*twist)
+        return _check_traced(net, sides, robot) if check else net
 
     return _over_batch(one, gait)
 
@@ -163,8 +165,8 @@ def _net_motion(gait: Gait, robot: Robot, nodes: int, check: bool) -> Motion:
 @functools.partial(jax.jit, static_argnames=("nodes",))
 def _net_motion_and_error(gait: Gait, robot: Robot, nodes: int):
     def one(g):
-        tw = period_twist(g, robot, nodes)
-        net = _check_traced(motion_from_twist(*tw), g, robot, nodes)
+        sides, tw = period_twist(g, robot, nodes)
+        net = _check_traced(motion_from_twist(*tw), sides, robot)
         coarse = motion_from_twist(*(x[..., ::2] for x in tw))
         return net, jnp.abs(net - coarse)
 
@@ -184,8 +186,9 @@ def _over_batch(fn, gait: Gait):
     Under reverse-mode differentiation each chunk is rematerialised (`jax.checkpoint`): the
     backward pass recomputes the chunk's forward pass rather than reading back residuals
     stored for the whole batch (about 300 arrays of `N` values per gait), so the gradient
-    also stays in cache and its memory is `O(CHUNK N)` instead of `O(batch N)`; about twice
-    as fast. The forward pass is unchanged.
+    also stays in cache and its memory is `O(CHUNK N)` instead of `O(batch N)`: 5.0e4-5.4e4
+    instead of 1.5e4 gradients/s at batch 10^4 (RPY, H = 2, 2 CPU cores). The forward pass
+    is unchanged.
 
     With several devices the flattened batch is split over them first (`_sharding`); each
     device loops over the chunks of its own slice.
@@ -193,15 +196,14 @@ def _over_batch(fn, gait: Gait):
     batch = gait.batch_shape
     if not batch:
         return fn(gait)
-    flat = jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[len(batch):]), gait)
+    flat = flatten_batch(gait, len(batch))
 
     def chunked(g):
         # Equal chunks of at most CHUNK gaits, the batch padded by fewer gaits than there
         # are chunks: one compiled loop body and no separate remainder (half the compile
         # time of lax.map's remainder branch).
         size = batch_size(g)
-        chunks = -(-size // CHUNK)
-        per = -(-size // chunks)
+        _, per = equal_chunks(size, CHUNK)
         out = jax.lax.map(jax.checkpoint(fn), pad_rows(g, per), batch_size=per)
         return jax.tree_util.tree_map(lambda x: x[:size], out)
 
@@ -239,7 +241,7 @@ def _period_summary(gait: Gait, robot: Robot, nodes: int, check: bool = True):
         twist, _, power, _ = solve_components(sides, rates, robot.radius, robot.model)
         net, angle = _motion_and_mean_angle(*twist)
         if check:
-            net = _check_traced(net, g, robot, nodes)
+            net = _check_traced(net, sides, robot)
         return net, jnp.mean(power, axis=-1), angle
 
     net, power, angle = _over_batch(one, gait)

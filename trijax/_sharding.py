@@ -45,6 +45,18 @@ def batch_size(tree) -> int:
     return jax.tree_util.tree_leaves(tree)[0].shape[0]
 
 
+def flatten_batch(tree, batch_ndim: int):
+    """The leaves of `tree` with their leading `batch_ndim` axes merged into one."""
+    return jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[batch_ndim:]), tree)
+
+
+def equal_chunks(size: int, most: int) -> tuple[int, int]:
+    """`(chunks, per)`: the fewest chunks of at most `most` rows, all of the same size `per`,
+    that cover `size` rows (padding fewer rows than there are chunks)."""
+    chunks = -(-size // most)
+    return chunks, -(-size // chunks)
+
+
 def pad_rows(tree, multiple: int):
     """Pad the leading axis of every leaf to a multiple of `multiple` with its last row."""
     size = batch_size(tree)
@@ -69,7 +81,7 @@ def shard_gaits(gait):
     batch = gait.batch_shape
     if not batch:
         raise ValueError("shard_gaits needs a batched Gait (leading batch axes)")
-    flat = jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[len(batch):]), gait)
+    flat = flatten_batch(gait, len(batch))
     count = batch_size(flat)
     devices = len(jax.devices())
     if devices == 1:

@@ -22,7 +22,7 @@ from ._geometry import lab_positions
 from ._precision import as_float64
 from ._robot import Robot
 from ._se2 import PERIOD, compose as se2_compose, inverse as se2_inverse, power as se2_power
-from ._sharding import batch_size, local_part, over_devices, pad_rows
+from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over_devices, pad_rows
 from ._solve import solve_components
 from ._trig import cos_sin
 from ._typing import Array, Float
@@ -248,14 +248,13 @@ def _integrate_batch(gait, robot, pose0, rtol, atol, *, periods, samples, solver
 )
 def _simulate_batch(gait, robot, pose0, rtol, atol, chunk, **static):
     batch = gait.batch_shape
-    flat = jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[len(batch):]), (gait, pose0))
+    flat = flatten_batch((gait, pose0), len(batch))
 
     def chunked(gp):
         # Equal chunks of at most `chunk` gaits (padded with copies of the last gait), each
         # integrated as one system, one after the other.
         size = batch_size(gp)
-        chunks = -(-size // chunk)
-        per = -(-size // chunks)
+        chunks, per = equal_chunks(size, chunk)
         parts = jax.tree_util.tree_map(lambda x: x.reshape((chunks, per) + x.shape[1:]), pad_rows(gp, per))
         poses, steps = jax.lax.map(
             lambda p: _integrate_batch(p[0], robot, p[1], rtol, atol, **static), parts

@@ -25,13 +25,13 @@ from collections.abc import Callable, Mapping
 from operator import attrgetter
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from ._checkpoint import atomic_write
 from ._gait import Gait
 from ._period import PeriodSummary, default_nodes, period_summary
 from ._robot import Robot
+from ._sharding import flatten_batch, pad_rows
 from ._validate import validate as validate_gaits
 
 FORMAT = "trijax-sweep-1"
@@ -78,7 +78,7 @@ def _flat(gait: Gait) -> Gait:
     b = len(gait.batch_shape)
     if b == 0:
         raise ValueError("sweep needs a batched Gait (leading batch axes) or a chunk function")
-    return jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[b:]), gait)
+    return flatten_batch(gait, b)
 
 
 def _chunk_file(path, index):
@@ -305,9 +305,7 @@ def sweep(
             if validate:
                 validate_gaits(g, robot)
             if size < chunk:  # pad the last chunk: one compiled shape for every chunk
-                g = jax.tree_util.tree_map(
-                    lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], chunk - size, axis=0)]), g
-                )
+                g = pad_rows(g, chunk)
             out = evaluate(g, robot)  # dispatched asynchronously: overlaps the write below
             if pending is not None:
                 write(*pending)
