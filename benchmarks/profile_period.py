@@ -37,7 +37,7 @@ import jax.numpy as jnp
 sys.path.insert(0, os.path.dirname(__file__))
 import trijax as tj  # noqa: E402
 from _common import benchmark_gaits, write_json  # noqa: E402
-from trijax._period import _net_motion  # noqa: E402
+from trijax._core._period import _net_motion  # noqa: E402
 
 HEAVY = {"divide", "sqrt", "rsqrt", "cosine", "sine", "exponential", "log", "power", "tan", "atan2"}
 STAGES = [  # function name -> stage; the innermost frame with a listed name decides

@@ -25,7 +25,7 @@ def test_ci_runs_the_readme_test_command():
 def test_cli_simulate_end_to_end(tmp_path):
     out = tmp_path / "sim"
     proc = subprocess.run(
-        [sys.executable, "-m", "trijax._cli", "simulate", "--gait", "isosceles", "--periods", "2",
+        [sys.executable, "-m", "trijax", "simulate", "--gait", "isosceles", "--periods", "2",
          "--model", "oseen-linear", "--delta", "0.05", "--out", str(out)],
         capture_output=True, text=True, cwd=ROOT,
     )
@@ -39,7 +39,7 @@ def test_cli_simulate_end_to_end(tmp_path):
 def test_cli_errors_are_one_line(tmp_path):
     for args in (["simulate", "--radius", "-1"], ["simulate", "--gait", "nope"],
                  ["simulate", "--eps", "0.9", "--out", str(tmp_path)], ["simulate", "--periods", "x"]):
-        proc = subprocess.run([sys.executable, "-m", "trijax._cli", *args], capture_output=True, text=True, cwd=ROOT)
+        proc = subprocess.run([sys.executable, "-m", "trijax", *args], capture_output=True, text=True, cwd=ROOT)
         assert proc.returncode == 2
         assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
         assert "error" in proc.stderr and "Traceback" not in proc.stderr

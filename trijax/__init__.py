@@ -7,17 +7,17 @@ from ._precision import enable_float64 as _enable_float64
 
 _enable_float64()
 
-from ._gait import Gait as Gait, stack as stack_gaits
-from ._geometry import body_positions as body_positions, lab_positions as lab_positions
-from ._hydro import mobility_matrix as mobility_matrix, resistance_matrix as resistance_matrix
-from ._library import (
+from ._core._gait import Gait as Gait, stack as stack_gaits
+from ._core._geometry import body_positions as body_positions, lab_positions as lab_positions
+from ._core._models import mobility_matrix as mobility_matrix, resistance_matrix as resistance_matrix
+from ._core._library import (
     SEED_GAITS as SEED_GAITS,
     fixed_angle_gait as fixed_angle_gait,
     generic_gait as generic_gait,
     isosceles_gait as isosceles_gait,
     travelling_wave_gait as travelling_wave_gait,
 )
-from ._objectives import (
+from ._optim._objectives import (
     EVALUATORS as EVALUATORS,
     Measures as Measures,
     Problem as Problem,
@@ -25,14 +25,14 @@ from ._objectives import (
     make_evaluator as make_evaluator,
     towing_drag as towing_drag,
 )
-from ._optimize import (
+from ._optim._optimize import (
     Interrupted as Interrupted,
     OptimizeConfig as OptimizeConfig,
     OptimizeResult as OptimizeResult,
     optimize as optimize,
 )
-from ._param import GaitSpace as GaitSpace, max_feasible_eps as max_feasible_eps
-from ._period import (
+from ._optim._space import GaitSpace as GaitSpace, max_feasible_eps as max_feasible_eps
+from ._core._period import (
     default_nodes as default_nodes,
     mean_motion as mean_motion,
     net_motion as net_motion,
@@ -40,22 +40,22 @@ from ._period import (
     PeriodSummary as PeriodSummary,
     period_summary as period_summary,
 )
-from ._robot import MODELS as MODELS, Robot as Robot
-from ._se2 import (
+from ._core._robot import MODELS as MODELS, Robot as Robot
+from ._core._se2 import (
     MeanMotion as MeanMotion,
     compose as compose_motions,
     inverse as inverse_motion,
     mean_motion_from_net as mean_motion_from_net,
     power as power_motion,
 )
-from ._simulate import Trajectory as Trajectory, simulate as simulate, simulate_batch as simulate_batch
-from ._solve import (
+from ._core._integrate import Trajectory as Trajectory, simulate as simulate, simulate_batch as simulate_batch
+from ._core._solve import (
     Solution as Solution,
     dissipation_metric as dissipation_metric,
     local_connection as local_connection,
     solve_shape as solve_shape,
 )
-from ._theory import (
+from ._theory._theory import (
     OBJECTIVES as OBJECTIVES,
     Connection as Connection,
     OptimalStroke as OptimalStroke,
@@ -69,9 +69,9 @@ from ._theory import (
     small_amplitude as small_amplitude,
     surrogate_errors as surrogate_errors,
 )
-from ._validate import validate as validate
-from ._sharding import batch_mesh as batch_mesh, shard_gaits as shard_gaits
-from ._sweep import (
+from ._core._validate import validate as validate
+from ._core._sharding import batch_mesh as batch_mesh, shard_gaits as shard_gaits
+from ._scale._sweep import (
     load_sweep as load_sweep,
     read_manifest as read_sweep_manifest,
     summary_fields as summary_fields,

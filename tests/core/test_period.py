@@ -1,0 +1,186 @@
+"""The per-period map: symmetries, the scallop theorem, convergence, batching, gradients."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import trijax as tj
+from trijax._core._period import _net_motion
+
+from helpers import MODELS, random_gait
+
+ROBOT_RADIUS = 0.1
+
+
+def robot(model):
+    return tj.Robot(ROBOT_RADIUS, model)
+
+
+@pytest.fixture(scope="module")
+def gaits():
+    rng = np.random.default_rng(7)
+    return [random_gait(rng, harmonics=h, amplitude=a) for h, a in ((1, 0.2), (2, 0.15), (3, 0.25))]
+
+
+def rot(a):
+    return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_relabelling_rotates_displacement(model, gaits):
+    for g in gaits:
+        net = np.asarray(tj.net_motion(g, robot(model)))
+        new = np.asarray(tj.net_motion(g.relabelled(), robot(model)))
+        # The new body axis points to old sphere 2: at tau = 0 it is at angle psi0.
+        rho = np.asarray(tj.body_positions(g.sides(jnp.zeros(1))[0]))
+        psi0 = np.arctan2(rho[1, 1], rho[1, 0])
+        np.testing.assert_allclose(new[2], net[2], rtol=1e-10, atol=1e-14)
+        np.testing.assert_allclose(np.linalg.norm(new[:2]), np.linalg.norm(net[:2]), rtol=1e-10, atol=1e-15)
+        np.testing.assert_allclose(rot(psi0) @ new[:2], net[:2], rtol=1e-10, atol=1e-14)
+        # Three relabellings are the identity.
+        back = np.asarray(tj.net_motion(g.relabelled(3), robot(model)))
+        np.testing.assert_allclose(back, net, rtol=1e-13, atol=1e-16)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_mirror_image(model, gaits):
+    for g in gaits:
+        net = np.asarray(tj.net_motion(g, robot(model)))
+        mir = np.asarray(tj.net_motion(g.mirrored(), robot(model)))
+        np.testing.assert_allclose(mir, net * np.array([1, -1, -1]), rtol=1e-10, atol=1e-15)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_scallop_theorem(model, rng):
+    # Reciprocal gaits: the shape moves back and forth along one curve in shape space.
+    for h in (1, 3):
+        f_cos, f_sin = rng.normal(size=h), rng.normal(size=h)
+        direction = rng.normal(size=3)
+        scale = 0.2 / (np.abs(direction).max() * (np.abs(f_cos).sum() + np.abs(f_sin).sum()))
+        g = tj.Gait(np.ones(3), scale * np.outer(direction, f_cos), scale * np.outer(direction, f_sin))
+        net = np.asarray(tj.net_motion(g, robot(model)))
+        assert np.abs(net).max() < 1e-12, net
+    # A non-reciprocal gait of the same size does move.
+    g = tj.Gait(np.ones(3), 0.1 * np.eye(3)[:, :1], 0.1 * np.eye(3)[:, 1:2])
+    assert np.abs(np.asarray(tj.net_motion(g, robot(model)))).max() > 1e-5
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_time_reversal_gives_inverse_motion(model, gaits):
+    for g in gaits:
+        net = tj.net_motion(g, robot(model))
+        rev = np.asarray(tj.net_motion(g.reversed(), robot(model)))
+        np.testing.assert_allclose(rev, tj.inverse_motion(net), rtol=1e-10, atol=1e-15)
+        np.testing.assert_allclose(tj.compose_motions(net, rev), 0.0, atol=1e-14)
+
+
+def test_stokes_rotates_without_translating(gaits):
+    # The seed's discussion (iii): no hydrodynamic interaction, no net translation, but the
+    # drag and the constraint reactions alone rotate the robot.
+    for g in gaits:
+        net = np.asarray(tj.net_motion(g, robot("stokes")))
+        assert np.abs(net[:2]).max() < 1e-15
+        assert abs(net[2]) > 1e-4
+
+
+def test_spectral_convergence(gaits):
+    g = gaits[2]
+    r = robot("rpy")
+    ref = np.asarray(tj.net_motion(g, r, nodes=512))
+    nodes = np.array([16, 24, 32, 40, 48])
+    err = np.array([np.abs(np.asarray(tj.net_motion(g, r, nodes=int(n))) - ref).max() for n in nodes])
+    # Geometric decay: log(error) is linear in N and falls by orders of magnitude.
+    slope, intercept = np.polyfit(nodes, np.log(err), 1)
+    assert slope < -0.3, (err, slope)
+    fit = np.exp(intercept + slope * nodes)
+    assert np.all(np.abs(np.log(err / fit)) < 2.5), err
+    assert np.abs(np.asarray(tj.net_motion(g, r, nodes=128)) - ref).max() < 1e-14
+    # The built-in estimate |net(N) - net(N/2)| bounds the error of the N/2-node result.
+    for n in (32, 48, 64):
+        _, est = tj.net_motion_and_error(g, r, nodes=n)
+        coarse = np.asarray(tj.net_motion(g, r, nodes=n // 2))
+        assert np.all(np.abs(coarse - ref) <= np.asarray(est) * 1.01 + 1e-17)
+
+
+def test_default_nodes_reach_1e9_at_8_harmonics_and_40_percent():
+    rng = np.random.default_rng(3)
+    r = robot("rpy")
+    for _ in range(3):
+        g = random_gait(rng, harmonics=8, amplitude=0.4)
+        ref = np.asarray(tj.net_motion(g, r, nodes=1024))
+        net = np.asarray(tj.net_motion(g, r))
+        assert np.linalg.norm(net[:2] - ref[:2]) < 1e-9 * np.linalg.norm(ref[:2])
+        assert abs(net[2] - ref[2]) < 1e-9 * abs(ref[2])
+
+
+def test_batched_gait_equals_vmap_equals_loop():
+    rng = np.random.default_rng(11)
+    n = 1000
+    c = rng.normal(size=(n, 3, 2)) * 0.03
+    s = rng.normal(size=(n, 3, 2)) * 0.03
+    batch = tj.Gait(np.ones((n, 3)), c, s)
+    r = robot("rpy")
+    direct = np.asarray(tj.net_motion(batch, r))
+    vm = np.asarray(jax.vmap(tj.net_motion, in_axes=(0, None))(batch, r))
+    loop = np.array([np.asarray(tj.net_motion(tj.Gait(np.ones(3), c[i], s[i]), r)) for i in range(n)])
+    np.testing.assert_allclose(direct, loop, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(vm, loop, rtol=1e-12, atol=1e-18)
+    # Leading batch axes of any rank.
+    two = tj.Gait(np.ones((10, 100, 3)), c.reshape(10, 100, 3, 2), s.reshape(10, 100, 3, 2))
+    np.testing.assert_allclose(np.asarray(tj.net_motion(two, r)).reshape(n, 3), loop, rtol=1e-12, atol=1e-18)
+
+
+def test_no_recompilation(gaits):
+    g = gaits[0]
+    tj.net_motion(g, robot("rpy"))
+    size = _net_motion._cache_size()
+    other = tj.Gait(g.mean * 1.01, g.cos * 0.9, g.sin * 1.1)
+    tj.net_motion(other, robot("rpy"))
+    tj.net_motion(g, tj.Robot(0.07, "rpy"))  # another radius: a leaf, not static
+    f = jax.jit(lambda gg: tj.net_motion(gg, robot("rpy")))
+    f(g)
+    n_jit = f._cache_size()
+    f(other)
+    assert _net_motion._cache_size() == size
+    assert f._cache_size() == n_jit == 1
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_gradients_against_finite_differences(model, gaits):
+    g = gaits[1]
+    weights = jnp.array([1.0, -2.0, 0.5])
+
+    def objective(mean, cos, sin, radius):
+        return jnp.dot(weights, tj.net_motion(tj.Gait(mean, cos, sin), tj.Robot(radius, model)))
+
+    args = (g.mean, g.cos, g.sin, jnp.asarray(ROBOT_RADIUS))
+    grads = jax.grad(objective, argnums=(0, 1, 2, 3))(*args)
+    rng = np.random.default_rng(5)
+    h = 1e-5
+    for i, (arg, grad) in enumerate(zip(args, grads)):
+        direction = jnp.asarray(rng.normal(size=np.shape(arg)))
+        plus = list(args)
+        minus = list(args)
+        plus[i] = arg + h * direction
+        minus[i] = arg - h * direction
+        fd = (objective(*plus) - objective(*minus)) / (2 * h)
+        an = jnp.sum(grad * direction)
+        np.testing.assert_allclose(an, fd, rtol=1e-6, atol=1e-12)
+        if not (model == "stokes" and i == 3):  # Stokes drag does not depend on R here
+            assert abs(float(an)) > 1e-8  # a non-trivial derivative
+
+
+def test_mean_motion_is_consistent(gaits):
+    g = gaits[2]
+    mm = tj.mean_motion(g, robot("rpy"))
+    net = np.asarray(mm.net)
+    # The constant twist reproduces the per-period map.
+    from trijax._core._se2 import exp
+
+    np.testing.assert_allclose(exp(2 * np.pi * np.append(mm.velocity, mm.omega)), net, atol=1e-15)
+    np.testing.assert_allclose(float(mm.radius) * abs(float(mm.omega)), float(mm.speed), rtol=1e-12)
+    # Start and end of the period lie on the circle.
+    c = np.asarray(mm.centre)
+    np.testing.assert_allclose(np.linalg.norm(c), float(mm.radius), rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(net[:2] - c), float(mm.radius), rtol=1e-12)

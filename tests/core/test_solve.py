@@ -1,0 +1,109 @@
+"""Constraint solve: force- and torque-free, power, against an independent dense solve."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import trijax as tj
+from trijax._core._geometry import body_positions_and_velocities
+
+from helpers import MODELS
+
+
+def random_shapes(rng, n, radius):
+    out = []
+    while len(out) < n:
+        s = rng.uniform(0.5, 1.5, 3)
+        if 2 * s.max() < s.sum() - 0.1 and s.min() > 2.5 * radius:
+            out.append(s)
+    return jnp.asarray(np.array(out))
+
+
+def dense_reference(sides, rates, radius, model):
+    """Textbook route: 6x6 resistance, 3x3 rigid-body system, numpy."""
+    rho, rdot = (np.asarray(x) for x in body_positions_and_velocities(sides, rates))
+    res = np.asarray(tj.resistance_matrix(jnp.asarray(rho), radius, model))
+    k = np.zeros((6, 3))
+    k[0::2, 0] = 1
+    k[1::2, 1] = 1
+    k[0::2, 2] = -rho[:, 1]
+    k[1::2, 2] = rho[:, 0]
+    xi = -np.linalg.solve(k.T @ res @ k, k.T @ res @ rdot.ravel())
+    u = k @ xi + rdot.ravel()
+    return xi, -(res @ u).reshape(3, 2), u.reshape(3, 2)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_force_and_torque_free(model, rng):
+    radius = 0.08
+    sides = random_shapes(rng, 500, radius)
+    rates = jnp.asarray(rng.normal(size=sides.shape))
+    sol = tj.solve_shape(sides, rates, radius, model)
+    rho = np.asarray(tj.body_positions(sides))
+    f = np.asarray(sol.forces)
+    total = f.sum(axis=1)
+    torque = (rho[..., 0] * f[..., 1] - rho[..., 1] * f[..., 0]).sum(axis=1)
+    assert np.abs(total).max() < 1e-12
+    assert np.abs(torque).max() < 1e-12
+    # Forces are non-trivial (the residuals are small relative to them).
+    assert np.abs(f).max() > 0.1
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_against_dense_reference(model, rng):
+    radius = 0.08
+    for sides in random_shapes(rng, 20, radius):
+        rates = jnp.asarray(rng.normal(size=3))
+        sol = tj.solve_shape(sides, rates, radius, model)
+        xi, force, u = dense_reference(sides, rates, radius, model)
+        np.testing.assert_allclose(sol.twist, xi, atol=1e-13)
+        np.testing.assert_allclose(sol.forces, force, atol=1e-13)
+        np.testing.assert_allclose(sol.velocities, u, atol=1e-13)
+        np.testing.assert_allclose(sol.power, -(force * u).sum(), rtol=1e-12)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_power_positive_and_metric(model, rng):
+    radius = 0.08
+    sides = random_shapes(rng, 50, radius)
+    g = np.asarray(tj.dissipation_metric(sides, radius, model))
+    np.testing.assert_allclose(g, np.swapaxes(g, -1, -2), atol=1e-13)
+    assert np.linalg.eigvalsh(g).min() > 0
+    rates = rng.normal(size=sides.shape)
+    p = np.asarray(tj.solve_shape(sides, jnp.asarray(rates), radius, model).power)
+    np.testing.assert_allclose(p, np.einsum("bi,bij,bj->b", rates, g, rates), rtol=1e-12)
+    assert (p > 0).all()
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_twist_linear_in_rate_local_connection(model, rng):
+    radius = 0.08
+    sides = random_shapes(rng, 10, radius)
+    rates = rng.normal(size=sides.shape)
+    a = np.asarray(tj.local_connection(sides, radius, model))
+    tw = np.asarray(tj.solve_shape(sides, jnp.asarray(rates), radius, model).twist)
+    np.testing.assert_allclose(tw, np.einsum("bij,bj->bi", a, rates), atol=1e-14)
+
+
+def test_stokes_translation_vanishes_identically(rng):
+    # No interactions: the centroid velocity is the mean sphere velocity, which the zero
+    # total drag forces to vanish (the seed's discussion (iii)); the rotation does not.
+    sides = random_shapes(rng, 100, 0.05)
+    rates = jnp.asarray(rng.normal(size=sides.shape))
+    tw = np.asarray(tj.solve_shape(sides, rates, 0.05, "stokes").twist)
+    assert np.abs(tw[:, :2]).max() < 1e-14
+    assert np.abs(tw[:, 2]).min() > 0
+
+
+def test_solve_is_jittable_vmappable_differentiable(rng):
+    sides = random_shapes(rng, 8, 0.05)
+    rates = jnp.asarray(rng.normal(size=sides.shape))
+    f = jax.jit(jax.vmap(lambda s, q: tj.solve_shape(s, q, 0.05, "rpy").twist[2]))
+    np.testing.assert_allclose(f(sides, rates), tj.solve_shape(sides, rates, 0.05, "rpy").twist[:, 2], atol=1e-15)
+    g = jax.grad(lambda s: tj.solve_shape(s, rates[0], 0.05, "rpy").power)(sides[0])
+    h = 1e-6
+    e = jnp.eye(3)
+    fd = [(tj.solve_shape(sides[0] + h * e[i], rates[0], 0.05, "rpy").power
+           - tj.solve_shape(sides[0] - h * e[i], rates[0], 0.05, "rpy").power) / (2 * h) for i in range(3)]
+    np.testing.assert_allclose(g, fd, rtol=1e-7)

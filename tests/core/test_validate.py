@@ -1,0 +1,147 @@
+"""Bad input: a clear ValueError naming the problem, eagerly; a run-time error under jit."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import trijax as tj
+from trijax._core._validate import certified_minimum
+
+GOOD = dict(mean=np.ones(3), cos=0.1 * np.eye(3)[:, :2], sin=0.1 * np.eye(3)[:, 1:])
+
+
+def spike_gait(depth_side=1):
+    """Side `depth_side` dips to exactly 0.7 at eight points that fall midway between the
+    points of a 256-sample grid (where it only reaches 0.70144)."""
+    cos = np.zeros((3, 8))
+    sin = np.zeros((3, 8))
+    tau0 = np.pi / 256
+    # 0.3 cos(8 (tau - tau0)) = 0.3 cos(8 tau0) cos(8 tau) + 0.3 sin(8 tau0) sin(8 tau)
+    cos[depth_side, 7] = 0.3 * np.cos(8 * tau0)
+    sin[depth_side, 7] = 0.3 * np.sin(8 * tau0)
+    return tj.Gait(np.ones(3), cos, sin)
+
+
+def test_overlap_between_samples_is_caught():
+    g = spike_gait()
+    tau = 2 * np.pi * np.arange(256) / 256
+    assert np.asarray(g.sides(tau))[:, 1].min() > 0.7014  # sampling alone would pass
+    with pytest.raises(ValueError, match=r"spheres overlap: side l \(spheres 1-2\)"):
+        tj.validate(g, tj.Robot(0.70025 / 2, "rpy"))
+    tj.validate(g, tj.Robot(0.69975 / 2, "rpy"))  # just clear of contact: certified valid
+
+
+def test_certified_minimum_brackets_true_minimum(rng):
+    for _ in range(50):
+        h = rng.integers(1, 10)
+        c, s = rng.normal(size=(1, h)), rng.normal(size=(1, h))
+        tau = np.linspace(0, 2 * np.pi, 200001)
+        true_min = (np.cos(np.outer(tau, np.arange(1, h + 1))) @ c[0] + np.sin(np.outer(tau, np.arange(1, h + 1))) @ s[0]).min()
+        ok_below, *_ = certified_minimum(np.zeros(1), c, s, threshold=true_min - 1e-6)
+        ok_above, *_ = certified_minimum(np.zeros(1), c, s, threshold=true_min + 1e-6)
+        assert ok_below[0] and not ok_above[0]
+
+
+def test_triangle_inequality_between_samples():
+    # m = 1.45 - 0.45 cos(8 (tau - tau0)) peaks at 1.9 midway between 256-grid points, so
+    # k + l - m reaches 0.1 there but only 0.1021 on the grid.
+    g = spike_gait(depth_side=2)
+    g = tj.Gait(np.array([1.0, 1.0, 1.45]), -1.5 * g.cos, -1.5 * g.sin)
+    tau = 2 * np.pi * np.arange(256) / 256
+    assert 2.0 - np.asarray(g.sides(tau))[:, 2].max() > 0.102
+    robot = tj.Robot(0.01, "rpy")
+    with pytest.raises(ValueError, match=r"not a valid triangle: k \+ l - m reaches 0.1\b"):
+        tj.validate(g, robot, triangle_margin=(0.1 + 1e-5) / 3.45)
+    tj.validate(g, robot, triangle_margin=(0.1 - 1e-5) / 3.45)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(GOOD, cos=np.full((3, 2), np.nan)), "non-finite value in gait.cos"),
+        (dict(GOOD, sin=np.where(np.eye(3)[:, 1:] > 0, np.inf, 0.0)), "non-finite value in gait.sin"),
+        (dict(GOOD, mean=[1.0, np.nan, 1.0]), "non-finite value in gait.mean"),
+        (dict(GOOD, mean=[1.0, -1.0, 1.0]), "mean sides must be positive"),
+        (dict(GOOD, mean=[1.0, 1.0, 3.0]), "not a valid triangle"),
+        (dict(GOOD, cos=0.85 * np.eye(3)[:, :2], sin=np.zeros((3, 2))), r"spheres overlap: side k .* near tau = 3.14"),
+    ],
+)
+def test_bad_values(kwargs, message):
+    g = tj.Gait(**kwargs)
+    with pytest.raises(ValueError, match=message):
+        tj.net_motion(g, tj.Robot(0.1, "rpy"))
+    with pytest.raises(ValueError, match=message):
+        tj.simulate(g, tj.Robot(0.1, "rpy"))
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(mean=[1.0, 1.0], cos=np.zeros((3, 1))), r"gait.mean must have shape \(..., 3\)"),
+        (dict(mean=np.ones(3), cos=np.zeros(3)), r"gait.cos must have shape \(..., 3, H\)"),
+        (dict(mean=np.ones(3), cos=np.zeros((2, 4))), r"gait.cos must have shape"),
+        (dict(mean=np.ones(3), cos=np.zeros((3, 0))), r"H >= 1"),
+        (dict(mean=np.ones(3), cos=np.zeros((3, 2)), sin=np.zeros((3, 3))), "differ in shape"),
+        (dict(mean=np.ones((4, 3)), cos=np.zeros((5, 3, 2))), "batch axes differ"),
+        (dict(mean=np.ones(3), cos=np.zeros((3, 2), complex)), "must be real"),
+        (dict(mean="abc", cos=np.zeros((3, 2))), "gait.mean must be"),
+    ],
+)
+def test_bad_shapes_and_types(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        tj.Gait(**kwargs)
+
+
+def test_bad_robot_and_options():
+    with pytest.raises(ValueError, match="unknown hydrodynamic model"):
+        tj.Robot(0.1, "lattice-boltzmann")
+    for r in (0.0, -0.1, np.nan, np.inf):
+        with pytest.raises(ValueError, match="radius must be positive"):
+            tj.Robot(r)
+    with pytest.raises(ValueError, match="radius must be a scalar"):
+        tj.Robot([0.1, 0.2])
+    g = tj.Gait(**GOOD)
+    for nodes in (7, 4, 33, 64.0):
+        with pytest.raises(ValueError, match="nodes must be an even integer"):
+            tj.net_motion(g, tj.Robot(0.1), nodes=nodes)
+    with pytest.raises(ValueError, match="expected a trijax.Robot"):
+        tj.net_motion(g, 0.1)
+    with pytest.raises(ValueError, match="periods must be a positive integer"):
+        tj.simulate(g, tj.Robot(0.1), periods=0)
+    with pytest.raises(ValueError, match="initial_pose"):
+        tj.simulate(g, tj.Robot(0.1), initial_pose=(0.0, 1.0))
+    with pytest.raises(ValueError, match="one gait"):
+        tj.simulate(tj.stack_gaits([g, g]), tj.Robot(0.1))
+
+
+def test_batched_validation_names_the_gait():
+    good = tj.Gait(**GOOD)
+    bad = tj.Gait(np.ones(3), 0.85 * np.eye(3)[:, :2], np.zeros((3, 2)))
+    batch = tj.stack_gaits([good, good, bad, good])
+    with pytest.raises(ValueError, match=r"gait\[2\]"):
+        tj.net_motion(batch, tj.Robot(0.1))
+
+
+def test_invalid_gait_under_jit_raises_not_nan():
+    # m = 1 + 1.1 cos(tau) > k + l near tau = 0: no triangle at the first node.
+    bad = tj.Gait(np.ones(3), np.array([[0.0], [0.0], [1.1]]), np.zeros((3, 1)))
+    f = jax.jit(lambda g: tj.net_motion(g, tj.Robot(0.05)))
+    with pytest.raises(Exception, match="invalid gait"):
+        jax.block_until_ready(f(bad))
+    batch = tj.stack_gaits([tj.Gait(np.ones(3), np.zeros((3, 1)), 0.05 * np.eye(3)[:, :1]), bad])
+    with pytest.raises(Exception, match="invalid gait"):
+        jax.block_until_ready(jax.vmap(f)(batch))
+    # Opting out of the run-time check gives NaN (for masked sweeps) - never silently.
+    out = jax.jit(lambda g: tj.net_motion(g, tj.Robot(0.05), check=False))(bad)
+    assert not np.isfinite(np.asarray(out)).all()
+
+
+def test_float64_is_enforced():
+    jax.config.update("jax_enable_x64", False)
+    try:
+        with pytest.raises(RuntimeError, match="float64"):
+            tj.Gait(**GOOD)
+    finally:
+        jax.config.update("jax_enable_x64", True)
+    assert tj.Gait(**GOOD).cos.dtype == jnp.float64

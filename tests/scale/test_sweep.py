@@ -1,0 +1,120 @@
+"""Chunked, resumable sweeps (`tj.sweep`): results, interruption and resumption, refusal."""
+
+import json
+import os
+
+import jax
+import numpy as np
+import pytest
+
+import trijax as tj
+
+from helpers import random_gait
+
+ROBOT = tj.Robot(0.1, "rpy")
+COUNT, CHUNK = 23, 8  # three chunks, the last one short (padded internally)
+
+
+@pytest.fixture(scope="module")
+def gaits():
+    rng = np.random.default_rng(5)
+    return tj.stack_gaits([random_gait(rng, harmonics=2, amplitude=0.15) for _ in range(COUNT)])
+
+
+def efficiency(summary):
+    return {"net": summary.net, "eta": summary.speed_per_power, "omega": summary.mean.omega}
+
+
+class Stop(Exception):
+    pass
+
+
+def stop_after(k):
+    def hook(index, results):
+        if index == k - 1:
+            raise Stop
+
+    return hook
+
+
+def test_sweep_equals_direct_evaluation(gaits, tmp_path):
+    out = tj.sweep(efficiency, gaits, ROBOT, tmp_path / "s", chunk=CHUNK, progress=False)
+    direct = tj.period_summary(gaits, ROBOT)
+    np.testing.assert_allclose(out["net"], direct.net, rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(out["eta"], direct.speed_per_power, rtol=1e-13)
+    np.testing.assert_allclose(out["omega"], direct.mean.omega, rtol=1e-13, atol=1e-16)
+    assert out["net"].shape == (COUNT, 3)
+    files = sorted(os.listdir(tmp_path / "s"))
+    assert files == ["chunk_000000.npz", "chunk_000001.npz", "chunk_000002.npz", "manifest.json"]
+    manifest = tj.read_sweep_manifest(tmp_path / "s")
+    assert manifest["count"] == COUNT and manifest["chunk"] == CHUNK and manifest["model"] == "rpy"
+    # summary_fields and a chunk function give the same numbers.
+    def chunk_gaits(i):
+        return jax.tree_util.tree_map(lambda x: x[i * CHUNK : (i + 1) * CHUNK], gaits)
+
+    fields = tj.sweep(tj.summary_fields("net", "mean.omega"), chunk_gaits, ROBOT, tmp_path / "f",
+                      count=COUNT, chunk=CHUNK, progress=False)
+    np.testing.assert_array_equal(fields["net"], out["net"])
+    np.testing.assert_array_equal(fields["mean.omega"], out["omega"])
+
+
+def test_interrupted_sweep_resumes_to_the_same_result(gaits, tmp_path, capsys):
+    path = tmp_path / "s"
+    with pytest.raises(Stop):
+        tj.sweep(efficiency, gaits, ROBOT, path, chunk=CHUNK, on_chunk=stop_after(2))
+    assert sorted(f for f in os.listdir(path) if f.startswith("chunk_")) == [
+        "chunk_000000.npz", "chunk_000001.npz"]
+    assert not [f for f in os.listdir(path) if f.startswith(".tmp")]
+    with pytest.raises(ValueError, match="incomplete: 1 of 3"):
+        tj.load_sweep(path)
+    seen = []
+    resumed = tj.sweep(efficiency, gaits, ROBOT, path, chunk=CHUNK, on_chunk=lambda i, r: seen.append(i))
+    assert seen == [2]  # only the missing chunk is computed
+    assert "chunk 3/3, 23/23 gaits" in capsys.readouterr().err
+    whole = tj.sweep(efficiency, gaits, ROBOT, tmp_path / "whole", chunk=CHUNK, progress=False)
+    for k in whole:
+        np.testing.assert_array_equal(resumed[k], whole[k])
+    # A finished sweep is only loaded.
+    again = tj.sweep(efficiency, gaits, ROBOT, path, chunk=CHUNK, progress=False,
+                     on_chunk=lambda i, r: seen.append(i))
+    assert seen == [2]
+    np.testing.assert_array_equal(again["net"], whole["net"])
+
+
+def test_mismatching_manifest_is_refused(gaits, tmp_path):
+    path = tmp_path / "s"
+    tj.sweep(efficiency, gaits, ROBOT, path, chunk=CHUNK, progress=False)
+    before = {f: os.path.getmtime(path / f) for f in os.listdir(path)}
+    fewer = jax.tree_util.tree_map(lambda x: x[:20], gaits)
+    other = jax.tree_util.tree_map(lambda x: x[::-1], gaits)
+    cases = [
+        (dict(gaits=fewer), "count: 23 there, 20 here"),
+        (dict(chunk=4), "chunk: 8 there, 4 here"),
+        (dict(fn=tj.summary_fields("net")), "function"),
+        (dict(robot=tj.Robot(0.1, "oseen")), "model: 'rpy' there, 'oseen' here"),
+        (dict(robot=tj.Robot(0.05, "rpy")), "radius"),
+        (dict(gaits=other), "gaits"),
+    ]
+    for change, message in cases:
+        args = dict(fn=efficiency, gaits=gaits, robot=ROBOT, chunk=CHUNK) | change
+        with pytest.raises(ValueError, match=message):
+            tj.sweep(args["fn"], args["gaits"], args["robot"], path, chunk=args["chunk"], progress=False)
+    with pytest.raises(ValueError, match="resume=True"):
+        tj.sweep(efficiency, gaits, ROBOT, path, chunk=CHUNK, resume=False, progress=False)
+    assert {f: os.path.getmtime(path / f) for f in os.listdir(path)} == before  # untouched
+    with pytest.raises(ValueError, match="pass name="):
+        tj.sweep(lambda s: {"net": s.net}, gaits, ROBOT, tmp_path / "l", chunk=CHUNK)
+    # A corrupt manifest is refused too.
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "manifest.json").write_text(json.dumps({"format": "something else"}))
+    with pytest.raises(ValueError, match="not a trijax-sweep-1 manifest"):
+        tj.sweep(efficiency, gaits, ROBOT, tmp_path / "bad", chunk=CHUNK, progress=False)
+
+
+def test_sweep_input_errors(gaits, tmp_path):
+    with pytest.raises(ValueError, match="count="):
+        tj.sweep(efficiency, lambda i: gaits, ROBOT, tmp_path / "a", chunk=CHUNK, name="x")
+    with pytest.raises(ValueError, match="must hold 8 gaits, got 23"):
+        tj.sweep(efficiency, lambda i: gaits, ROBOT, tmp_path / "b", count=COUNT, chunk=CHUNK, name="x")
+    with pytest.raises(ValueError, match="batched Gait"):
+        tj.sweep(efficiency, tj.generic_gait(0.1), ROBOT, tmp_path / "c")

@@ -1,0 +1,246 @@
+"""Command line: `trijax simulate ...` (and, with the optimiser, `trijax optimize ...`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage dump
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _number(kind, what, ok, unparsable=None):
+    """An argparse type: `kind(text)`, finite, and `ok(value)`; else a one-line error."""
+
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {unparsable or what}, got {text!r}") from None
+        if not ((kind is int or math.isfinite(value)) and ok(value)):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+
+    return parse
+
+
+def _positive(kind=float):
+    return _number(kind, f"a positive {kind.__name__}", lambda v: v > 0)
+
+
+_nonnegative = _number(float, "a non-negative number", lambda v: v >= 0)
+_nonnegative_int = _number(int, "a non-negative integer", lambda v: v >= 0)
+_finite = _number(float, "a finite number", lambda v: True, unparsable="a number")
+
+
+def _robot_args(p):
+    from .._core._robot import MODELS
+
+    p.add_argument("--model", choices=MODELS, default="rpy", help="hydrodynamic model (default rpy)")
+    size = p.add_mutually_exclusive_group()
+    size.add_argument("--radius", type=_positive(), help="sphere radius R in units of L (default 0.1333 = delta 0.1)")
+    size.add_argument("--delta", type=_positive(), help="the seed's delta = 3R/(4L) (default 0.1)")
+
+
+def _make_robot(args):
+    from .._core._robot import Robot
+
+    if args.radius is not None:
+        return Robot(args.radius, args.model)
+    return Robot.from_delta(0.1 if args.delta is None else args.delta, args.model)
+
+
+def _simulate_cmd(args):
+    import numpy as np
+
+    from . import _plot
+    from .._core._library import SEED_GAITS
+    from .._core._period import mean_motion, net_motion_and_error
+    from .._core._integrate import simulate
+
+    gait = SEED_GAITS[args.gait](args.eps)
+    robot = _make_robot(args)
+    net, err = net_motion_and_error(gait, robot, nodes=args.nodes)
+    mm = mean_motion(gait, robot, nodes=args.nodes)
+    traj = simulate(gait, robot, periods=args.periods, compose=True)
+    rows = [
+        ("gait", f"{args.gait}, eps = {args.eps:g}"),
+        ("robot", f"model {robot.model}, R = {float(robot.radius):.5g} L, delta = {float(robot.delta(gait)):.4g}"),
+        ("net motion per period", f"dX = {net[0]:+.10e}, dY = {net[1]:+.10e}, dtheta = {net[2]:+.10e}"),
+        ("quadrature error bound", f"{float(np.max(err)):.1e}"),
+        ("mean velocity (body axes)", f"({mm.velocity[0]:+.6e}, {mm.velocity[1]:+.6e}) L omega"),
+        ("mean speed", f"{float(mm.speed):.6e} L omega"),
+        ("Omega", f"{float(mm.omega):+.6e} omega"),
+        ("circle radius", f"{float(mm.radius):.6g} L" if np.isfinite(mm.radius) else "inf (straight)"),
+        ("circle centre", f"({mm.centre[0]:+.6g}, {mm.centre[1]:+.6g}) L"),
+    ]
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"{k:<{width}}  {v}")
+    os.makedirs(args.out, exist_ok=True)
+    summary = {
+        "gait": args.gait,
+        "eps": args.eps,
+        "model": robot.model,
+        "radius": float(robot.radius),
+        "delta": float(robot.delta(gait)),
+        "net_motion": [float(x) for x in net],
+        "quadrature_error_bound": float(np.max(err)),
+        "mean_velocity_body": [float(x) for x in mm.velocity],
+        "speed": float(mm.speed),
+        "omega": float(mm.omega),
+        "radius_of_circle": float(mm.radius) if np.isfinite(mm.radius) else None,
+        "circle_centre": [float(x) for x in mm.centre] if np.isfinite(mm.radius) else None,
+    }
+    with open(os.path.join(args.out, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+    if not args.no_plot:
+        plt = _plot._plt()
+        fig, ax = plt.subplots(figsize=(5.5, 5.0))
+        _plot.plot_trajectory(traj, radius=robot.radius, ax=ax, circle=(mm.centre, mm.radius),
+                              title=f"{args.gait} gait, {args.periods} periods, {robot.model}")
+        paths = _plot.save(fig, os.path.join(args.out, "trajectory"))
+        print(f"figure: {paths[0]}")
+    print(f"summary: {os.path.join(args.out, 'summary.json')}")
+    return 0
+
+
+def _optimize_cmd(args):
+    import time
+
+    import numpy as np
+
+    from .._optim._objectives import Problem
+    from .._optim._optimize import Interrupted, OptimizeConfig, optimize
+    from .._optim._space import GaitSpace
+    from ._report import write_report
+
+    robot = _make_robot(args)
+    mean = _parse_mean(args.mean)
+    if args.direction is not None and args.objective != "speed-along":
+        raise ValueError("--direction only applies to --objective speed-along")
+    problem = Problem(
+        objective=args.objective,
+        direction=float(args.direction or 0.0),
+        zero_rotation=args.zero_rotation,
+        no_translation=args.no_translation,
+        target_omega=args.target_omega,
+        target_radius=args.target_radius,
+        min_speed=args.min_speed,
+        tol=args.tol,
+    )
+    space = GaitSpace(mean=mean, harmonics=args.harmonics, eps_max=args.eps_max, radius=float(robot.radius),
+                      gap=args.gap, margin=args.margin, free_mean=args.free_mean)
+    config = OptimizeConfig(
+        starts=args.starts, steps=args.steps, optimizer=args.optimizer, learning_rate=args.lr,
+        evaluator=args.evaluator, refine_steps=args.refine_steps, refine_top=args.refine_top, seed=args.seed,
+        checkpoint_every=args.checkpoint_every, nodes=args.nodes,
+    )
+    os.makedirs(args.out, exist_ok=True)
+    print(f"trijax optimize: {problem.describe()}; model {robot.model}, R = {float(robot.radius):.4g} L, "
+          f"eps_max = {args.eps_max:g}, H = {args.harmonics}, {args.starts} starts -> {args.out}", file=sys.stderr)
+    t0 = time.time()
+    try:
+        result = optimize(space, robot, problem, config, checkpoint_dir=args.out, resume=args.resume,
+                          progress=not args.quiet)
+    except Interrupted as e:
+        print(f"trijax: interrupted at step {e.step}; state saved in {e.checkpoint}; "
+              f"rerun the same command with --resume to continue", file=sys.stderr)
+        return 130
+    wall = time.time() - t0
+    summary = write_report(args.out, result, space, robot, problem, config, vars(args), wall, plots=not args.no_plot)
+    width = max(len(k) for k, _ in summary)
+    for k, v in summary:
+        print(f"{k:<{width}}  {v}")
+    return 0 if result.feasible else 1
+
+
+def _parse_mean(text):
+    try:
+        vals = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise ValueError(f"--mean must be three comma-separated side lengths, got {text!r}") from None
+    if len(vals) != 3:
+        raise ValueError(f"--mean must be three comma-separated side lengths, got {text!r}")
+    return vals
+
+
+def build_parser():
+    from .._core._library import SEED_GAITS
+
+    parser = _Parser(prog="trijax", description="Simulate and optimise the triangular micro-robot.")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    sim = sub.add_parser("simulate", help="simulate one of the seed's gaits")
+    sim.add_argument("--gait", choices=sorted(SEED_GAITS), default="generic")
+    sim.add_argument("--eps", type=_positive(), default=0.1, help="side amplitude / L (default 0.1)")
+    _robot_args(sim)
+    sim.add_argument("--periods", type=_positive(int), default=20)
+    sim.add_argument("--nodes", type=_positive(int), default=None, help="quadrature nodes (even)")
+    sim.add_argument("--out", default="runs/simulate", help="output folder")
+    sim.add_argument("--no-plot", action="store_true")
+    sim.set_defaults(func=_simulate_cmd)
+
+    from .._optim._objectives import EVALUATORS, OBJECTIVES
+    from .._optim._optimize import OPTIMIZERS
+
+    opt = sub.add_parser("optimize", help="find an optimal gait (the main job)",
+                         description="Multi-start gait optimisation; writes result.json, history.csv and "
+                                     "figures to --out, checkpoints as it goes (--resume continues).")
+    opt.add_argument("--objective", choices=OBJECTIVES, default="efficiency",
+                     help="what to maximise (efficiency = mean speed / mean power; power is minimised)")
+    opt.add_argument("--direction", type=_finite, default=None, help="body-axis angle for speed-along (rad)")
+    opt.add_argument("--zero-rotation", action="store_true", help="constrain Omega = 0 (a straight swimmer)")
+    opt.add_argument("--no-translation", action="store_true", help="constrain V = 0 (a pure rotor)")
+    opt.add_argument("--target-omega", type=_finite, default=None, help="constrain Omega to this value (units omega)")
+    opt.add_argument("--target-radius", type=_finite, default=None, help="turn on a circle of this radius (L; >0 CCW)")
+    opt.add_argument("--min-speed", type=_positive(), default=None, help="constrain |V| >= this (units L omega)")
+    opt.add_argument("--tol", type=_positive(), default=1e-6, help="constraint tolerance (normalised, default 1e-6)")
+    _robot_args(opt)
+    opt.add_argument("--eps-max", type=_positive(), default=0.2, help="side amplitude bound, fraction of each mean side")
+    opt.add_argument("--harmonics", type=_positive(int), default=2)
+    opt.add_argument("--mean", default="1,1,1", help="mean sides k,l,m (default 1,1,1)")
+    opt.add_argument("--free-mean", action="store_true", help="also optimise the mean shape (perimeter fixed)")
+    opt.add_argument("--gap", type=_nonnegative, default=0.0, help="minimum gap between spheres (L)")
+    opt.add_argument("--margin", type=_nonnegative, default=0.01, help="triangle margin, fraction of the perimeter")
+    opt.add_argument("--starts", type=_positive(int), default=256)
+    opt.add_argument("--steps", type=_positive(int), default=300)
+    opt.add_argument("--optimizer", choices=OPTIMIZERS, default="adam")
+    opt.add_argument("--lr", type=_positive(), default=0.05, help="Adam learning rate (decays 1000x)")
+    opt.add_argument("--evaluator", choices=EVALUATORS, default="full",
+                     help="full model, or a surrogate for fast search (refined on the full model)")
+    opt.add_argument("--refine-steps", type=_positive(int), default=150)
+    opt.add_argument("--refine-top", type=_positive(int), default=8)
+    opt.add_argument("--nodes", type=_positive(int), default=None, help="quadrature nodes (even)")
+    opt.add_argument("--seed", type=_nonnegative_int, default=0)
+    opt.add_argument("--checkpoint-every", type=_positive(int), default=50)
+    opt.add_argument("--out", default="runs/optimize", help="output folder")
+    opt.add_argument("--resume", action="store_true", help="continue the run checkpointed in --out")
+    opt.add_argument("--no-plot", action="store_true")
+    opt.add_argument("--quiet", action="store_true", help="no progress bar")
+    opt.set_defaults(func=_optimize_cmd)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return args.func(args)
+    except ValueError as e:
+        print(f"trijax: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("trijax: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,58 @@
+"""Triangle geometry: sphere centres in the body frame from the sides `(k, l, m)`.
+
+Conventions (`CONVENTIONS.md`, the seed's eqs. abc, abc-units): `k = |x1 - x3|`,
+`l = |x2 - x1|`, `m = |x3 - x2|`; the triangle 1 -> 2 -> 3 turns left; the body frame has
+its origin at the centroid and its x-axis from the centroid to sphere 1, so that sphere 1
+sits at `(a, 0)` with `a` the seed's centroid-vertex distance, `9 a^2 = 2k^2 + 2l^2 - m^2`
+(eq. klmabc).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from .._typing import Array, Float, Positions, Sides
+
+
+def heron16(sides: Sides) -> Float[Array, "..."]:
+    """`16 * area^2` by Heron's formula; positive exactly for a proper triangle."""
+    k, l, m = sides[..., 0], sides[..., 1], sides[..., 2]
+    return (k + l + m) * (-k + l + m) * (k - l + m) * (k + l - m)
+
+
+def body_components(k, l, m):
+    """Body-frame centres as six arrays `(x1, y1, x2, y2, x3, y3)` of the sides' shape.
+
+    Construction: put sphere 1 at the origin and sphere 2 on the positive x-axis at distance
+    `l`; sphere 3 lies to the left of 1 -> 2 (counter-clockwise labelling) at height
+    `y3 = 2*area/l`; the centroid-to-sphere-1 vector is then `a = -(l + x3, y3)/3`, and
+    rotating it onto the positive x-axis gives the body frame. Component form (no stacking)
+    keeps the hot path a single fused elementwise kernel.
+    """
+    x3 = (l * l + k * k - m * m) / (2.0 * l)
+    y3 = jnp.sqrt((k + l + m) * (-k + l + m) * (k - l + m) * (k + l - m)) / (2.0 * l)
+    a = jnp.sqrt(2.0 * (k * k + l * l) - m * m) / 3.0
+    inv = 1.0 / (3.0 * a)
+    ca, sa = -(l + x3) * inv, -y3 * inv  # direction of a in the construction frame
+    return (a, jnp.zeros_like(a), a + l * ca, -l * sa, a + ca * x3 + sa * y3, ca * y3 - sa * x3)
+
+
+def body_positions(sides: Sides) -> Positions:
+    """Sphere centres `rho` in the body frame, shape `(..., 3, 2)` (see `body_components`)."""
+    c = body_components(sides[..., 0], sides[..., 1], sides[..., 2])
+    return jnp.stack([jnp.stack(c[0:2], -1), jnp.stack(c[2:4], -1), jnp.stack(c[4:6], -1)], -2)
+
+
+def body_positions_and_velocities(sides: Sides, rates: Sides) -> tuple[Positions, Positions]:
+    """Body-frame centres and their velocities `d rho / d tau` for side rates `rates`."""
+    return jax.jvp(body_positions, (sides,), (rates,))
+
+
+def lab_positions(sides: Sides, pose: Float[Array, "... 3"]) -> Positions:
+    """Lab-frame sphere centres `x_nu = X + Rot(theta) rho_nu` for pose `(X, Y, theta)`."""
+    rho = body_positions(sides)
+    c, s = jnp.cos(pose[..., 2])[..., None], jnp.sin(pose[..., 2])[..., None]
+    x = pose[..., 0:1] + c * rho[..., 0] - s * rho[..., 1]
+    y = pose[..., 1:2] + s * rho[..., 0] + c * rho[..., 1]
+    return jnp.stack([x, y], axis=-1)

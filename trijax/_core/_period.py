@@ -1,0 +1,307 @@
+"""The per-period map: the rigid motion of the robot over one period of its gait.
+
+The shape is prescribed, so the body twist `xi(tau) = (V(tau), Omega(tau))` is a known
+`2*pi`-periodic function and the motion over a period is a quadrature, not an initial-value
+problem (the seed's eqs. eqn-X-2, eqn-theta-2 average exactly this integrand). Write
+`theta(tau) = Omega_bar tau + theta_p(tau)` with `theta_p` periodic and `theta_p(0) = 0`;
+then the complex centroid velocity is
+
+    dZ/dtau = exp(i theta) (V_x + i V_y) = exp(i Omega_bar tau) g(tau),   g periodic,
+
+so `dtheta = 2 pi Omega_bar` and, with `g = sum_n g_n exp(i n tau)`,
+
+    dZ = sum_n g_n I(Omega_bar + n),   I(a) = integral_0^{2 pi} exp(i a tau) dtau
+                                            = 2 pi exp(i pi a) sinc(a).
+
+Sampling the twist on `N` equispaced nodes, `theta_p` (spectral antiderivative) and `g_n`
+(FFT) are exact for band-limited integrands; the only error is aliasing of an analytic
+periodic function, so the map converges spectrally in `N`. The difference to the result on
+every other node (`N/2`) is a free and conservative error estimate (`net_motion_and_error`).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._gait import Gait
+from ._geometry import heron16
+from ._robot import Robot
+from ._se2 import MeanMotion, mean_motion_from_net
+from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over_devices, pad_rows
+from ._solve import solve_components
+from ._trig import cos_sin
+from .._typing import Array, Float, Motion
+from ._validate import is_traced, validate
+
+
+def default_nodes(harmonics: int) -> int:
+    """Default number of quadrature nodes for a gait with `harmonics` harmonics: `32 (H + 1)`,
+    at least 64.
+
+    From the convergence study (`benchmarks/quadrature_convergence.py`, README): this reaches
+    1e-9 relative accuracy for gaits up to 8 harmonics with side amplitudes up to 40% of the
+    mean side whose triangle inequalities keep a margin of 5% of the mean perimeter.
+    """
+    return int(max(64, 32 * (harmonics + 1)))
+
+
+def nodes_tau(nodes: int) -> Float[Array, " N"]:
+    return 2.0 * jnp.pi * jnp.arange(nodes, dtype=jnp.float64) / nodes
+
+
+def sides_at_nodes(gait: Gait, nodes: int):
+    """Sides and side rates at the nodes, as 3-tuples of `(..., N)` arrays.
+
+    The harmonic sum is written out (H terms) rather than as a matrix product: with the
+    node axis last it fuses with the solve into one elementwise kernel.
+    """
+    # numpy, so that the basis is a compile-time constant and not recomputed per gait.
+    tau = 2.0 * np.pi * np.arange(nodes) / nodes
+    sides, rates = [], []
+    for i in range(3):
+        s = gait.mean[..., i, None] + np.zeros(nodes)
+        r = jnp.zeros_like(s)
+        for h in range(gait.harmonics):
+            c, sn = np.cos((h + 1) * tau), np.sin((h + 1) * tau)
+            a, b = gait.cos[..., i, h, None], gait.sin[..., i, h, None]
+            s = s + a * c + b * sn
+            r = r + (h + 1) * (b * c - a * sn)
+        sides.append(s)
+        rates.append(r)
+    return tuple(sides), tuple(rates)
+
+
+def period_twist(gait: Gait, robot: Robot, nodes: int):
+    """Sides and body twist `(V_x, V_y, Omega)` at the `nodes` quadrature nodes, each a
+    3-tuple of `(..., N)` arrays (the sides serve the run-time check)."""
+    sides, rates = sides_at_nodes(gait, nodes)
+    return sides, solve_components(sides, rates, robot.radius, robot.model)[0]
+
+
+@functools.lru_cache(maxsize=None)
+def _antiderivative_matrix(nodes: int) -> np.ndarray:
+    """Real `(N, N)` matrix `A` with `theta_rel = (Omega - Omega_bar) @ A`.
+
+    `theta_rel` is the spectral antiderivative of the zero-mean samples (Nyquist mode
+    dropped), shifted to vanish at the first node. A matrix product beats two FFTs here:
+    it is a single GEMM over the whole batch.
+    """
+    freq = np.fft.fftfreq(nodes, d=1.0 / nodes)
+    keep = (freq != 0) & (freq != -(nodes // 2))
+    mult = np.where(keep, 1.0 / (1j * np.where(keep, freq, 1.0)), 0.0)
+    eye = np.eye(nodes)
+    a = np.fft.ifft(np.fft.fft(eye, axis=-1) * mult, axis=-1).real  # row i: response to e_i
+    return a - a[:, :1]
+
+
+def motion_from_twist(vx, vy, omega) -> Motion:
+    """The exact rigid motion over a period from the twist on `N` equispaced nodes (even `N`)."""
+    return _motion_and_mean_angle(vx, vy, omega)[0]
+
+
+def _motion_and_mean_angle(vx, vy, omega):
+    """`(motion, mean_angle)`: the per-period map and `<theta(tau) - Omega_bar tau>`.
+
+    `vx`, `vy`, `omega` have shape `(..., N)`; the result `(..., 3)`. Writing
+    `Omega_bar + n = delta + j` with `delta = Omega_bar - round(Omega_bar)` in `[-1/2, 1/2]`
+    and integer `j`, `I(Omega_bar + n) = 2 pi exp(i pi delta) sinc(delta) * q_j` with
+    `q_j = delta / (delta + j)` (`q_0 = 1`): one `sinc` per gait, and no division by zero for
+    any mean rotation rate.
+    """
+    n_nodes = omega.shape[-1]
+    freq = np.fft.fftfreq(n_nodes, d=1.0 / n_nodes)
+    omega_bar = jnp.mean(omega, axis=-1, keepdims=True)
+    theta = (omega - omega_bar) @ _antiderivative_matrix(n_nodes)
+    c, s = cos_sin(theta)  # vectorised; libm's cos and sin are scalar calls on the CPU
+    g_hat = jnp.fft.fft((c * vx - s * vy) + 1j * (s * vx + c * vy), axis=-1) / n_nodes
+    shift = jnp.round(omega_bar)
+    delta = omega_bar - shift
+    factor = 2.0 * jnp.pi * jnp.exp(1j * jnp.pi * delta) * jnp.sinc(delta)
+
+    def q(n):
+        j = n + shift
+        resonant = j == 0
+        return jnp.where(resonant, 1.0, delta / jnp.where(resonant, 1.0, delta + j))
+
+    # The Nyquist coefficient stands for the modes +N/2 and -N/2 equally.
+    nyq = freq == -(n_nodes // 2)
+    weight = jnp.where(nyq, 0.5 * (q(freq) + q(-freq)), q(freq))
+    dz = factor[..., 0] * jnp.sum(g_hat * weight, axis=-1)
+    motion = jnp.stack([dz.real, dz.imag, 2.0 * jnp.pi * omega_bar[..., 0]], axis=-1)
+    return motion, jnp.mean(theta, axis=-1)
+
+
+def _node_violation(sides, robot: Robot):
+    """True where the sides at the nodes (a 3-tuple) are not a valid, non-overlapping triangle."""
+    sides = jnp.stack(sides, axis=-1)
+    return jnp.any(heron16(sides) <= 0.0) | jnp.any(sides < 2.0 * robot.radius)
+
+
+def _check_traced(net, sides, robot):
+    bad = _node_violation(sides, robot) | ~jnp.all(jnp.isfinite(net))
+    return eqx.error_if(
+        net,
+        bad,
+        "trijax: invalid gait (degenerate triangle, overlapping spheres or non-finite "
+        "coefficients at a quadrature node); call trijax.validate(gait, robot) for details",
+    )
+
+
+@functools.partial(jax.jit, static_argnames=("nodes", "check"))
+def _net_motion(gait: Gait, robot: Robot, nodes: int, check: bool) -> Motion:
+    def one(g):
+        sides, twist = period_twist(g, robot, nodes)
+        net = motion_from_twist(*twist)
+        return _check_traced(net, sides, robot) if check else net
+
+    return _over_batch(one, gait)
+
+
+@functools.partial(jax.jit, static_argnames=("nodes",))
+def _net_motion_and_error(gait: Gait, robot: Robot, nodes: int):
+    def one(g):
+        sides, tw = period_twist(g, robot, nodes)
+        net = _check_traced(motion_from_twist(*tw), sides, robot)
+        coarse = motion_from_twist(*(x[..., ::2] for x in tw))
+        return net, jnp.abs(net - coarse)
+
+    return _over_batch(one, gait)
+
+
+CHUNK = 256
+
+
+def _over_batch(fn, gait: Gait):
+    """Apply a per-gait `fn` over the batch axes of `gait`, at most `CHUNK` gaits at a time.
+
+    The chunks are vmapped and looped over (`lax.map`): the intermediates of one chunk
+    (about 30 arrays of `CHUNK x N`) stay in cache, which is about twice as fast on the CPU
+    as one vmap over a large batch.
+
+    Under reverse-mode differentiation each chunk is rematerialised (`jax.checkpoint`): the
+    backward pass recomputes the chunk's forward pass rather than reading back residuals
+    stored for the whole batch (about 300 arrays of `N` values per gait), so the gradient
+    also stays in cache and its memory is `O(CHUNK N)` instead of `O(batch N)`: 5.0e4-5.4e4
+    instead of 1.5e4 gradients/s at batch 10^4 (RPY, H = 2, 2 CPU cores). The forward pass
+    is unchanged.
+
+    With several devices the flattened batch is split over them first (`_sharding`); each
+    device loops over the chunks of its own slice.
+    """
+    batch = gait.batch_shape
+    if not batch:
+        return fn(gait)
+    flat = flatten_batch(gait, len(batch))
+
+    def chunked(g):
+        # Equal chunks of at most CHUNK gaits, the batch padded by fewer gaits than there
+        # are chunks: one compiled loop body and no separate remainder (half the compile
+        # time of lax.map's remainder branch).
+        size = batch_size(g)
+        _, per = equal_chunks(size, CHUNK)
+        out = jax.lax.map(jax.checkpoint(fn), pad_rows(g, per), batch_size=per)
+        return jax.tree_util.tree_map(lambda x: x[:size], out)
+
+    out = over_devices(chunked)(flat)
+    return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
+
+
+class PeriodSummary(eqx.Module):
+    """Per-period quantities from one quadrature (see `period_summary`)."""
+
+    net: Motion  # (dX, dY, dtheta), starting frame
+    mean_power: Float[Array, "..."]  # <P> over the period, units 6 pi eta R L^2 omega^2
+    mean_angle: Float[Array, "..."]  # <theta(tau) - Omega_bar tau>: the seed's mean axis at tau = 0
+    mean: MeanMotion  # exact mean twist, circle
+
+    @property
+    def velocity_mean_axes(self) -> Float[Array, "... 2"]:
+        """Mean velocity in the seed's mean body axes (`a^`, `a^'` at `theta_bar`), the
+        frame of its eq. (eqn-X-theta): the body-frame mean velocity rotated by
+        `-mean_angle`."""
+        c, s = jnp.cos(self.mean_angle), jnp.sin(self.mean_angle)
+        v = self.mean.velocity
+        return jnp.stack([c * v[..., 0] + s * v[..., 1], c * v[..., 1] - s * v[..., 0]], axis=-1)
+
+    @property
+    def speed_per_power(self) -> Float[Array, "..."]:
+        """Scale-free efficiency `|V_bar| / <P>` (seed units; see README)."""
+        return self.mean.speed / self.mean_power
+
+
+@functools.partial(jax.jit, static_argnames=("nodes", "check"))
+def _period_summary(gait: Gait, robot: Robot, nodes: int, check: bool = True):
+    def one(g):
+        sides, rates = sides_at_nodes(g, nodes)
+        twist, _, power, _ = solve_components(sides, rates, robot.radius, robot.model)
+        net, angle = _motion_and_mean_angle(*twist)
+        if check:
+            net = _check_traced(net, sides, robot)
+        return net, jnp.mean(power, axis=-1), angle
+
+    net, power, angle = _over_batch(one, gait)
+    return PeriodSummary(net=net, mean_power=power, mean_angle=angle, mean=mean_motion_from_net(net))
+
+
+def period_summary(
+    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True
+) -> PeriodSummary:
+    """Net motion, mean power `<P>`, the mean orientation and the exact mean motion of a
+    gait, from one quadrature (same accuracy as `net_motion`; the mean power is the
+    spectrally accurate trapezoidal mean of `P = T . q_dot` on the nodes). Validation and
+    `check` as for `net_motion`."""
+    nodes = _prepare(gait, robot, nodes)
+    return _period_summary(gait, robot, nodes, check)
+
+
+def _prepare(gait: Gait, robot: Robot, nodes):
+    if not isinstance(gait, Gait):
+        raise ValueError(f"expected a trijax.Gait, got {type(gait).__name__}")
+    if not isinstance(robot, Robot):
+        raise ValueError(f"expected a trijax.Robot, got {type(robot).__name__}")
+    nodes = default_nodes(gait.harmonics) if nodes is None else nodes
+    if not isinstance(nodes, int) or nodes < 8 or nodes % 2:
+        raise ValueError(f"nodes must be an even integer >= 8, got {nodes!r}")
+    if not is_traced(gait, robot):
+        validate(local_part(gait), robot)  # under jax.distributed: this process's gaits
+    return nodes
+
+
+def net_motion(gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True) -> Motion:
+    """Rigid motion `(dX, dY, dtheta)` of the robot over one period of `gait`.
+
+    The robot starts at `X = 0`, `theta = 0` at `tau = 0`; the result is in that starting
+    frame (x-axis from the centroid to sphere 1 at `tau = 0`). Batched gaits give
+    `(..., 3)`.
+
+    `nodes` (even, default `default_nodes(H)`) is the number of quadrature nodes; the map
+    converges spectrally in it (see `net_motion_and_error`).
+
+    Called eagerly, the gait is validated over the whole period first (`trijax.validate`,
+    a `ValueError` naming the problem). Under `jit`/`vmap`/`grad` the values are unknown when
+    tracing, so with `check=True` the sides at the nodes and the result are checked at run
+    time and an invalid gait raises (`equinox.EquinoxRuntimeError`) instead of returning NaN.
+    `check=False` drops that run-time check (NaN for invalid gaits), for masked sweeps.
+    """
+    nodes = _prepare(gait, robot, nodes)
+    return _net_motion(gait, robot, nodes, check)
+
+
+def net_motion_and_error(gait: Gait, robot: Robot, *, nodes: int | None = None):
+    """`(net_motion, error)` where `error = |net(N) - net(N/2)|` componentwise.
+
+    For a spectrally converging quadrature this bounds the error of the `N/2`-node result and
+    therefore, very conservatively, of the returned `N`-node result.
+    """
+    nodes = _prepare(gait, robot, nodes)
+    return _net_motion_and_error(gait, robot, nodes)
+
+
+def mean_motion(gait: Gait, robot: Robot, *, nodes: int | None = None) -> MeanMotion:
+    """Exact mean twist, circle centre and radius of `gait` (see `trijax.MeanMotion`)."""
+    return mean_motion_from_net(net_motion(gait, robot, nodes=nodes))

@@ -1,0 +1,99 @@
+"""Rigid motions of the plane, `g = (x, y, theta)`, and the mean motion of a gait.
+
+The per-period map of a gait is an element `G` of SE(2): if `g(tau)` is the pose and the
+shape is `2 pi`-periodic, `g(tau + 2 pi) = G g(tau)` exactly (the body twist is periodic
+and left-invariant). So `n` periods are `G^n`, and `G = exp(2 pi xi_bar)` defines the exact
+mean body twist `xi_bar = (V_bar, Omega_bar)`: the constant twist that reproduces the
+per-period map. Its flow is a circle of radius `|V_bar|/|Omega_bar|` about the fixed point
+of `G`; the centroid visits that circle once per period (the seed's eqs. circle,
+eqn-X-final: its Ptolemaic orbit).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+
+from .._typing import Array, Float, Motion
+
+PERIOD = 2.0 * jnp.pi
+
+
+def compose(g1: Motion, g2: Motion) -> Motion:
+    """`g1 g2`: first `g1`, then `g2` expressed in the frame reached by `g1`."""
+    c, s = jnp.cos(g1[..., 2]), jnp.sin(g1[..., 2])
+    return jnp.stack(
+        [
+            g1[..., 0] + c * g2[..., 0] - s * g2[..., 1],
+            g1[..., 1] + s * g2[..., 0] + c * g2[..., 1],
+            g1[..., 2] + g2[..., 2],
+        ],
+        axis=-1,
+    )
+
+
+def inverse(g: Motion) -> Motion:
+    c, s = jnp.cos(g[..., 2]), jnp.sin(g[..., 2])
+    return jnp.stack(
+        [-(c * g[..., 0] + s * g[..., 1]), s * g[..., 0] - c * g[..., 1], -g[..., 2]], axis=-1
+    )
+
+
+def _v_factor(angle):
+    """`(sin a + i (1 - cos a)) / a = exp(i a/2) sinc(a / 2 pi)`, smooth at `a = 0`."""
+    return jnp.exp(0.5j * angle) * jnp.sinc(angle / (2.0 * jnp.pi))
+
+
+def exp(xi: Float[Array, "... 3"]) -> Motion:
+    """The rigid motion after unit time at constant body twist `xi = (v_x, v_y, omega)`."""
+    p = _v_factor(xi[..., 2]) * (xi[..., 0] + 1j * xi[..., 1])
+    return jnp.stack([p.real, p.imag, xi[..., 2]], axis=-1)
+
+
+def log(g: Motion) -> Float[Array, "... 3"]:
+    """The body twist whose unit-time flow is `g` (principal branch, `|theta| < 2 pi`)."""
+    v = (g[..., 0] + 1j * g[..., 1]) / _v_factor(g[..., 2])
+    return jnp.stack([v.real, v.imag, g[..., 2]], axis=-1)
+
+
+def power(g: Motion, n) -> Motion:
+    """`g^n` for (arrays of) integers `n`, exactly: `exp(n log g)`."""
+    n = jnp.asarray(n, jnp.float64)
+    return exp(n[..., None] * log(g))
+
+
+class MeanMotion(eqx.Module):
+    """The exact mean motion of a gait, from its per-period map (not asymptotic).
+
+    Body-frame components refer to the body axes at `tau = 0`, positions to the starting
+    frame (centroid at the origin, sphere 1 on the x-axis at `tau = 0`).
+    """
+
+    net: Motion  # (dX, dY, dtheta) over one period
+    omega: Float[Array, "..."]  # Omega_bar = dtheta / 2 pi
+    velocity: Float[Array, "... 2"]  # V_bar, body frame at tau = 0
+    speed: Float[Array, "..."]  # |V_bar|
+    curvature: Float[Array, "..."]  # Omega_bar / |V_bar| (signed, 0 for a straight swimmer)
+    centre: Float[Array, "... 2"]  # fixed point of the per-period map (inf if no rotation)
+    radius: Float[Array, "..."]  # |V_bar| / |Omega_bar| (inf if |dtheta| < 64 eps: straight)
+
+
+def mean_motion_from_net(net: Motion) -> MeanMotion:
+    """Mean twist, circle centre and radius from a per-period map `net` (`(..., 3)`)."""
+    xi = log(net) / PERIOD
+    v = xi[..., 0] + 1j * xi[..., 1]
+    omega = xi[..., 2]
+    speed = jnp.abs(v)
+    # A rotation per period at rounding level (|dtheta| < 64 eps) is a straight swimmer.
+    with_rotation = jnp.abs(net[..., 2]) > 64 * jnp.finfo(jnp.float64).eps
+    safe = jnp.where(with_rotation, omega, 1.0)
+    centre = jnp.where(with_rotation, 1j * v / safe, jnp.inf)
+    return MeanMotion(
+        net=net,
+        omega=omega,
+        velocity=xi[..., :2],
+        speed=speed,
+        curvature=omega / speed,
+        centre=jnp.stack([centre.real, centre.imag], axis=-1),
+        radius=jnp.where(with_rotation, speed / jnp.abs(safe), jnp.inf),
+    )

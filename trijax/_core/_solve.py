@@ -1,0 +1,211 @@
+"""The force- and torque-free constraint solve (the seed's eqs. sum-forces, sum-torques).
+
+Given the shape (sides `q = (k, l, m)`, hence body-frame centres `rho`) and the shape rate
+`q_dot`, find the body twist `xi = (V_x, V_y, Omega)` such that the sphere velocities
+`u_nu = V + Omega J rho_nu + rho_dot_nu` (body frame) carry zero total force and torque.
+
+**Mobility models** (`"stokes"`, `"oseen"`, `"rpy"`; `u = M f`, `f = -F` the forces on the
+fluid). On three non-collinear points the force- and torque-free force systems are exactly
+the rod tensions, `f = N T` (`+T_s e_s` on the head and `-T_s e_s` on the tail of side `s`,
+`e_s` its unit vector). `N^T u` is the vector of side rates and `N^T` annihilates rigid
+motions, so
+
+    (N^T M N) T = q_dot,        P = f . u = T . q_dot,
+
+a 3x3 SPD system whose inverse is the dissipation metric `G(q)` of shape space. With pair
+blocks `B_s = alpha_s I + beta_s e_s e_s^T` (see `_hydro`), `d_s = alpha_s + beta_s` and the
+cosines `x_st = e_s . e_t`, the entries are (for sides `s != t`, third side `u`)
+
+    (N^T M N)_ss = 2 (1 - d_s),
+    (N^T M N)_st = x_st (d_s + d_t - alpha_u - 1) - beta_u x_us x_ut.
+
+Then `u = M f` gives the twist without differentiating the geometry: the centroid is the
+body origin, so `V = (u_1 + u_2 + u_3)/3`, and sphere 1 stays on the body x-axis, so its
+body velocity has no y-part and `Omega = (u_1y - V_y) / a` (`a = rho_1x`).
+
+**Resistance model** (`"oseen-linear"`, `F = -R u` with `R = I - B` as printed in the
+seed): `K^T R (K xi + rho_dot) = 0`, `K` the 6x3 rigid-motion matrix, again 3x3; here
+`rho_dot` comes from forward-mode differentiation of the geometry.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._geometry import body_components
+from ._models import RESISTANCE_MODELS, SIDE_ENDS, pair_coefficients
+from ._linalg import solve_sym3
+from .._typing import Array, Float, Positions, Sides, Twist
+
+
+class Solution(eqx.Module):
+    """Instantaneous solution: body twist, forces on the spheres (body frame), power."""
+
+    twist: Twist  # (..., 3): V_x, V_y, Omega (body frame)
+    forces: Positions  # (..., 3, 2): fluid force F_nu on each sphere, body frame
+    power: Float[Array, "..."]  # P = -sum F . u >= 0
+    velocities: Positions  # (..., 3, 2): sphere velocities u_nu in the body frame
+
+
+def _dot(p, q):
+    return p[0] * q[0] + p[1] * q[1]
+
+
+def _cross(p, q):
+    return p[0] * q[1] - p[1] * q[0]
+
+
+class _Shape:
+    """Body-frame centres, unit side vectors and pair coefficients (component form)."""
+
+    def __init__(self, sides, radius, model):
+        c = body_components(*sides)
+        self.rho = [(c[0], c[1]), (c[2], c[3]), (c[4], c[5])]
+        self.e, self.ab = [], []
+        for s, (tail, head) in enumerate(SIDE_ENDS):
+            inv = 1.0 / sides[s]
+            h, t = self.rho[head], self.rho[tail]
+            self.e.append(((h[0] - t[0]) * inv, (h[1] - t[1]) * inv))
+            self.ab.append(pair_coefficients(sides[s], radius, model))
+
+    def block(self, s, v):
+        """`B_s v` for the pair block of side `s`."""
+        alpha, beta = self.ab[s]
+        c = beta * _dot(self.e[s], v)
+        return alpha * v[0] + c * self.e[s][0], alpha * v[1] + c * self.e[s][1]
+
+    def couple(self, v, sign):
+        """`v_nu + sign * sum_mu B_(nu mu) v_mu` for a field `v` on the three spheres."""
+        out = [list(vi) for vi in v]
+        for s, (tail, head) in enumerate(SIDE_ENDS):
+            for i, j in ((tail, head), (head, tail)):
+                b = self.block(s, v[j])
+                out[i][0] = out[i][0] + sign * b[0]
+                out[i][1] = out[i][1] + sign * b[1]
+        return [tuple(o) for o in out]
+
+
+def _third(s, t):
+    return 3 - s - t
+
+
+def _solve_mobility(shape, rates):
+    e, ab = shape.e, shape.ab
+    d = [a + b for a, b in ab]
+    x = {(s, t): _dot(e[s], e[t]) for s in range(3) for t in range(3) if s < t}
+    x.update({(t, s): v for (s, t), v in list(x.items())})
+    g_inv = [[None] * 3 for _ in range(3)]
+    for s in range(3):
+        g_inv[s][s] = 2.0 * (1.0 - d[s])
+        for t in range(s):
+            u = _third(s, t)
+            alpha_u, beta_u = ab[u]
+            g_inv[s][t] = x[s, t] * (d[s] + d[t] - alpha_u - 1.0) - beta_u * x[u, s] * x[u, t]
+    tension = solve_sym3(g_inv, rates)
+    f = [[0.0, 0.0] for _ in range(3)]
+    for s, (tail, head) in enumerate(SIDE_ENDS):
+        for node, sign in ((head, 1.0), (tail, -1.0)):
+            f[node][0] = f[node][0] + sign * tension[s] * e[s][0]
+            f[node][1] = f[node][1] + sign * tension[s] * e[s][1]
+    f = [tuple(fi) for fi in f]
+    u = shape.couple(f, 1.0)
+    vx = (u[0][0] + u[1][0] + u[2][0]) * (1.0 / 3.0)  # a product: divisions are slow
+    vy = (u[0][1] + u[1][1] + u[2][1]) * (1.0 / 3.0)
+    omega = (u[0][1] - vy) / shape.rho[0][0]
+    power = tension[0] * rates[0] + tension[1] * rates[1] + tension[2] * rates[2]
+    forces = [(-fi[0], -fi[1]) for fi in f]
+    return (vx, vy, omega), forces, power, u
+
+
+def _solve_resistance(shape, sides, rates):
+    rho = shape.rho
+    _, rd = jax.jvp(body_components, tuple(sides), tuple(rates))
+    rdot = [(rd[0], rd[1]), (rd[2], rd[3]), (rd[4], rd[5])]
+    one, zero = jnp.ones_like(rho[0][0]), jnp.zeros_like(rho[0][0])
+    basis = [[(one, zero)] * 3, [(zero, one)] * 3, [(-r[1], r[0]) for r in rho]]
+
+    def kt(field):  # K^T applied to a field on the spheres: total force and torque
+        return (
+            field[0][0] + field[1][0] + field[2][0],
+            field[0][1] + field[1][1] + field[2][1],
+            sum(_cross(r, fi) for r, fi in zip(rho, field)),
+        )
+
+    r_basis = [kt(shape.couple(col, -1.0)) for col in basis]
+    a = [[r_basis[j][i] for j in range(3)] for i in range(3)]
+    rhs = [-c for c in kt(shape.couple(rdot, -1.0))]
+    twist = solve_sym3(a, rhs)
+    u = [
+        (twist[0] - twist[2] * r[1] + v[0], twist[1] + twist[2] * r[0] + v[1])
+        for r, v in zip(rho, rdot)
+    ]
+    ru = shape.couple(u, -1.0)
+    power = _dot(ru[0], u[0]) + _dot(ru[1], u[1]) + _dot(ru[2], u[2])
+    forces = [(-v[0], -v[1]) for v in ru]
+    return twist, forces, power, u
+
+
+def solve_components(sides, rates, radius, model: str):
+    """Component-form solve: `sides`, `rates` are 3-tuples `(k, l, m)` of same-shape arrays.
+
+    Returns `(twist, forces, power, velocities)` as tuples of arrays; unused outputs are
+    removed by XLA under `jit`. This is the hot path of the per-period map.
+    """
+    shape = _Shape(tuple(sides), radius, model)
+    if model in RESISTANCE_MODELS:
+        return _solve_resistance(shape, sides, rates)
+    return _solve_mobility(shape, tuple(rates))
+
+
+def solve_shape(sides: Sides, rates: Sides, radius, model: str) -> Solution:
+    """Force- and torque-free solution for shape `sides` changing at `rates` (any batch shape).
+
+    Pure, jittable, vmappable and differentiable.
+    """
+    s = tuple(sides[..., i] for i in range(3))
+    q = tuple(rates[..., i] for i in range(3))
+    twist, forces, power, u = solve_components(s, q, radius, model)
+
+    def pack(field):
+        return jnp.stack([jnp.stack(fi, axis=-1) for fi in field], axis=-2)
+
+    return Solution(
+        twist=jnp.stack(twist, axis=-1), forces=pack(forces), power=power, velocities=pack(u)
+    )
+
+
+def body_twist(sides: Sides, rates: Sides, radius, model: str) -> Twist:
+    """Only the twist `(V_x, V_y, Omega)`, shape `(..., 3)`."""
+    s = tuple(sides[..., i] for i in range(3))
+    q = tuple(rates[..., i] for i in range(3))
+    return jnp.stack(solve_components(s, q, radius, model)[0], axis=-1)
+
+
+def local_connection(sides: Sides, radius, model: str) -> Float[Array, "... 3 3"]:
+    """The local connection `A(q)`, `xi = A(q) q_dot` (column `j`: unit rate of side `j`)."""
+    batch = sides.shape[:-1]
+    eye = jnp.broadcast_to(jnp.eye(3), batch + (3, 3))  # one solve for the three unit rates
+    twist = body_twist(jnp.broadcast_to(sides[..., None, :], batch + (3, 3)), eye, radius, model)
+    return jnp.swapaxes(twist, -1, -2)
+
+
+def dissipation_metric(sides: Sides, radius, model: str) -> Float[Array, "... 3 3"]:
+    """The metric `G(q)` of shape space, power `P = q_dot^T G(q) q_dot` (seed units).
+
+    The power is exactly quadratic in the rate, so `G` follows by polarisation from six
+    solves, `G_ij = (P(e_i + e_j) - P(e_i) - P(e_j)) / 2`, with no differentiation (which
+    keeps derivatives of `G`, needed by the small-amplitude theory, first order).
+    """
+    eye = np.eye(3)
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    rates = np.concatenate([eye, np.stack([eye[i] + eye[j] for i, j in pairs])])  # (6, 3)
+    batch = sides.shape[:-1]
+    rates = jnp.broadcast_to(jnp.asarray(rates), batch + (6, 3))
+    p = solve_shape(jnp.broadcast_to(sides[..., None, :], batch + (6, 3)), rates, radius, model).power
+    diag = [p[..., i] for i in range(3)]
+    off = {pair: 0.5 * (p[..., 3 + n] - diag[pair[0]] - diag[pair[1]]) for n, pair in enumerate(pairs)}
+    rows = [[diag[i] if i == j else off[(min(i, j), max(i, j))] for j in range(3)] for i in range(3)]
+    return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)

@@ -1,0 +1,172 @@
+"""Unconstrained parameters -> gaits that are valid at every instant of the period.
+
+Constraints (issue: gait optimisation): each side stays within `mean_i (1 +- eps_max)`; no
+two spheres closer than `2R + gap`; the triangle inequalities hold with margin
+`margin * (kbar + lbar + mbar)`. Mechanism: **reparametrisation**, so every iterate of any
+optimiser is a valid gait by construction, with no penalty to tune.
+
+1. *Amplitude.* Side `i`'s oscillation is `p_i(tau) = sum_n a_in cos(n tau) + b_in sin(n tau)`
+   for raw coefficients `(a, b)`. Let `U_i >= max_tau |p_i|` be the certified bound "grid
+   maximum + h^2 M2 / 8" (see `trijax._validate`). The gait's coefficients are
+   `(a, b) * eps_max mean_i tanh(U_i) / U_i`, so `max_tau |side_i - mean_i| <=
+   eps_max mean_i tanh(U_i) < eps_max mean_i` exactly, for every `tau`. (For one harmonic
+   `U_i = |(a, b)|` exactly.)
+2. *Contact and triangle.* Given (1), every side lies in the box
+   `[mean_i (1 - eps_max), mean_i (1 + eps_max)]`. The constructor checks that the *whole
+   box* consists of valid triangles (`mean_i (1 - eps_max) >= 2R + gap` and
+   `mean_j (1 - eps_max) + mean_k (1 - eps_max) - mean_i (1 + eps_max) >= margin P`) and
+   raises a `ValueError` with the largest feasible `eps_max` otherwise.
+3. *Free mean shape* (optional, perimeter `P` fixed): the mean moves in the largest disk,
+   within the plane `kbar + lbar + mbar = P`, on which the box of (2) stays valid:
+   `mean = centre + rho * tanh(|z|) z/|z|` for two raw parameters `z`.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._core._gait import Gait
+
+# In-plane orthonormal basis of {x : x1 + x2 + x3 = 0}.
+_PLANE = np.array([[2.0, -1.0, -1.0], [0.0, 1.0, -1.0]]) / np.array([[np.sqrt(6.0)], [np.sqrt(2.0)]])
+
+
+def box_limits(eps_max: float, radius: float, gap: float, margin: float, perimeter: float):
+    """`(lo, hi)` such that mean sides in `[lo, hi]` (summing to `perimeter`) keep the whole
+    amplitude box valid."""
+    lo = (2.0 * radius + gap) / (1.0 - eps_max)
+    hi = perimeter * (1.0 - eps_max - margin) / 2.0
+    return lo, hi
+
+
+def max_feasible_eps(mean, radius: float, gap: float, margin: float) -> float:
+    """Largest `eps_max` for which the amplitude box around `mean` is all valid triangles."""
+    mean = np.asarray(mean, float)
+    p = mean.sum()
+    contact = 1.0 - (2.0 * radius + gap) / mean.min()
+    # mean_j (1-e) + mean_k (1-e) - mean_i (1+e) >= margin p  <=>  e <= (p - 2 mean_i - margin p) / p
+    tri = min((p - 2.0 * m - margin * p) / p for m in mean)
+    return float(min(contact, tri))
+
+
+class GaitSpace(eqx.Module):
+    """The map from raw parameters to valid gaits (module docstring).
+
+    Raw parameters are a dict `{"coef": (..., 3, 2, H)}` (`[side, cos/sin, harmonic]`) plus
+    `{"shape": (..., 2)}` when `free_mean`. Any real values give a valid gait.
+    """
+
+    # Array leaves, so that spaces differing only in these values share compiled code.
+    mean: jax.Array  # (3,): the fixed mean, or the centre of the free-mean disk
+    eps_max: jax.Array
+    disk: jax.Array  # radius of the free-mean disk (0 if fixed)
+    harmonics: int = eqx.field(static=True)
+    radius: float = eqx.field(static=True)  # these three are only checked at construction
+    gap: float = eqx.field(static=True)
+    margin: float = eqx.field(static=True)
+    free_mean: bool = eqx.field(static=True)
+    grid: int = eqx.field(static=True)
+
+    def __init__(self, mean=(1.0, 1.0, 1.0), harmonics: int = 2, eps_max: float = 0.2, radius: float = 0.1,
+                 gap: float = 0.0, margin: float = 0.01, free_mean: bool = False):
+        mean_np = np.asarray(mean, dtype=float)
+        if mean_np.shape != (3,) or not np.all(np.isfinite(mean_np)) or np.any(mean_np <= 0):
+            raise ValueError(f"mean must be three positive finite side lengths, got {mean}")
+        if not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
+            raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
+        for name, v in (("eps_max", eps_max), ("radius", radius)):
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be positive and finite, got {v}")
+        if not (eps_max < 1):
+            raise ValueError(f"eps_max must be below 1, got {eps_max}")
+        for name, v in (("gap", gap), ("margin", margin)):
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be non-negative and finite, got {v}")
+        feasible = max_feasible_eps(mean_np, radius, gap, margin)
+        if eps_max > feasible:
+            raise ValueError(
+                f"eps_max = {eps_max:g} allows sides outside the valid triangles for mean {mean_np.tolist()}, "
+                f"R = {radius:g}, gap = {gap:g}, margin = {margin:g}: the largest feasible eps_max is {feasible:.4g}"
+            )
+        disk = 0.0
+        if free_mean:
+            lo, hi = box_limits(eps_max, radius, gap, margin, mean_np.sum())
+            centre = np.full(3, mean_np.sum() / 3.0)
+            # In-plane distance from the centre to the faces mean_i = lo, hi.
+            disk = float(min(hi - centre[0], centre[0] - lo) * np.sqrt(6.0) / 2.0)
+            mean_np = centre
+        self.mean = jnp.asarray(mean_np)
+        self.eps_max = jnp.asarray(float(eps_max))
+        self.disk = jnp.asarray(disk)
+        self.harmonics = int(harmonics)
+        self.radius = float(radius)
+        self.gap = float(gap)
+        self.margin = float(margin)
+        self.free_mean = bool(free_mean)
+        self.grid = max(64, 32 * int(harmonics))
+
+    # -- raw parameters ----------------------------------------------------------------
+    def init(self, key, starts: int | None = None, scale: float = 1.0):
+        """Random raw parameters (`starts` of them along a leading axis, or one). Harmonic `n`
+        gets standard deviation `scale / n` so that low harmonics dominate."""
+        shape = () if starts is None else (starts,)
+        k1, k2 = jax.random.split(key)
+        n = jnp.arange(1, self.harmonics + 1, dtype=jnp.float64)
+        coef = jax.random.normal(k1, shape + (3, 2, self.harmonics), dtype=jnp.float64) * scale / n
+        params = {"coef": coef}
+        if self.free_mean:
+            params["shape"] = 0.5 * jax.random.normal(k2, shape + (2,), dtype=jnp.float64)
+        return params
+
+    def mean_of(self, params):
+        if not self.free_mean:
+            return jnp.broadcast_to(self.mean, params["coef"].shape[:-3] + (3,))
+        z = params["shape"]
+        r = jnp.sqrt(jnp.sum(z * z, axis=-1, keepdims=True) + 1e-30)
+        return self.mean + self.disk * (jnp.tanh(r) / r * z) @ jnp.asarray(_PLANE)
+
+    def amplitude_bound(self, cos, sin):
+        """Certified upper bound of `max_tau |sum_n cos_n cos(n tau) + sin_n sin(n tau)|`
+        (grid maximum plus the `h^2 M2 / 8` interpolation bound), last axis harmonics."""
+        n = np.arange(1, self.harmonics + 1)
+        tau = 2 * np.pi * np.arange(self.grid) / self.grid
+        c, s = np.cos(np.outer(tau, n)), np.sin(np.outer(tau, n))
+        vals = cos @ c.T + sin @ s.T
+        m2 = jnp.sum(n**2 * jnp.sqrt(cos * cos + sin * sin + 1e-300), axis=-1)
+        return jnp.max(jnp.abs(vals), axis=-1) + (2 * np.pi / self.grid) ** 2 * m2 / 8.0
+
+    def gait(self, params) -> Gait:
+        """The valid gait of raw parameters `params` (leading axes are batch axes)."""
+        mean = self.mean_of(params)
+        a, b = params["coef"][..., 0, :], params["coef"][..., 1, :]
+        if self.harmonics == 1:
+            u = jnp.sqrt(a[..., 0] ** 2 + b[..., 0] ** 2 + 1e-300)
+        else:
+            u = self.amplitude_bound(a, b)
+        factor = (self.eps_max * mean * jnp.tanh(u) / u)[..., None]
+        return Gait(mean, factor * a, factor * b)
+
+    def params_from_gait(self, gait: Gait, fraction: float = 0.9):
+        """Raw parameters that reproduce the shape of `gait` (fixed mean only), scaled so that
+        its relatively largest side uses `fraction` of its amplitude bound.
+
+        With `B_i` the bound of side `i`'s coefficients `c_i` and `rel_i = B_i/(eps_max mean_i)`,
+        raw `x_i = beta_i c_i` maps to `c_i eps_max mean_i tanh(beta_i B_i)/B_i`; choosing
+        `tanh(beta_i B_i) = fraction rel_i / max(rel)` gives `fraction / max(rel) * c_i`.
+        """
+        if self.free_mean:
+            raise ValueError("params_from_gait supports a fixed mean only")
+        if gait.harmonics > self.harmonics:
+            raise ValueError(f"gait has {gait.harmonics} harmonics, the space {self.harmonics}")
+        if not 0 < fraction < 1:
+            raise ValueError(f"fraction must lie in (0, 1), got {fraction}")
+        pad = [(0, 0)] * (gait.cos.ndim - 1) + [(0, self.harmonics - gait.harmonics)]
+        cos, sin = jnp.pad(gait.cos, pad), jnp.pad(gait.sin, pad)
+        bound = self.amplitude_bound(cos, sin)
+        rel = bound / (self.eps_max * self.mean)
+        t = fraction * rel / jnp.max(rel, axis=-1, keepdims=True)
+        beta = jnp.where(bound > 0, jnp.arctanh(t) / jnp.where(bound > 0, bound, 1.0), 0.0)
+        return {"coef": jnp.stack([cos, sin], axis=-2) * beta[..., None, None]}

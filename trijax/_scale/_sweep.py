@@ -1,0 +1,338 @@
+"""Sweeps over very many gaits: chunked, bounded in memory, streamed to disk, resumable.
+
+`sweep(fn, gaits, robot, path)` evaluates `fn(period_summary(chunk, robot))` chunk by chunk
+and writes each chunk's results to `path/chunk_000123.npz`, next to a manifest
+`path/manifest.json` that records what is being computed (function name, gait count, chunk
+size, model, radius, nodes, a fingerprint of the gaits). Files are written to a temporary
+file in the same folder and moved into place with `os.replace`, so an interrupted sweep
+leaves only whole chunks; rerunning the same call skips them. A folder whose manifest
+describes another sweep is refused with a `ValueError`, never overwritten.
+
+Gaits come either as one batched `Gait` (any batch shape, flattened in C order) or as a
+function `chunk_index -> Gait` returning the gaits of that chunk, so that `10^6` gaits need
+never exist at once. The chunk results are concatenated again by `load_sweep(path)`.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import sys
+import time
+from collections.abc import Callable, Mapping
+from operator import attrgetter
+
+import jax
+import numpy as np
+
+from .._io._checkpoint import atomic_write
+from .._core._gait import Gait
+from .._core._period import PeriodSummary, default_nodes, period_summary
+from .._core._robot import Robot
+from .._core._sharding import flatten_batch, pad_rows
+from .._core._validate import validate as validate_gaits
+
+FORMAT = "trijax-sweep-1"
+MANIFEST = "manifest.json"
+
+
+def summary_fields(*fields: str) -> Callable[[PeriodSummary], dict]:
+    """A sweep function returning the named fields of the `PeriodSummary`: attribute paths
+    such as `"net"`, `"mean_power"`, `"speed_per_power"`, `"mean.radius"`,
+    `"velocity_mean_axes"`. Its name (for the manifest) lists the fields."""
+    if not fields or not all(isinstance(f, str) and f for f in fields):
+        raise ValueError(f"summary_fields needs field names, got {fields!r}")
+    getters = {f: attrgetter(f) for f in fields}
+
+    def fn(summary: PeriodSummary) -> dict:
+        return {f: get(summary) for f, get in getters.items()}
+
+    fn.__qualname__ = fn.__name__ = f"summary_fields({', '.join(fields)})"
+    return fn
+
+
+def _function_name(fn, name):
+    if name is not None:
+        return str(name)
+    qual = getattr(fn, "__qualname__", None)
+    if not qual or "<lambda>" in qual or "<locals>" in qual:
+        raise ValueError(
+            f"sweep cannot name the function {fn!r} for its manifest (a lambda or a local "
+            "function has no stable name); pass name='...'"
+        )
+    return f"{getattr(fn, '__module__', '?')}.{qual}"
+
+
+def _fingerprint(gait: Gait) -> str:
+    h = hashlib.sha256()
+    for leaf in (gait.mean, gait.cos, gait.sin):
+        arr = np.ascontiguousarray(np.asarray(leaf, dtype=np.float64))
+        h.update(str(arr.shape).encode())
+        h.update(arr.tobytes())
+    return h.hexdigest()[:20]
+
+
+def _flat(gait: Gait) -> Gait:
+    b = len(gait.batch_shape)
+    if b == 0:
+        raise ValueError("sweep needs a batched Gait (leading batch axes) or a chunk function")
+    return flatten_batch(gait, b)
+
+
+def _chunk_file(path, index):
+    return os.path.join(path, f"chunk_{index:06d}.npz")
+
+
+def read_manifest(path) -> dict | None:
+    """The manifest of the sweep folder `path`, or `None` if there is none."""
+    file = os.path.join(path, MANIFEST)
+    if not os.path.exists(file):
+        return None
+    with open(file) as f:
+        try:
+            manifest = json.load(f)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{file} is not a sweep manifest (invalid JSON: {e})") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise ValueError(f"{file} is not a {FORMAT} manifest")
+    return manifest
+
+
+def _check_manifest(path, manifest, resume):
+    old = read_manifest(path)
+    if old is None:
+        leftovers = [f for f in os.listdir(path) if f.startswith("chunk_")]
+        if leftovers:
+            raise ValueError(
+                f"sweep folder {path} holds chunk files but no manifest; refusing to mix results "
+                "(use an empty folder)"
+            )
+        atomic_write(os.path.join(path, MANIFEST), lambda f: f.write(json.dumps(manifest, indent=1).encode()))
+        return
+    differ = [
+        f"{k}: {old.get(k)!r} there, {manifest[k]!r} here"
+        for k in manifest
+        if old.get(k) != manifest[k]
+    ]
+    if differ:
+        raise ValueError(
+            f"sweep folder {path} holds a different sweep ({'; '.join(differ)}); use another "
+            "folder or delete this one"
+        )
+    if not resume:
+        raise ValueError(
+            f"sweep folder {path} already holds this sweep; pass resume=True to continue it, "
+            "or delete the folder to start over"
+        )
+
+
+class _Progress:
+    """One line on stderr, rewritten per chunk: chunks, gaits, rate, time left."""
+
+    def __init__(self, name, chunks, count, enabled):
+        self.name, self.chunks, self.count, self.enabled = name, chunks, count, enabled
+        self.start = time.perf_counter()
+        self.done_gaits = 0
+
+    def update(self, done_chunks, done_gaits, new_gaits):
+        if not self.enabled:
+            return
+        self.done_gaits += new_gaits
+        elapsed = time.perf_counter() - self.start
+        rate = self.done_gaits / elapsed if elapsed > 0 else float("nan")
+        left = (self.count - done_gaits) / rate if rate > 0 else float("nan")
+        sys.stderr.write(
+            f"\r{self.name}: chunk {done_chunks}/{self.chunks}, {done_gaits}/{self.count} gaits, "
+            f"{rate:.3g} gaits/s, {left:.0f} s left   "
+        )
+        sys.stderr.flush()
+
+    def close(self):
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _as_dict(out) -> dict:
+    if isinstance(out, Mapping):
+        return dict(out)
+    if isinstance(out, (jax.Array, np.ndarray)):
+        return {"value": out}
+    raise ValueError(
+        f"a sweep function must return a dict of arrays (or one array), got {type(out).__name__}"
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _evaluator(fn, nodes, check):
+    """The jitted chunk evaluation, cached so that rerunning a sweep does not recompile."""
+
+    @jax.jit
+    def evaluate(g, r):
+        return _as_dict(fn(period_summary(g, r, nodes=nodes, check=check)))
+
+    return evaluate
+
+
+def sweep(
+    fn: Callable[[PeriodSummary], Mapping],
+    gaits: Gait | Callable[[int], Gait],
+    robot: Robot,
+    path: str | os.PathLike,
+    *,
+    count: int | None = None,
+    chunk: int = 32_768,
+    nodes: int | None = None,
+    name: str | None = None,
+    check: bool = True,
+    validate: bool = False,
+    progress: bool = True,
+    resume: bool = True,
+    load: bool = True,
+    on_chunk: Callable[[int, dict], None] | None = None,
+) -> dict[str, np.ndarray] | None:
+    """Evaluate `fn(period_summary(g, robot))` over many gaits, `chunk` at a time, into the
+    folder `path`; return the concatenated results (`load_sweep(path)`), or `None` with
+    `load=False`.
+
+    - `fn`: a pure function of a batched `PeriodSummary` (leading axis: the chunk's gaits)
+      returning a dict of arrays with that leading axis (or one array, stored as
+      `"value"`); it is jitted together with the per-period map, e.g.
+      `summary_fields("net", "mean_power")` or
+      `def efficiency(s): return {"eta": s.speed_per_power}`.
+    - `gaits`: a batched `Gait`, or a function `chunk_index -> Gait` giving the gaits of a
+      chunk (`min(chunk, count - chunk_index * chunk)` of them; then `count` is required).
+    - `nodes`, `check`: as for `net_motion` (`check=False`: NaN instead of an error for a
+      gait invalid at a node, for masked sweeps). `validate=True` also certifies every
+      chunk with `trijax.validate` on the host first (slower than the map itself).
+    - `name`: the function's name in the manifest (default `module.qualname`; required for a
+      lambda or local function).
+    - `resume`: skip the chunks already on disk (an existing folder must hold this same
+      sweep; with `resume=False` an existing sweep is refused rather than overwritten).
+    - `progress`: one status line on stderr. `on_chunk(index, results)`: called after each
+      chunk is on disk (a hook for monitoring, or for stopping early by raising).
+
+    **Memory** does not grow with `count`: at most two chunks are in flight (one computed
+    while the previous one is written), each `chunk * (8 (3 + 6H) + output bytes)` on the
+    host and on the device, plus the per-period map's working set of `CHUNK = 256` gaits
+    per device (`256 N` values per intermediate, about 40 of them: 8 MB at `N = 96`). With
+    `load=True` the returned result adds `count * output bytes`.
+    """
+    if not isinstance(robot, Robot):
+        raise ValueError(f"expected a trijax.Robot, got {type(robot).__name__}")
+    if not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
+    chunk = int(chunk)
+    fname = _function_name(fn, name)
+    if isinstance(gaits, Gait):
+        flat = _flat(gaits)
+        total = flat.mean.shape[0]
+        if count is not None and count != total:
+            raise ValueError(f"count={count} but the batch holds {total} gaits")
+        count = total
+
+        def get(i):
+            return jax.tree_util.tree_map(lambda x: x[i * chunk : (i + 1) * chunk], flat)
+
+        source = _fingerprint(flat)
+    elif callable(gaits):
+        if not isinstance(count, (int, np.integer)) or count < 1:
+            raise ValueError("with a chunk function for the gaits, pass count= (the number of gaits)")
+        count = int(count)
+        get = gaits
+        source = None
+    else:
+        raise ValueError(f"gaits must be a batched Gait or a function chunk_index -> Gait, got {type(gaits).__name__}")
+    chunks = -(-count // chunk)
+
+    def gaits_of(i):
+        g = get(i)
+        if not isinstance(g, Gait):
+            raise ValueError(f"the gait function returned {type(g).__name__} for chunk {i}, not a Gait")
+        g = _flat(g)
+        want = min(chunk, count - i * chunk)
+        if g.mean.shape[0] != want:
+            raise ValueError(f"chunk {i} must hold {want} gaits, got {g.mean.shape[0]}")
+        return g
+
+    first = gaits_of(0)
+    harmonics = first.harmonics
+    nodes = default_nodes(harmonics) if nodes is None else nodes
+    manifest = {
+        "format": FORMAT,
+        "function": fname,
+        "count": count,
+        "chunk": chunk,
+        "chunks": chunks,
+        "model": robot.model,
+        "radius": float(np.asarray(robot.radius)),
+        "harmonics": harmonics,
+        "nodes": nodes,
+        "check": bool(check),
+        # A chunk function is fingerprinted by its first chunk only.
+        "gaits": source or "chunk0:" + _fingerprint(first),
+    }
+    path = os.fspath(path)
+    os.makedirs(path, exist_ok=True)
+    _check_manifest(path, manifest, resume)
+
+    evaluate = _evaluator(fn, nodes, bool(check))
+    todo = [i for i in range(chunks) if not os.path.exists(_chunk_file(path, i))]
+    bar = _Progress(fname, chunks, count, progress)
+    done_chunks = chunks - len(todo)
+    done_gaits = count - sum(min(chunk, count - i * chunk) for i in todo)
+
+    def write(i, out, size):
+        nonlocal done_chunks, done_gaits
+        arrays = {k: np.asarray(v)[:size] for k, v in out.items()}
+        for k, v in arrays.items():
+            if v.shape[:1] != (size,):
+                raise ValueError(f"sweep function output {k!r} has shape {v.shape}; its leading axis must be the chunk's gaits")
+        atomic_write(_chunk_file(path, i), lambda f: np.savez(f, **arrays))
+        done_chunks += 1
+        done_gaits += size
+        bar.update(done_chunks, done_gaits, size)
+        if on_chunk is not None:
+            on_chunk(i, arrays)
+
+    try:
+        pending = None
+        for i in todo:
+            g = first if i == 0 else gaits_of(i)
+            size = g.mean.shape[0]
+            if validate:
+                validate_gaits(g, robot)
+            if size < chunk:  # pad the last chunk: one compiled shape for every chunk
+                g = pad_rows(g, chunk)
+            out = evaluate(g, robot)  # dispatched asynchronously: overlaps the write below
+            if pending is not None:
+                write(*pending)
+            pending = (i, out, size)
+        if pending is not None:
+            write(*pending)
+    finally:
+        bar.close()
+    return load_sweep(path) if load else None
+
+
+def load_sweep(path) -> dict[str, np.ndarray]:
+    """The results of the complete sweep in `path`, concatenated over its chunks."""
+    path = os.fspath(path)
+    manifest = read_manifest(path)
+    if manifest is None:
+        raise ValueError(f"{path} holds no sweep manifest")
+    files = [_chunk_file(path, i) for i in range(manifest["chunks"])]
+    missing = [f for f in files if not os.path.exists(f)]
+    if missing:
+        raise ValueError(
+            f"sweep {path} is incomplete: {len(missing)} of {len(files)} chunks missing "
+            "(rerun the sweep to finish it)"
+        )
+    parts: dict[str, list] = {}
+    for f in files:
+        with np.load(f, allow_pickle=False) as data:
+            for k in data.files:
+                parts.setdefault(k, []).append(data[k])
+    return {k: np.concatenate(v, axis=0) for k, v in parts.items()}
