@@ -342,7 +342,7 @@ def resistance_route(gait, robot, nodes: int = 1024):
     h = 2 * np.pi / nodes
     tau = np.arange(2 * nodes) * (h / 2)
     rho, drho = jax.vmap(lambda s, r: jax.jvp(tj.body_positions, (s,), (r,)))(gait.sides(tau), gait.rates(tau))
-    res = np.asarray(tj.resistance_matrix(rho, robot.radius, robot.model))
+    res = np.asarray(tj.resistance_matrix(rho, robot))
     rho, u = np.asarray(rho), np.asarray(drho).reshape(-1, 6)
     k = np.zeros((tau.size, 6, 3))
     for nu in range(3):

@@ -1,15 +1,31 @@
 """trijax: a differentiable JAX simulator of Vladimirov's triangular micro-robot.
 
 Importing trijax switches on float64 in JAX (`jax_enable_x64`); see `trijax._precision`.
+The layers, bottom up: `_core` (gait, geometry, hydrodynamic models, constraint solve,
+per-period map, trajectories, validation), `_theory` (the seed's surrogate and the
+small-amplitude theory), `_io` (run folders, progress), `_optim` (gait optimisation),
+`_scale` (sweeps), `_app` (command line, reports, figures). This file only re-exports.
 """
 
 from ._precision import enable_float64 as _enable_float64
 
 _enable_float64()
 
+from ._version import __version__ as __version__
 from ._core._gait import Gait as Gait, stack as stack_gaits
 from ._core._geometry import body_positions as body_positions, lab_positions as lab_positions
-from ._core._models import mobility_matrix as mobility_matrix, resistance_matrix as resistance_matrix
+from ._core._models import (
+    MODELS as MODELS,
+    HydroModel as HydroModel,
+    Oseen as Oseen,
+    OseenLinear as OseenLinear,
+    RPY as RPY,
+    Stokes as Stokes,
+    mobility_matrix as mobility_matrix,
+    registered_models as registered_models,
+    resistance_matrix as resistance_matrix,
+)
+from ._core._robot import DEFAULT_RADIUS as DEFAULT_RADIUS, Robot as Robot
 from ._core._library import (
     SEED_GAITS as SEED_GAITS,
     fixed_angle_gait as fixed_angle_gait,
@@ -17,8 +33,47 @@ from ._core._library import (
     isosceles_gait as isosceles_gait,
     travelling_wave_gait as travelling_wave_gait,
 )
+from ._core._se2 import (
+    MeanMotion as MeanMotion,
+    compose as compose_motions,
+    inverse as inverse_motion,
+    mean_motion_from_net as mean_motion_from_net,
+    power as power_motion,
+)
+from ._core._solve import (
+    Solution as Solution,
+    dissipation_metric as dissipation_metric,
+    local_connection as local_connection,
+    solve_shape as solve_shape,
+)
+from ._core._validate import validate as validate
+from ._core._period import (
+    PeriodSummary as PeriodSummary,
+    default_nodes as default_nodes,
+    mean_motion as mean_motion,
+    net_motion as net_motion,
+    net_motion_and_error as net_motion_and_error,
+    period_summary as period_summary,
+)
+from ._core._integrate import Trajectory as Trajectory, simulate as simulate, simulate_batch as simulate_batch
+from ._core._sharding import batch_mesh as batch_mesh, shard_gaits as shard_gaits
+from ._theory._small_amplitude import (
+    Connection as Connection,
+    SmallAmplitude as SmallAmplitude,
+    averages as averages,
+    connection as connection,
+    small_amplitude as small_amplitude,
+)
+from ._theory._seed import SeedSurrogate as SeedSurrogate, paper_surrogate as paper_surrogate
+from ._theory._strokes import (
+    STROKE_OBJECTIVES as STROKE_OBJECTIVES,
+    OptimalStroke as OptimalStroke,
+    optimal_stroke as optimal_stroke,
+)
+from ._theory._errors import SurrogateErrors as SurrogateErrors, surrogate_errors as surrogate_errors
 from ._optim._objectives import (
     EVALUATORS as EVALUATORS,
+    OBJECTIVES as OBJECTIVES,
     Measures as Measures,
     Problem as Problem,
     Scales as Scales,
@@ -32,50 +87,9 @@ from ._optim._optimize import (
     optimize as optimize,
 )
 from ._optim._space import GaitSpace as GaitSpace, max_feasible_eps as max_feasible_eps
-from ._core._period import (
-    default_nodes as default_nodes,
-    mean_motion as mean_motion,
-    net_motion as net_motion,
-    net_motion_and_error as net_motion_and_error,
-    PeriodSummary as PeriodSummary,
-    period_summary as period_summary,
-)
-from ._core._robot import MODELS as MODELS, Robot as Robot
-from ._core._se2 import (
-    MeanMotion as MeanMotion,
-    compose as compose_motions,
-    inverse as inverse_motion,
-    mean_motion_from_net as mean_motion_from_net,
-    power as power_motion,
-)
-from ._core._integrate import Trajectory as Trajectory, simulate as simulate, simulate_batch as simulate_batch
-from ._core._solve import (
-    Solution as Solution,
-    dissipation_metric as dissipation_metric,
-    local_connection as local_connection,
-    solve_shape as solve_shape,
-)
-from ._theory._theory import (
-    OBJECTIVES as OBJECTIVES,
-    Connection as Connection,
-    OptimalStroke as OptimalStroke,
-    SeedSurrogate as SeedSurrogate,
-    SmallAmplitude as SmallAmplitude,
-    SurrogateErrors as SurrogateErrors,
-    averages as averages,
-    connection as connection,
-    optimal_stroke as optimal_stroke,
-    paper_surrogate as paper_surrogate,
-    small_amplitude as small_amplitude,
-    surrogate_errors as surrogate_errors,
-)
-from ._core._validate import validate as validate
-from ._core._sharding import batch_mesh as batch_mesh, shard_gaits as shard_gaits
 from ._scale._sweep import (
     load_sweep as load_sweep,
     read_manifest as read_sweep_manifest,
     summary_fields as summary_fields,
     sweep as sweep,
 )
-
-__version__ = "0.1.0"

@@ -19,7 +19,7 @@ def test_isolated_sphere_feels_drag_minus_v(model):
     # Spheres 1e6 L apart: couplings are O(R/r) = 1e-7, their effect on the self term
     # O((R/r)^2) = 1e-14, so each sphere feels its own Stokes drag -v.
     far = triangle([1e6, 1e6, 1e6])
-    res = np.asarray(tj.resistance_matrix(far, 0.1, model))
+    res = np.asarray(tj.resistance_matrix(far, tj.Robot(0.1, model)))
     v = np.array([0.3, -0.2, 0, 0, 0, 0])
     np.testing.assert_allclose((-res @ v)[:2], -v[:2], atol=1e-13)
     np.testing.assert_allclose(res, np.eye(6), atol=2 * 0.75 * 0.1 / 1e6)
@@ -27,7 +27,7 @@ def test_isolated_sphere_feels_drag_minus_v(model):
 
 def test_stokes_has_no_interaction():
     rho = triangle([1.0, 0.8, 1.1])
-    np.testing.assert_array_equal(np.asarray(tj.mobility_matrix(rho, 0.2, "stokes")), np.eye(6))
+    np.testing.assert_array_equal(np.asarray(tj.mobility_matrix(rho, tj.Robot(0.2, "stokes"))), np.eye(6))
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -38,8 +38,8 @@ def test_matrices_symmetric_positive_definite(model, rng):
         if 2 * s.max() >= s.sum() - 0.05:
             continue
         radius = rng.uniform(0.01, 0.5 * s.min()) if model == "rpy" else rng.uniform(0.01, 0.1)
-        mob = np.asarray(tj.mobility_matrix(triangle(s), radius, model))
-        res = np.asarray(tj.resistance_matrix(triangle(s), radius, model))
+        mob = np.asarray(tj.mobility_matrix(triangle(s), tj.Robot(radius, model)))
+        res = np.asarray(tj.resistance_matrix(triangle(s), tj.Robot(radius, model)))
         np.testing.assert_allclose(mob, mob.T, atol=1e-15)
         assert np.linalg.eigvalsh(mob).min() > 0
         np.testing.assert_allclose(mob @ res, np.eye(6), atol=1e-12)
@@ -51,8 +51,8 @@ def test_definiteness_at_contact():
     # positive definite, the seed's first-order resistance I - delta S does not (so
     # validation refuses such gaits for "oseen-linear").
     rho = triangle([1.0, 1.0, 1.0])
-    assert np.linalg.eigvalsh(np.asarray(tj.mobility_matrix(rho, 0.5, "rpy"))).min() > 0
-    assert np.linalg.eigvalsh(np.asarray(tj.mobility_matrix(rho, 0.5, "oseen"))).min() > 0
+    assert np.linalg.eigvalsh(np.asarray(tj.mobility_matrix(rho, tj.Robot(0.5, "rpy")))).min() > 0
+    assert np.linalg.eigvalsh(np.asarray(tj.mobility_matrix(rho, tj.Robot(0.5, "oseen")))).min() > 0
     assert np.linalg.eigvalsh(np.asarray(interaction_matrix(rho, 0.5, "oseen-linear"))).min() < 0
     g = tj.Gait(np.ones(3), np.zeros((3, 1)), np.zeros((3, 1)))
     with pytest.raises(ValueError, match="not positive definite"):
@@ -79,7 +79,7 @@ def test_oseen_linear_is_the_seeds_printed_force_law():
     rho = np.asarray(triangle([1.2, 0.9, 1.0]))
     radius = 0.07
     v = np.random.default_rng(0).normal(size=(3, 2))
-    force = -(np.asarray(tj.resistance_matrix(jnp.asarray(rho), radius, "oseen-linear")) @ v.ravel()).reshape(3, 2)
+    force = -(np.asarray(tj.resistance_matrix(jnp.asarray(rho), tj.Robot(radius, "oseen-linear"))) @ v.ravel()).reshape(3, 2)
     delta = 0.75 * radius
     pi1 = np.zeros(2)
     for mu in (1, 2):
@@ -98,16 +98,16 @@ def test_agree_with_oseen_linear_to_first_order_in_delta(model):
     radii = np.array([0.02, 0.01, 0.005, 0.0025])
     dr, dt = [], []
     for radius in radii:
-        r_lin = np.asarray(tj.resistance_matrix(rho, radius, "oseen-linear"))
-        r_mod = np.asarray(tj.resistance_matrix(rho, radius, model))
+        r_lin = np.asarray(tj.resistance_matrix(rho, tj.Robot(radius, "oseen-linear")))
+        r_mod = np.asarray(tj.resistance_matrix(rho, tj.Robot(radius, model)))
         dr.append(np.abs(r_mod - r_lin).max())
-        t_lin = np.asarray(tj.solve_shape(s, q, radius, "oseen-linear").twist)
-        t_mod = np.asarray(tj.solve_shape(s, q, radius, model).twist)
+        t_lin = np.asarray(tj.solve_shape(s, q, tj.Robot(radius, "oseen-linear")).twist)
+        t_mod = np.asarray(tj.solve_shape(s, q, tj.Robot(radius, model)).twist)
         dt.append(np.abs(t_mod - t_lin).max())
     for diffs in (dr, dt):
         slope = np.polyfit(np.log(radii), np.log(diffs), 1)[0]
         assert 1.9 < slope < 2.1, slope
     # ... while the first-order term itself is O(delta): the models do interact.
-    t_stokes = np.asarray(tj.solve_shape(s, q, 0.0025, "stokes").twist)
-    t_lin = np.asarray(tj.solve_shape(s, q, 0.0025, "oseen-linear").twist)
+    t_stokes = np.asarray(tj.solve_shape(s, q, tj.Robot(0.0025, "stokes")).twist)
+    t_lin = np.asarray(tj.solve_shape(s, q, tj.Robot(0.0025, "oseen-linear")).twist)
     assert np.abs(t_lin - t_stokes).max() > 50 * dt[-1]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from trijax._core._period import _net_motion
+from trijax._core._period import _evaluate
 
 from helpers import MODELS, random_gait
 
@@ -134,7 +134,7 @@ def test_batched_gait_equals_vmap_equals_loop():
 def test_no_recompilation(gaits):
     g = gaits[0]
     tj.net_motion(g, robot("rpy"))
-    size = _net_motion._cache_size()
+    size = _evaluate._cache_size()
     other = tj.Gait(g.mean * 1.01, g.cos * 0.9, g.sin * 1.1)
     tj.net_motion(other, robot("rpy"))
     tj.net_motion(g, tj.Robot(0.07, "rpy"))  # another radius: a leaf, not static
@@ -142,7 +142,7 @@ def test_no_recompilation(gaits):
     f(g)
     n_jit = f._cache_size()
     f(other)
-    assert _net_motion._cache_size() == size
+    assert _evaluate._cache_size() == size
     assert f._cache_size() == n_jit == 1
 
 

@@ -102,8 +102,8 @@ def test_bad_robot_and_options():
     with pytest.raises(ValueError, match="radius must be a scalar"):
         tj.Robot([0.1, 0.2])
     g = tj.Gait(**GOOD)
-    for nodes in (7, 4, 33, 64.0):
-        with pytest.raises(ValueError, match="nodes must be an even integer"):
+    for nodes in (7, 4, 33, 62, 64.0, True):
+        with pytest.raises(ValueError, match="nodes must be a multiple of 4"):
             tj.net_motion(g, tj.Robot(0.1), nodes=nodes)
     with pytest.raises(ValueError, match="expected a trijax.Robot"):
         tj.net_motion(g, 0.1)

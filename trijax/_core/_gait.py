@@ -12,8 +12,12 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from . import _fourier
 from .._precision import as_float64
 from .._typing import Array, Coefficients, Float, Sides
+
+# Samples of the peak amplitude (`Gait.amplitude`, `Gait.with_amplitude`).
+AMPLITUDE_SAMPLES = 4096
 
 
 class Gait(eqx.Module):
@@ -70,32 +74,35 @@ class Gait(eqx.Module):
 
     def sides(self, tau) -> Sides:
         """Side lengths at times `tau` (shape `(N,)`): shape `(..., N, 3)`."""
-        c, s = _harmonic_basis(tau, self.harmonics)
-        return (
-            self.mean[..., None, :]
-            + jnp.einsum("nh,...ih->...ni", c, self.cos)
-            + jnp.einsum("nh,...ih->...ni", s, self.sin)
-        )
+        return jnp.swapaxes(_fourier.values(self.mean, self.cos, self.sin, jnp.atleast_1d(tau)), -1, -2)
 
     def rates(self, tau) -> Sides:
         """Side rates `d side / d tau` at times `tau`: shape `(..., N, 3)`."""
-        c, s = _harmonic_basis(tau, self.harmonics)
-        n = jnp.arange(1, self.harmonics + 1, dtype=jnp.float64)
-        return jnp.einsum("nh,...ih->...ni", c * n, self.sin) - jnp.einsum(
-            "nh,...ih->...ni", s * n, self.cos
-        )
+        return jnp.swapaxes(_fourier.derivatives(self.cos, self.sin, jnp.atleast_1d(tau)), -1, -2)
 
-    def amplitude(self, samples: int = 1024) -> Float[Array, "..."]:
+    def amplitude(self, samples: int = AMPLITUDE_SAMPLES) -> Float[Array, "..."]:
         """Peak relative side amplitude `max_i max_tau |side_i - mean_i| / mean_i`.
 
         This is how trijax defines the seed's `eps` for a gait (for the equilateral mean with
         `L = 1` and tilde functions of unit peak it is exactly the seed's `eps`). The maximum
-        over `tau` is taken on `samples` equispaced points; the sampling error is below
-        `(pi/samples)^2/2 * sum_n n^2 |c_n|` relative.
+        over `tau` is taken on `samples` equispaced points; it lies below the true peak by at
+        most `(pi/samples)^2/2 * sum_n n^2 |c_n|` relative (`_fourier.interpolation_slack`).
         """
-        tau = jnp.linspace(0.0, 2 * jnp.pi, samples, endpoint=False)
-        dev = self.sides(tau) - self.mean[..., None, :]
-        return jnp.max(jnp.abs(dev) / self.mean[..., None, :], axis=(-2, -1))
+        peak = _fourier.peak(self.cos, self.sin, samples, xp=jnp)
+        return jnp.max(peak / self.mean, axis=-1)
+
+    def with_amplitude(self, eps, samples: int = AMPLITUDE_SAMPLES) -> "Gait":
+        """The same shape of oscillation rescaled to peak relative amplitude `eps`
+        (`amplitude(samples)` of the result is `eps`). `eps` may carry batch axes that
+        broadcast against the gait's."""
+        eps = as_float64(eps, "eps")
+        factor = (eps / self.amplitude(samples))[..., None, None]
+        cos, sin = factor * self.cos, factor * self.sin
+        return Gait(jnp.broadcast_to(self.mean, cos.shape[:-1]), cos, sin)
+
+    def with_harmonics(self, harmonics: int) -> "Gait":
+        """The same gait with its coefficients padded by zeros to `harmonics` harmonics."""
+        return Gait(self.mean, _fourier.pad_harmonics(self.cos, harmonics), _fourier.pad_harmonics(self.sin, harmonics))
 
     def reversed(self) -> "Gait":
         """The time-reversed gait `side(-tau)`."""
@@ -116,13 +123,6 @@ class Gait(eqx.Module):
         n = jnp.arange(1, self.harmonics + 1, dtype=jnp.float64)
         c, s = jnp.cos(n * phase), jnp.sin(n * phase)
         return Gait(self.mean, self.cos * c + self.sin * s, self.sin * c - self.cos * s)
-
-
-def _harmonic_basis(tau, harmonics: int):
-    tau = jnp.asarray(tau, dtype=jnp.float64)
-    n = jnp.arange(1, harmonics + 1, dtype=jnp.float64)
-    arg = tau[..., None] * n
-    return jnp.cos(arg), jnp.sin(arg)
 
 
 def stack(gaits) -> Gait:

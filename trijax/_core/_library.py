@@ -62,17 +62,12 @@ def fixed_angle_gait(eps: float = 0.1, length: float = 1.0, exact: bool = False,
 
 _GENERIC_COS = np.array([[1.0, 0.2], [0.3, 0.0], [-0.5, 0.1]])
 _GENERIC_SIN = np.array([[0.0, -0.1], [0.8, 0.2], [0.4, 0.0]])
-# Peak relative amplitude of the shape above (4096 samples), so that generic_gait(eps) has
-# amplitude eps as defined by Gait.amplitude.
-_GENERIC_PEAK = float(np.abs(np.cos(np.outer(np.arange(4096) * 2 * np.pi / 4096, [1, 2])) @ _GENERIC_COS.T
-                             + np.sin(np.outer(np.arange(4096) * 2 * np.pi / 4096, [1, 2])) @ _GENERIC_SIN.T).max())
 
 
 def generic_gait(eps: float = 0.1, length: float = 1.0) -> Gait:
     """A generic two-harmonic gait with no symmetry (it both translates and rotates), of
-    peak relative side amplitude `eps`."""
-    a = eps * length / _GENERIC_PEAK
-    return _gait(_GENERIC_COS * a, _GENERIC_SIN * a, length)
+    peak relative side amplitude `eps` as `Gait.amplitude` measures it."""
+    return _gait(_GENERIC_COS, _GENERIC_SIN, length).with_amplitude(eps)
 
 
 SEED_GAITS = {

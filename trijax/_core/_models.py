@@ -1,27 +1,52 @@
-"""Hydrodynamic interaction of the three spheres (planar 6x6 mobility / resistance).
+"""Hydrodynamic models of the three spheres: one class per model.
 
 Units (`CONVENTIONS.md`): forces in `6 pi eta R L omega`, so an isolated sphere has unit
-self-mobility. Every model here has pair blocks of the form
+self-mobility. Every model here couples two spheres at separation `r` (same unit as `R`)
+through a pair block
 
-    B(r) = alpha(r) I + beta(r) r r^T / r^2
+    B(r) = alpha(r) I + beta(r) r r^T / r^2,
 
-between two spheres at separation `r` (same unit as the radius `R`):
+and is either a **mobility law** (`u = M f` with `M = I + B_offdiag`, `f` the forces on
+the fluid) or a **resistance law** (`F = -R u` with `R = I - B_offdiag`):
 
-- `"stokes"`:       alpha = beta = 0;
-- `"oseen"`:        alpha = beta = 3R/(4r)  (the point-force Oseen tensor);
-- `"rpy"`:          alpha = 3R/(4r) (1 + 2R^2/(3r^2)), beta = 3R/(4r) (1 - 2R^2/r^2), r >= 2R;
-- `"oseen-linear"`: the seed's eq. (forces-Stokes), `F_nu = -v_nu + delta Pi_nu` with
-  `Pi_nu = sum_mu S^(nu mu) v_mu`, `S^(12) = (l^2 I + l l^T)/l^3`: here `B` is the
-  off-diagonal part of a *resistance* `I - B`, not of a mobility (`delta S = 3R/(4r)(I + r r/r^2)`
-  when lengths are in units of `L`).
+| class          | alias            | law        | alpha                           | beta                          |
+|----------------|------------------|------------|---------------------------------|-------------------------------|
+| `Stokes`       | `"stokes"`       | mobility   | 0                               | 0                             |
+| `Oseen`        | `"oseen"`        | mobility   | 3R/(4r)                         | 3R/(4r)                       |
+| `RPY`          | `"rpy"`          | mobility   | 3R/(4r) (1 + 2R^2/(3r^2))       | 3R/(4r) (1 - 2R^2/r^2)        |
+| `OseenLinear`  | `"oseen-linear"` | resistance | 3R/(4r)                         | 3R/(4r)                       |
 
-For `"stokes"`, `"oseen"` and `"rpy"` the blocks build the mobility `M = I + B_offdiag`;
-for `"oseen-linear"` they build the resistance `I - B_offdiag`.
+`OseenLinear` is the seed's eq. (forces-Stokes), `F_nu = -v_nu + delta Pi_nu` with
+`Pi_nu = sum_mu S^(nu mu) v_mu`, `S^(12) = (l^2 I + l l^T)/l^3`, exactly as printed
+(`delta S = 3R/(4r)(I + r r/r^2)` in units of `L`): first order in `delta`. `Oseen` is the
+point-force mobility inverted exactly (all orders in `delta`); `RPY` the Rotne-Prager-
+Yamakawa mobility of equal non-overlapping spheres (`r >= 2R`).
+
+**Adding a model** is one subclass, in any file: set `name` (its alias, registered for
+`Robot(model=...)`), `resistance` (the law), `always_definite` (whether its matrix is
+positive definite for every non-overlapping configuration, by a theorem) and implement
+`pair(r, radius) -> (alpha, beta)`. The constraint solve, the per-period map, the theory,
+the optimiser and validation then work with it unchanged.
+
+**Definiteness.** The solve needs `M` (or `R`) symmetric positive definite. With the
+spectral norm `b(r) = max(|alpha|, |alpha + beta|)` of a pair block, block Gershgorin gives
+`lambda_min >= 1 - max_nu sum_(mu != nu) b(r_nu_mu)`, so
+
+    b(r_a) + b(r_b) < 1 at both sides r_a, r_b of every sphere
+
+certifies definiteness from lower bounds of the two sides alone (`certifies_definite`);
+`trijax.validate` uses it with the certified minima of the sides over the period and falls
+back to sampled eigenvalues only where the bound is inconclusive.
 """
 
 from __future__ import annotations
 
+import abc
+from typing import ClassVar
+
+import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 
 from .._typing import Array, Float, Positions
 
@@ -29,33 +54,136 @@ from .._typing import Array, Float, Positions
 # m = x3 - x2 (tail, head).
 SIDE_ENDS = ((2, 0), (0, 1), (1, 2))
 
-RESISTANCE_MODELS = ("oseen-linear",)
+_REGISTRY: dict[str, type] = {}
 
 
-def pair_coefficients(r, radius, model: str):
-    """`(alpha, beta)` of the pair block at separation `r`."""
-    if model == "stokes":
+class HydroModel(eqx.Module):
+    """Abstract hydrodynamic interaction of the three equal spheres (module docstring).
+
+    Subclasses are registered under their `name`, so `Robot(radius, model=name)` finds them.
+    A model has no array fields: its class is the static structure of a `Robot`.
+    """
+
+    name: ClassVar[str]
+    resistance: ClassVar[bool] = False  # True: a resistance law F = -(I - B) u
+    always_definite: ClassVar[bool] = False  # SPD for every non-overlapping configuration
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        name = cls.__dict__.get("name")
+        if isinstance(name, str):
+            if name in _REGISTRY and _REGISTRY[name].__qualname__ != cls.__qualname__:
+                raise ValueError(f"a hydrodynamic model named {name!r} exists already ({_REGISTRY[name]})")
+            _REGISTRY[name] = cls
+
+    @abc.abstractmethod
+    def pair(self, r, radius) -> tuple[Array, Array]:
+        """`(alpha, beta)` of the pair block at centre separation `r` for sphere radius `radius`."""
+
+    def block_norm(self, r, radius):
+        """Spectral norm `max(|alpha|, |alpha + beta|)` of the pair block."""
+        alpha, beta = self.pair(r, radius)
+        return jnp.maximum(jnp.abs(alpha), jnp.abs(alpha + beta))
+
+    def certifies_definite(self, lower_sides, radius) -> np.ndarray:
+        """True where sides bounded below by `lower_sides` (`(..., 3)`, numpy) give a positive
+        definite matrix by block Gershgorin (module docstring); False means inconclusive.
+
+        Assumes the block norm decreases with the separation (true of every model here);
+        a model for which it does not must override this method."""
+        if self.always_definite:
+            return np.ones(np.shape(lower_sides)[:-1], dtype=bool)
+        # The pair coefficients of every model here decrease with r, so the bound at the
+        # smallest separation bounds them all.
+        lower = np.asarray(lower_sides, np.float64)
+        positive = lower > 0  # a non-positive lower bound proves nothing
+        b = np.where(positive, np.asarray(self.block_norm(jnp.asarray(np.where(positive, lower, 1.0)), radius)), np.inf)
+        k, l, m = b[..., 0], b[..., 1], b[..., 2]
+        # Sphere 1 touches sides k, l; sphere 2 sides l, m; sphere 3 sides m, k.
+        return (k + l < 1.0) & (l + m < 1.0) & (m + k < 1.0)
+
+    def __repr__(self):
+        return f"{type(self).__name__}()"
+
+
+class Stokes(HydroModel):
+    """No interactions: each sphere feels only its own Stokes drag `-v`."""
+
+    name: ClassVar[str] = "stokes"
+    always_definite: ClassVar[bool] = True
+
+    def pair(self, r, radius):
         z = jnp.zeros_like(r)
         return z, z
-    g = 0.75 * radius / r
-    if model in ("oseen", "oseen-linear"):
+
+
+class Oseen(HydroModel):
+    """The point-force (Oseen) mobility, `alpha = beta = 3R/(4r)`, inverted exactly. Not
+    positive definite for every configuration (no theorem): validation checks it."""
+
+    name: ClassVar[str] = "oseen"
+
+    def pair(self, r, radius):
+        g = 0.75 * radius / r
         return g, g
-    if model == "rpy":
+
+
+class RPY(HydroModel):
+    """Rotne-Prager-Yamakawa mobility of equal spheres, the `r >= 2R` form: positive
+    definite for every configuration without overlap."""
+
+    name: ClassVar[str] = "rpy"
+    always_definite: ClassVar[bool] = True
+
+    def pair(self, r, radius):
+        g = 0.75 * radius / r
         q = (radius / r) ** 2
         return g * (1.0 + 2.0 * q / 3.0), g * (1.0 - 2.0 * q)
-    raise ValueError(f"unknown hydrodynamic model {model!r}")
 
 
-def interaction_matrix(positions: Positions, radius, model: str) -> Float[Array, "... 6 6"]:
-    """Dense 6x6 matrix `I + B_offdiag` (the mobility), or `I - B_offdiag` for a resistance
-    model. Ordering: `(x1, y1, x2, y2, x3, y3)`."""
-    sign = -1.0 if model in RESISTANCE_MODELS else 1.0
+class OseenLinear(HydroModel):
+    """The seed's first-order resistance, eq. (forces-Stokes): `F = -(I - B) u` with the
+    Oseen pair block. Indefinite when spheres come close (validation refuses such gaits)."""
+
+    name: ClassVar[str] = "oseen-linear"
+    resistance: ClassVar[bool] = True
+
+    def pair(self, r, radius):
+        g = 0.75 * radius / r
+        return g, g
+
+
+MODELS = ("stokes", "oseen-linear", "oseen", "rpy")
+
+
+def as_model(model) -> HydroModel:
+    """A model instance from an instance, a subclass or a registered alias (`MODELS`)."""
+    if isinstance(model, HydroModel):
+        return model
+    if isinstance(model, type) and issubclass(model, HydroModel):
+        return model()
+    if isinstance(model, str) and model in _REGISTRY:
+        return _REGISTRY[model]()
+    raise ValueError(f"unknown hydrodynamic model {model!r}; choose one of {tuple(_REGISTRY)} "
+                     "or pass a trijax.HydroModel")
+
+
+def registered_models() -> tuple[str, ...]:
+    """The aliases of every registered model (the built-ins and any user subclasses)."""
+    return tuple(_REGISTRY)
+
+
+def interaction_matrix(positions: Positions, radius, model: HydroModel) -> Float[Array, "... 6 6"]:
+    """Dense 6x6 matrix `I + B_offdiag` (mobility law) or `I - B_offdiag` (resistance law).
+    Ordering `(x1, y1, x2, y2, x3, y3)`; `model` a `HydroModel` or its alias."""
+    model = as_model(model)
+    sign = -1.0 if model.resistance else 1.0
     batch = positions.shape[:-2]
     out = jnp.broadcast_to(jnp.eye(6), batch + (6, 6))
     for a, b in SIDE_ENDS:
         d = positions[..., b, :] - positions[..., a, :]
         r = jnp.linalg.norm(d, axis=-1)
-        alpha, beta = pair_coefficients(r, radius, model)
+        alpha, beta = model.pair(r, radius)
         e = d / r[..., None]
         blk = sign * (alpha[..., None, None] * jnp.eye(2) + beta[..., None, None] * e[..., :, None] * e[..., None, :])
         out = out.at[..., 2 * a : 2 * a + 2, 2 * b : 2 * b + 2].set(blk)
@@ -63,13 +191,14 @@ def interaction_matrix(positions: Positions, radius, model: str) -> Float[Array,
     return out
 
 
-def mobility_matrix(positions: Positions, radius, model: str) -> Float[Array, "... 6 6"]:
-    """Planar 6x6 mobility `v = M f` (`f = -F`, the forces the spheres exert on the fluid)."""
-    m = interaction_matrix(positions, radius, model)
-    return jnp.linalg.inv(m) if model in RESISTANCE_MODELS else m
+def mobility_matrix(positions: Positions, robot) -> Float[Array, "... 6 6"]:
+    """Planar 6x6 mobility `v = M f` of `robot`'s spheres at `positions` (`f = -F`, the forces
+    the spheres exert on the fluid)."""
+    m = interaction_matrix(positions, robot.radius, robot.model)
+    return jnp.linalg.inv(m) if robot.model.resistance else m
 
 
-def resistance_matrix(positions: Positions, radius, model: str) -> Float[Array, "... 6 6"]:
-    """Planar 6x6 resistance `F = -R v` (fluid forces on the spheres)."""
-    m = interaction_matrix(positions, radius, model)
-    return m if model in RESISTANCE_MODELS else jnp.linalg.inv(m)
+def resistance_matrix(positions: Positions, robot) -> Float[Array, "... 6 6"]:
+    """Planar 6x6 resistance `F = -R v` (fluid forces on the spheres) of `robot`'s spheres."""
+    m = interaction_matrix(positions, robot.radius, robot.model)
+    return m if robot.model.resistance else jnp.linalg.inv(m)

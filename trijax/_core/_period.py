@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _fourier
 from ._gait import Gait
 from ._geometry import heron16
 from ._robot import Robot
@@ -36,7 +37,7 @@ from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over
 from ._solve import solve_components
 from ._trig import cos_sin
 from .._typing import Array, Float, Motion
-from ._validate import is_traced, validate
+from ._validate import is_traced, validate as validate_gait
 
 
 def default_nodes(harmonics: int) -> int:
@@ -50,37 +51,15 @@ def default_nodes(harmonics: int) -> int:
     return int(max(64, 32 * (harmonics + 1)))
 
 
-def nodes_tau(nodes: int) -> Float[Array, " N"]:
-    return 2.0 * jnp.pi * jnp.arange(nodes, dtype=jnp.float64) / nodes
-
-
-def sides_at_nodes(gait: Gait, nodes: int):
-    """Sides and side rates at the nodes, as 3-tuples of `(..., N)` arrays.
-
-    The harmonic sum is written out (H terms) rather than as a matrix product: with the
-    node axis last it fuses with the solve into one elementwise kernel.
-    """
-    # numpy, so that the basis is a compile-time constant and not recomputed per gait.
-    tau = 2.0 * np.pi * np.arange(nodes) / nodes
-    sides, rates = [], []
-    for i in range(3):
-        s = gait.mean[..., i, None] + np.zeros(nodes)
-        r = jnp.zeros_like(s)
-        for h in range(gait.harmonics):
-            c, sn = np.cos((h + 1) * tau), np.sin((h + 1) * tau)
-            a, b = gait.cos[..., i, h, None], gait.sin[..., i, h, None]
-            s = s + a * c + b * sn
-            r = r + (h + 1) * (b * c - a * sn)
-        sides.append(s)
-        rates.append(r)
-    return tuple(sides), tuple(rates)
-
-
-def period_twist(gait: Gait, robot: Robot, nodes: int):
-    """Sides and body twist `(V_x, V_y, Omega)` at the `nodes` quadrature nodes, each a
-    3-tuple of `(..., N)` arrays (the sides serve the run-time check)."""
-    sides, rates = sides_at_nodes(gait, nodes)
-    return sides, solve_components(sides, rates, robot.radius, robot.model)[0]
+def check_nodes(nodes, harmonics: int) -> int:
+    """The node count to use: `default_nodes(harmonics)` for `None`, else `nodes` if it is a
+    multiple of 4 and at least 8 (the error estimate uses every other node, and the
+    spectral quadrature wants an even count there too). The one rule for every caller."""
+    if nodes is None:
+        return default_nodes(harmonics)
+    if isinstance(nodes, bool) or not isinstance(nodes, (int, np.integer)) or nodes < 8 or nodes % 4:
+        raise ValueError(f"nodes must be a multiple of 4 and at least 8, got {nodes!r}")
+    return int(nodes)
 
 
 @functools.lru_cache(maxsize=None)
@@ -136,87 +115,13 @@ def _motion_and_mean_angle(vx, vy, omega):
     return motion, jnp.mean(theta, axis=-1)
 
 
-def _node_violation(sides, robot: Robot):
-    """True where the sides at the nodes (a 3-tuple) are not a valid, non-overlapping triangle."""
-    sides = jnp.stack(sides, axis=-1)
-    return jnp.any(heron16(sides) <= 0.0) | jnp.any(sides < 2.0 * robot.radius)
-
-
-def _check_traced(net, sides, robot):
-    bad = _node_violation(sides, robot) | ~jnp.all(jnp.isfinite(net))
-    return eqx.error_if(
-        net,
-        bad,
-        "trijax: invalid gait (degenerate triangle, overlapping spheres or non-finite "
-        "coefficients at a quadrature node); call trijax.validate(gait, robot) for details",
-    )
-
-
-@functools.partial(jax.jit, static_argnames=("nodes", "check"))
-def _net_motion(gait: Gait, robot: Robot, nodes: int, check: bool) -> Motion:
-    def one(g):
-        sides, twist = period_twist(g, robot, nodes)
-        net = motion_from_twist(*twist)
-        return _check_traced(net, sides, robot) if check else net
-
-    return _over_batch(one, gait)
-
-
-@functools.partial(jax.jit, static_argnames=("nodes",))
-def _net_motion_and_error(gait: Gait, robot: Robot, nodes: int):
-    def one(g):
-        sides, tw = period_twist(g, robot, nodes)
-        net = _check_traced(motion_from_twist(*tw), sides, robot)
-        coarse = motion_from_twist(*(x[..., ::2] for x in tw))
-        return net, jnp.abs(net - coarse)
-
-    return _over_batch(one, gait)
-
-
-CHUNK = 256
-
-
-def _over_batch(fn, gait: Gait):
-    """Apply a per-gait `fn` over the batch axes of `gait`, at most `CHUNK` gaits at a time.
-
-    The chunks are vmapped and looped over (`lax.map`): the intermediates of one chunk
-    (about 30 arrays of `CHUNK x N`) stay in cache, which is about twice as fast on the CPU
-    as one vmap over a large batch.
-
-    Under reverse-mode differentiation each chunk is rematerialised (`jax.checkpoint`): the
-    backward pass recomputes the chunk's forward pass rather than reading back residuals
-    stored for the whole batch (about 300 arrays of `N` values per gait), so the gradient
-    also stays in cache and its memory is `O(CHUNK N)` instead of `O(batch N)`: 5.0e4-5.4e4
-    instead of 1.5e4 gradients/s at batch 10^4 (RPY, H = 2, 2 CPU cores). The forward pass
-    is unchanged.
-
-    With several devices the flattened batch is split over them first (`_sharding`); each
-    device loops over the chunks of its own slice.
-    """
-    batch = gait.batch_shape
-    if not batch:
-        return fn(gait)
-    flat = flatten_batch(gait, len(batch))
-
-    def chunked(g):
-        # Equal chunks of at most CHUNK gaits, the batch padded by fewer gaits than there
-        # are chunks: one compiled loop body and no separate remainder (half the compile
-        # time of lax.map's remainder branch).
-        size = batch_size(g)
-        _, per = equal_chunks(size, CHUNK)
-        out = jax.lax.map(jax.checkpoint(fn), pad_rows(g, per), batch_size=per)
-        return jax.tree_util.tree_map(lambda x: x[:size], out)
-
-    out = over_devices(chunked)(flat)
-    return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
-
-
 class PeriodSummary(eqx.Module):
-    """Per-period quantities from one quadrature (see `period_summary`)."""
+    """Everything one quadrature of the per-period map gives (see `period_summary`)."""
 
     net: Motion  # (dX, dY, dtheta), starting frame
     mean_power: Float[Array, "..."]  # <P> over the period, units 6 pi eta R L^2 omega^2
     mean_angle: Float[Array, "..."]  # <theta(tau) - Omega_bar tau>: the seed's mean axis at tau = 0
+    error: Motion  # |net(N) - net(N/2)| componentwise: a conservative error estimate
     mean: MeanMotion  # exact mean twist, circle
 
     @property
@@ -234,74 +139,160 @@ class PeriodSummary(eqx.Module):
         return self.mean.speed / self.mean_power
 
 
-@functools.partial(jax.jit, static_argnames=("nodes", "check"))
-def _period_summary(gait: Gait, robot: Robot, nodes: int, check: bool = True):
-    def one(g):
-        sides, rates = sides_at_nodes(g, nodes)
-        twist, _, power, _ = solve_components(sides, rates, robot.radius, robot.model)
-        net, angle = _motion_and_mean_angle(*twist)
-        if check:
-            net = _check_traced(net, sides, robot)
-        return net, jnp.mean(power, axis=-1), angle
-
-    net, power, angle = _over_batch(one, gait)
-    return PeriodSummary(net=net, mean_power=power, mean_angle=angle, mean=mean_motion_from_net(net))
+_INVALID = (
+    "trijax: invalid gait (degenerate triangle, overlapping spheres or non-finite "
+    "coefficients at a quadrature node); call trijax.validate(gait, robot) for details"
+)
 
 
-def period_summary(
-    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True
-) -> PeriodSummary:
-    """Net motion, mean power `<P>`, the mean orientation and the exact mean motion of a
-    gait, from one quadrature (same accuracy as `net_motion`; the mean power is the
-    spectrally accurate trapezoidal mean of `P = T . q_dot` on the nodes). Validation and
-    `check` as for `net_motion`."""
-    nodes = _prepare(gait, robot, nodes)
-    return _period_summary(gait, robot, nodes, check)
+def _node_violation(sides, robot: Robot):
+    """True where the sides at the nodes (a 3-tuple) are not a valid, non-overlapping triangle."""
+    sides = jnp.stack(sides, axis=-1)
+    return jnp.any(heron16(sides) <= 0.0) | jnp.any(sides < 2.0 * robot.radius)
 
 
-def _prepare(gait: Gait, robot: Robot, nodes):
+def _one_period(gait: Gait, robot: Robot, nodes: int, check: bool):
+    """The per-period quantities of one gait: `(net, mean_power, mean_angle, error)`.
+
+    Every output is guarded: with `check`, an invalid gait raises at run time; without, it
+    gives NaN in every output of that gait."""
+    sides, rates = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, nodes)
+    twist, _, power, _ = solve_components(sides, rates, robot)
+    net, angle = _motion_and_mean_angle(*twist)
+    coarse = motion_from_twist(*(x[..., ::2] for x in twist))
+    out = (net, jnp.mean(power, axis=-1), angle, jnp.abs(net - coarse))
+    bad = _node_violation(sides, robot) | ~jnp.all(jnp.isfinite(net))
+    if check:
+        return eqx.error_if(out, bad, _INVALID)
+    return jax.tree_util.tree_map(lambda x: jnp.where(bad, jnp.nan, x), out)
+
+
+def _summary(gait: Gait, robot: Robot, nodes: int, check: bool) -> PeriodSummary:
+    """The one per-period kernel: the full `PeriodSummary` of a (batched) gait. Callers that
+    need only some fields select them inside their `jit`, and XLA drops the rest."""
+    net, power, angle, error = _over_batch(lambda g: _one_period(g, robot, nodes, check), gait)
+    return PeriodSummary(net=net, mean_power=power, mean_angle=angle, error=error, mean=mean_motion_from_net(net))
+
+
+CHUNK = 256
+
+
+def _over_batch(fn, gait: Gait):
+    """Apply a per-gait `fn` over the batch axes of `gait`, at most `CHUNK` gaits at a time.
+
+    The chunks are vmapped and looped over (`lax.map`): the intermediates of one chunk
+    (about 30 arrays of `CHUNK x N`) stay in cache, which is faster on the CPU than one
+    vmap over a large batch (`benchmarks/`).
+
+    Under reverse-mode differentiation each chunk is rematerialised (`jax.checkpoint`): the
+    backward pass recomputes the chunk's forward pass rather than reading back residuals
+    stored for the whole batch (about 300 arrays of `N` values per gait), so the gradient
+    also stays in cache and its memory is `O(CHUNK N)` instead of `O(batch N)`. The forward
+    pass is unchanged.
+
+    With several devices the flattened batch is split over them first (`_sharding`); each
+    device loops over the chunks of its own slice.
+    """
+    batch = gait.batch_shape
+    if not batch:
+        return fn(gait)
+    flat = flatten_batch(gait, len(batch))
+
+    def chunked(g):
+        # Equal chunks of at most CHUNK gaits, the batch padded by fewer gaits than there
+        # are chunks: one compiled loop body and no separate remainder.
+        size = batch_size(g)
+        _, per = equal_chunks(size, CHUNK)
+        out = jax.lax.map(jax.checkpoint(fn), pad_rows(g, per), batch_size=per)
+        return jax.tree_util.tree_map(lambda x: x[:size], out)
+
+    out = over_devices(chunked)(flat)
+    return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
+
+
+def _all(s: PeriodSummary):
+    return s
+
+
+def _net(s: PeriodSummary):
+    return s.net
+
+
+def _net_and_error(s: PeriodSummary):
+    return s.net, s.error
+
+
+def _mean(s: PeriodSummary):
+    return s.mean
+
+
+@functools.partial(jax.jit, static_argnames=("nodes", "check", "select"))
+def _evaluate(gait: Gait, robot: Robot, nodes: int, check: bool, select):
+    return select(_summary(gait, robot, nodes, check))
+
+
+def _prepare(gait: Gait, robot: Robot, nodes, validate: bool) -> int:
     if not isinstance(gait, Gait):
         raise ValueError(f"expected a trijax.Gait, got {type(gait).__name__}")
     if not isinstance(robot, Robot):
         raise ValueError(f"expected a trijax.Robot, got {type(robot).__name__}")
-    nodes = default_nodes(gait.harmonics) if nodes is None else nodes
-    if not isinstance(nodes, int) or nodes < 8 or nodes % 2:
-        raise ValueError(f"nodes must be an even integer >= 8, got {nodes!r}")
-    if not is_traced(gait, robot):
-        validate(local_part(gait), robot)  # under jax.distributed: this process's gaits
+    nodes = check_nodes(nodes, gait.harmonics)
+    if validate and not is_traced(gait, robot):
+        validate_gait(local_part(gait), robot)  # under jax.distributed: this process's gaits
     return nodes
 
 
-def net_motion(gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True) -> Motion:
+def period_summary(
+    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True
+) -> PeriodSummary:
+    """Net motion, its error estimate, mean power `<P>`, the mean orientation and the exact
+    mean motion of a gait, from one quadrature (module docstring).
+
+    - `nodes`: quadrature nodes (a multiple of 4, default `default_nodes(H)`); the map
+      converges spectrally in it, and `error = |net(N) - net(N/2)|` estimates its error
+      conservatively.
+    - `validate`: called eagerly, certify the gait over the whole period first
+      (`trijax.validate`, a `ValueError` naming the problem). Traced values cannot be
+      validated when tracing; `validate=False` skips it for gaits known to be valid.
+    - `check`: at run time (also under `jit`/`vmap`/`grad`) the sides at the nodes and the
+      result are checked, and an invalid gait raises instead of returning numbers
+      (`equinox.EquinoxRuntimeError`, surfacing as `jax.errors.JaxRuntimeError` under
+      `jit`); `check=False` instead gives NaN in every output of an invalid gait, for masked
+      sweeps.
+    """
+    nodes = _prepare(gait, robot, nodes, validate)
+    return _evaluate(gait, robot, nodes, bool(check), _all)
+
+
+def net_motion(
+    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True
+) -> Motion:
     """Rigid motion `(dX, dY, dtheta)` of the robot over one period of `gait`.
 
     The robot starts at `X = 0`, `theta = 0` at `tau = 0`; the result is in that starting
     frame (x-axis from the centroid to sphere 1 at `tau = 0`). Batched gaits give
-    `(..., 3)`.
-
-    `nodes` (even, default `default_nodes(H)`) is the number of quadrature nodes; the map
-    converges spectrally in it (see `net_motion_and_error`).
-
-    Called eagerly, the gait is validated over the whole period first (`trijax.validate`,
-    a `ValueError` naming the problem). Under `jit`/`vmap`/`grad` the values are unknown when
-    tracing, so with `check=True` the sides at the nodes and the result are checked at run
-    time and an invalid gait raises (`equinox.EquinoxRuntimeError`) instead of returning NaN.
-    `check=False` drops that run-time check (NaN for invalid gaits), for masked sweeps.
+    `(..., 3)`. `nodes`, `validate`, `check` as for `period_summary`, of which this is the
+    `net` field (the other fields are not computed).
     """
-    nodes = _prepare(gait, robot, nodes)
-    return _net_motion(gait, robot, nodes, check)
+    nodes = _prepare(gait, robot, nodes, validate)
+    return _evaluate(gait, robot, nodes, bool(check), _net)
 
 
-def net_motion_and_error(gait: Gait, robot: Robot, *, nodes: int | None = None):
+def net_motion_and_error(
+    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True
+):
     """`(net_motion, error)` where `error = |net(N) - net(N/2)|` componentwise.
 
     For a spectrally converging quadrature this bounds the error of the `N/2`-node result and
     therefore, very conservatively, of the returned `N`-node result.
     """
-    nodes = _prepare(gait, robot, nodes)
-    return _net_motion_and_error(gait, robot, nodes)
+    nodes = _prepare(gait, robot, nodes, validate)
+    return _evaluate(gait, robot, nodes, bool(check), _net_and_error)
 
 
-def mean_motion(gait: Gait, robot: Robot, *, nodes: int | None = None) -> MeanMotion:
+def mean_motion(
+    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True
+) -> MeanMotion:
     """Exact mean twist, circle centre and radius of `gait` (see `trijax.MeanMotion`)."""
-    return mean_motion_from_net(net_motion(gait, robot, nodes=nodes))
+    nodes = _prepare(gait, robot, nodes, validate)
+    return _evaluate(gait, robot, nodes, bool(check), _mean)

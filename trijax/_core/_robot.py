@@ -1,4 +1,4 @@
-"""The robot: sphere radius and the hydrodynamic model."""
+"""The robot: sphere radius and hydrodynamic model."""
 
 from __future__ import annotations
 
@@ -8,29 +8,29 @@ import jax.numpy as jnp
 
 from .._precision import as_float64
 from .._typing import Array, Float
+from ._models import HydroModel, as_model
 
-MODELS = ("stokes", "oseen-linear", "oseen", "rpy")
+# The seed's setting delta = 3R/(4L) = 0.1 for L = 1: the one default sphere radius of the
+# API, the command line and the optimiser.
+DEFAULT_DELTA = 0.1
+DEFAULT_RADIUS = 4.0 * DEFAULT_DELTA / 3.0
 
 
 class Robot(eqx.Module):
     """Three equal rigid spheres of radius `radius` (in the gait's length unit) in Stokes flow.
 
-    `model` (static) picks the hydrodynamic interaction, see `trijax.MODELS`:
-
-    - `"stokes"`: each sphere feels only its own drag `-v` (no interactions);
-    - `"oseen-linear"`: the seed's eq. (forces-Stokes), `F = -v + delta * Pi`, as printed;
-    - `"oseen"`: the Oseen (point-force) mobility, inverted exactly;
-    - `"rpy"`: the Rotne-Prager-Yamakawa mobility for non-overlapping equal spheres.
-
-    `radius` is a differentiable leaf; changing it does not recompile.
+    `model` is a `trijax.HydroModel` (`tj.RPY()`, `tj.Oseen()`, `tj.OseenLinear()`,
+    `tj.Stokes()`, or a user subclass), or its alias from `CONVENTIONS.md` (`"rpy"`,
+    `"oseen"`, `"oseen-linear"`, `"stokes"`). The model's class is static structure;
+    `radius` is a differentiable leaf, so changing it does not recompile. The default radius
+    is the seed's `delta = 3R/(4L) = 0.1` for `L = 1`.
     """
 
     radius: Float[Array, ""]
-    model: str = eqx.field(static=True)
+    model: HydroModel
 
-    def __init__(self, radius=0.05, model: str = "rpy"):
-        if model not in MODELS:
-            raise ValueError(f"unknown hydrodynamic model {model!r}; choose one of {MODELS}")
+    def __init__(self, radius=DEFAULT_RADIUS, model="rpy"):
+        model = as_model(model)
         radius = as_float64(radius, "robot.radius")
         if radius.shape != ():
             raise ValueError(f"robot.radius must be a scalar, got shape {radius.shape}")
@@ -42,10 +42,14 @@ class Robot(eqx.Module):
         self.model = model
 
     @classmethod
-    def from_delta(cls, delta, model: str = "rpy", length_scale=1.0) -> "Robot":
+    def from_delta(cls, delta=DEFAULT_DELTA, model="rpy", length_scale=1.0) -> "Robot":
         """The robot with the seed's `delta = 3R/(4L)` (eq. small-par) for mean size `L`."""
         return cls(radius=4.0 * jnp.asarray(delta, jnp.float64) * length_scale / 3.0, model=model)
 
     def delta(self, gait) -> Float[Array, "..."]:
         """The seed's `delta = 3R/(4L)` with `3L = kbar + lbar + mbar`."""
         return 0.75 * self.radius / gait.length_scale
+
+    def with_radius(self, radius) -> "Robot":
+        """The same model with another sphere radius."""
+        return Robot(radius, self.model)

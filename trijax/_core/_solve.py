@@ -4,7 +4,7 @@ Given the shape (sides `q = (k, l, m)`, hence body-frame centres `rho`) and the 
 `q_dot`, find the body twist `xi = (V_x, V_y, Omega)` such that the sphere velocities
 `u_nu = V + Omega J rho_nu + rho_dot_nu` (body frame) carry zero total force and torque.
 
-**Mobility models** (`"stokes"`, `"oseen"`, `"rpy"`; `u = M f`, `f = -F` the forces on the
+**Mobility laws** (`Stokes`, `Oseen`, `RPY`; `u = M f`, `f = -F` the forces on the
 fluid). On three non-collinear points the force- and torque-free force systems are exactly
 the rod tensions, `f = N T` (`+T_s e_s` on the head and `-T_s e_s` on the tail of side `s`,
 `e_s` its unit vector). `N^T u` is the vector of side rates and `N^T` annihilates rigid
@@ -13,7 +13,7 @@ motions, so
     (N^T M N) T = q_dot,        P = f . u = T . q_dot,
 
 a 3x3 SPD system whose inverse is the dissipation metric `G(q)` of shape space. With pair
-blocks `B_s = alpha_s I + beta_s e_s e_s^T` (see `_hydro`), `d_s = alpha_s + beta_s` and the
+blocks `B_s = alpha_s I + beta_s e_s e_s^T` (see `_models`), `d_s = alpha_s + beta_s` and the
 cosines `x_st = e_s . e_t`, the entries are (for sides `s != t`, third side `u`)
 
     (N^T M N)_ss = 2 (1 - d_s),
@@ -23,7 +23,7 @@ Then `u = M f` gives the twist without differentiating the geometry: the centroi
 body origin, so `V = (u_1 + u_2 + u_3)/3`, and sphere 1 stays on the body x-axis, so its
 body velocity has no y-part and `Omega = (u_1y - V_y) / a` (`a = rho_1x`).
 
-**Resistance model** (`"oseen-linear"`, `F = -R u` with `R = I - B` as printed in the
+**Resistance law** (`OseenLinear`, `F = -R u` with `R = I - B` as printed in the
 seed): `K^T R (K xi + rho_dot) = 0`, `K` the 6x3 rigid-motion matrix, again 3x3; here
 `rho_dot` comes from forward-mode differentiation of the geometry.
 """
@@ -36,7 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._geometry import body_components
-from ._models import RESISTANCE_MODELS, SIDE_ENDS, pair_coefficients
+from ._models import SIDE_ENDS
 from ._linalg import solve_sym3
 from .._typing import Array, Float, Positions, Sides, Twist
 
@@ -69,7 +69,7 @@ class _Shape:
             inv = 1.0 / sides[s]
             h, t = self.rho[head], self.rho[tail]
             self.e.append(((h[0] - t[0]) * inv, (h[1] - t[1]) * inv))
-            self.ab.append(pair_coefficients(sides[s], radius, model))
+            self.ab.append(model.pair(sides[s], radius))
 
     def block(self, s, v):
         """`B_s v` for the pair block of side `s`."""
@@ -148,26 +148,28 @@ def _solve_resistance(shape, sides, rates):
     return twist, forces, power, u
 
 
-def solve_components(sides, rates, radius, model: str):
+def solve_components(sides, rates, robot):
     """Component-form solve: `sides`, `rates` are 3-tuples `(k, l, m)` of same-shape arrays.
 
     Returns `(twist, forces, power, velocities)` as tuples of arrays; unused outputs are
-    removed by XLA under `jit`. This is the hot path of the per-period map.
+    removed by XLA under `jit`. This is the hot path of the per-period map. The model's law
+    (mobility or resistance) picks the formulation.
     """
-    shape = _Shape(tuple(sides), radius, model)
-    if model in RESISTANCE_MODELS:
+    shape = _Shape(tuple(sides), robot.radius, robot.model)
+    if robot.model.resistance:
         return _solve_resistance(shape, sides, rates)
     return _solve_mobility(shape, tuple(rates))
 
 
-def solve_shape(sides: Sides, rates: Sides, radius, model: str) -> Solution:
-    """Force- and torque-free solution for shape `sides` changing at `rates` (any batch shape).
+def solve_shape(sides: Sides, rates: Sides, robot) -> Solution:
+    """Force- and torque-free solution of `robot` at shape `sides` changing at `rates` (any
+    batch shape).
 
     Pure, jittable, vmappable and differentiable.
     """
     s = tuple(sides[..., i] for i in range(3))
     q = tuple(rates[..., i] for i in range(3))
-    twist, forces, power, u = solve_components(s, q, radius, model)
+    twist, forces, power, u = solve_components(s, q, robot)
 
     def pack(field):
         return jnp.stack([jnp.stack(fi, axis=-1) for fi in field], axis=-2)
@@ -177,22 +179,22 @@ def solve_shape(sides: Sides, rates: Sides, radius, model: str) -> Solution:
     )
 
 
-def body_twist(sides: Sides, rates: Sides, radius, model: str) -> Twist:
+def body_twist(sides: Sides, rates: Sides, robot) -> Twist:
     """Only the twist `(V_x, V_y, Omega)`, shape `(..., 3)`."""
     s = tuple(sides[..., i] for i in range(3))
     q = tuple(rates[..., i] for i in range(3))
-    return jnp.stack(solve_components(s, q, radius, model)[0], axis=-1)
+    return jnp.stack(solve_components(s, q, robot)[0], axis=-1)
 
 
-def local_connection(sides: Sides, radius, model: str) -> Float[Array, "... 3 3"]:
+def local_connection(sides: Sides, robot) -> Float[Array, "... 3 3"]:
     """The local connection `A(q)`, `xi = A(q) q_dot` (column `j`: unit rate of side `j`)."""
     batch = sides.shape[:-1]
     eye = jnp.broadcast_to(jnp.eye(3), batch + (3, 3))  # one solve for the three unit rates
-    twist = body_twist(jnp.broadcast_to(sides[..., None, :], batch + (3, 3)), eye, radius, model)
+    twist = body_twist(jnp.broadcast_to(sides[..., None, :], batch + (3, 3)), eye, robot)
     return jnp.swapaxes(twist, -1, -2)
 
 
-def dissipation_metric(sides: Sides, radius, model: str) -> Float[Array, "... 3 3"]:
+def dissipation_metric(sides: Sides, robot) -> Float[Array, "... 3 3"]:
     """The metric `G(q)` of shape space, power `P = q_dot^T G(q) q_dot` (seed units).
 
     The power is exactly quadratic in the rate, so `G` follows by polarisation from six
@@ -204,7 +206,7 @@ def dissipation_metric(sides: Sides, radius, model: str) -> Float[Array, "... 3 
     rates = np.concatenate([eye, np.stack([eye[i] + eye[j] for i, j in pairs])])  # (6, 3)
     batch = sides.shape[:-1]
     rates = jnp.broadcast_to(jnp.asarray(rates), batch + (6, 3))
-    p = solve_shape(jnp.broadcast_to(sides[..., None, :], batch + (6, 3)), rates, radius, model).power
+    p = solve_shape(jnp.broadcast_to(sides[..., None, :], batch + (6, 3)), rates, robot).power
     diag = [p[..., i] for i in range(3)]
     off = {pair: 0.5 * (p[..., 3 + n] - diag[pair[0]] - diag[pair[1]]) for n, pair in enumerate(pairs)}
     rows = [[diag[i] if i == j else off[(min(i, j), max(i, j))] for j in range(3)] for i in range(3)]

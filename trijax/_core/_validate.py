@@ -2,17 +2,18 @@
 
 Every constraint on the shape is a trigonometric polynomial in `tau`: a side minus the
 contact distance, `side_i - 2R >= 0`, and the triangle inequalities with margin,
-`s_j + s_k - s_i - margin * (kbar + lbar + mbar) >= 0`. For a trigonometric polynomial `p`
-with harmonic amplitudes `|p_n|`, `|p''| <= M2 = sum_n n^2 |p_n|`, and between two grid
-points (spacing `h`) `p` stays above the smaller end value minus `h^2 M2 / 8` (the error of
-linear interpolation). So a grid minimum above `h^2 M2 / 8` proves the constraint for every
-`tau`; a negative grid value disproves it; in between the grid is refined.
+`s_j + s_k - s_i - margin * (kbar + lbar + mbar) >= 0`. Each is certified for every `tau`
+by `_fourier.certified_minimum` (a grid minimum above `h^2 max|p''| / 8` proves it; a
+negative grid value disproves it; in between the grid is refined).
 
-The seed's first-order resistance (`"oseen-linear"`, `I - delta S`) is indefinite when spheres
-come close (e.g. touching spheres of an equilateral triangle), and positive definiteness of
-the point-force `"oseen"` mobility is not guaranteed by a theorem; for these two models the
-smallest eigenvalue is checked on a grid of `max(256, 32 H)` times (sampled, not
-certified). The RPY mobility is positive definite for all non-overlapping spheres.
+**Definiteness of the hydrodynamic matrix.** Models that are positive definite for every
+configuration without overlap by a theorem (`RPY`, `Stokes`) need nothing more. For the
+others (`Oseen`: no theorem; `OseenLinear`, the seed's `I - delta S`: indefinite when spheres
+come close, e.g. touching spheres of an equilateral triangle) the model's block-Gershgorin
+bound (`HydroModel.certifies_definite`) is applied to the certified minima of the three
+sides: where it holds, definiteness is proven for every `tau`. Where it is inconclusive (the
+spheres come within a few radii), the smallest eigenvalue is checked on a grid of
+`max(256, 32 H)` times: sampled, not certified.
 """
 
 from __future__ import annotations
@@ -20,12 +21,12 @@ from __future__ import annotations
 import jax
 import numpy as np
 
+from . import _fourier
 from ._models import interaction_matrix
 
 SPHERES = {0: "k (spheres 1-3)", 1: "l (spheres 1-2)", 2: "m (spheres 2-3)"}
 DEFAULT_TRIANGLE_MARGIN = 1e-3
 _CHUNK = 2048
-_MAX_NODES = 1 << 16
 
 
 def is_traced(*trees) -> bool:
@@ -38,50 +39,16 @@ def _where(index, batch_shape):
     return "gait[" + ", ".join(str(int(i)) for i in np.unravel_index(index, batch_shape)) + "]"
 
 
-def _grid(h: int, n: int):
-    tau = 2 * np.pi * np.arange(n) / n
-    arg = np.outer(tau, np.arange(1, h + 1))
-    return tau, np.cos(arg), np.sin(arg)
-
-
-def certified_minimum(const, cos, sin, threshold=0.0, start_nodes=None):
-    """Certify `p(tau) = const + sum cos_n cos(n tau) + sin_n sin(n tau) >= threshold` for all tau.
-
-    Arrays `const` `(B,)`, `cos`/`sin` `(B, H)`. Returns `(ok, grid_min, argmin_tau)` with `ok`
-    a boolean array; `ok` is False only where a grid point violates the bound or the bound
-    could not be certified at `2^16` nodes (a minimum within ~1e-8 of the threshold).
-    """
-    b, h = cos.shape
-    m2 = np.sum(np.arange(1, h + 1) ** 2 * np.hypot(cos, sin), axis=-1)
-    ok = np.zeros(b, dtype=bool)
-    pending = np.ones(b, dtype=bool)
-    gmin = np.full(b, np.inf)
-    gtau = np.zeros(b)
-    n = start_nodes or max(256, 32 * h)
-    while pending.any() and n <= _MAX_NODES:
-        idx = np.nonzero(pending)[0]
-        tau, c, s = _grid(h, n)
-        vals = const[idx, None] + cos[idx] @ c.T + sin[idx] @ s.T
-        j = np.argmin(vals, axis=-1)
-        mn = vals[np.arange(idx.size), j]
-        gmin[idx], gtau[idx] = mn, tau[j]
-        slack = (2 * np.pi / n) ** 2 * m2[idx] / 8.0
-        proven = mn - slack >= threshold
-        violated = mn < threshold
-        ok[idx[proven]] = True
-        pending[idx[proven | violated]] = False
-        n *= 2
-    return ok, gmin, gtau
+certified_minimum = _fourier.certified_minimum
 
 
 def validate(gait, robot, *, triangle_margin: float = DEFAULT_TRIANGLE_MARGIN) -> None:
     """Raise `ValueError` naming the problem unless `gait` is valid for `robot` at every `tau`.
 
     Checks: finite coefficients; positive mean sides; no two sphere centres closer than `2R`;
-    the triangle inequalities with margin `triangle_margin * (kbar + lbar + mbar)`; for the
-    `"oseen"` and `"oseen-linear"` models a positive definite hydrodynamic matrix (sampled).
-    Certified for every `tau` by `certified_minimum`. Works on batched gaits (the message
-    names the first offending batch index).
+    the triangle inequalities with margin `triangle_margin * (kbar + lbar + mbar)`; a
+    positive definite hydrodynamic matrix (module docstring). Works on batched gaits (the
+    message names the first offending batch index).
     """
     mean = np.asarray(gait.mean, dtype=np.float64)
     cos = np.asarray(gait.cos, dtype=np.float64)
@@ -132,15 +99,28 @@ def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
                 f"{mn[j] + margin * perim[j]:.6g}, below the margin "
                 f"{margin * perim[j]:.3g} (= {margin:g} x mean perimeter) near tau = {tau[j]:.4f}"
             )
-    if model in ("oseen", "oseen-linear"):
-        _check_definite(mean, cos, sin, radius, model, batch, offset)
+    if not model.always_definite:
+        unsure = ~model.certifies_definite(_lower_bound(mean, cos, sin), radius)
+        if unsure.any():
+            idx = np.nonzero(unsure)[0]
+            _check_definite(mean[idx], cos[idx], sin[idx], radius, model, batch, offset, idx)
 
 
-def _check_definite(mean, cos, sin, radius, model, batch, offset):
+def _lower_bound(mean, cos, sin):
+    """Certified lower bounds of the three sides over the period, `(B, 3)`: the minimum on
+    the starting grid minus its interpolation slack."""
+    h = cos.shape[-1]
+    n = _fourier.default_grid(h)
+    _, c, s = _fourier.grid(h, n)
+    vals = mean[:, :, None] + cos @ c.T + sin @ s.T  # (B, 3, n)
+    return vals.min(axis=-1) - _fourier.interpolation_slack(cos, sin, n)
+
+
+def _check_definite(mean, cos, sin, radius, model, batch, offset, rows):
     from ._geometry import body_positions  # local: keeps validation import-light
 
     h = cos.shape[-1]
-    tau, c, s = _grid(h, max(256, 32 * h))
+    tau, c, s = _fourier.grid(h, _fourier.default_grid(h))
     sides = mean[:, None, :] + np.einsum("nh,bih->bni", c, cos) + np.einsum("nh,bih->bni", s, sin)
     mat = np.asarray(interaction_matrix(body_positions(sides), radius, model))
     lam = np.linalg.eigvalsh(mat).min(axis=-1)
@@ -148,9 +128,9 @@ def _check_definite(mean, cos, sin, radius, model, batch, offset):
     if bad.any():
         j = int(np.argmax(bad))
         n = int(np.argmin(lam[j]))
-        kind = "resistance" if model == "oseen-linear" else "mobility"
+        kind = "resistance" if model.resistance else "mobility"
         raise ValueError(
-            f"{_where(offset + j, batch)}: the {model!r} {kind} matrix is not positive definite "
+            f"{_where(offset + int(rows[j]), batch)}: the {model.name!r} {kind} matrix is not positive definite "
             f"(smallest eigenvalue {lam[j, n]:.3g}) near tau = {tau[n]:.4f}: spheres too close "
             f"for this model; use model='rpy' or a smaller radius"
         )

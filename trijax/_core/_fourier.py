@@ -1,0 +1,186 @@
+"""Trigonometric polynomials: the one place where a gait's Fourier sums are evaluated.
+
+A side of a gait, and every constraint on the shape, is a real trigonometric polynomial of
+the fast time `tau` (the seed's eq. constraints, `eps * tilde` folded in):
+
+    p(tau) = c_0 + sum_{n=1..H} a_n cos(n tau) + b_n sin(n tau),
+    p'(tau) = sum_n n (b_n cos(n tau) - a_n sin(n tau)).
+
+Coefficients are stored with the harmonic axis last (`cos`, `sin` of shape `(..., H)`).
+
+**Certified bounds.** With the harmonic amplitudes `|p_n| = sqrt(a_n^2 + b_n^2)`,
+`|p''| <= M2 = sum_n n^2 |p_n|`, and between two grid points `h` apart `p` stays within
+`h^2 M2 / 8` of the chord (the error of linear interpolation). So
+
+- `grid min - h^2 M2 / 8 >= t` proves `p >= t` for every `tau` (`certified_minimum`);
+- `grid max |p| + h^2 M2 / 8` bounds `max |p|` from above (`peak_bound`).
+
+Functions here take an array namespace `xp` where they serve both the host (numpy, for
+validation) and traced code (jax.numpy, for the optimiser's parametrisation).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax.numpy as jnp
+import numpy as np
+
+# Certification refines the grid by doubling up to this many points; a minimum within
+# about h^2 M2 / 8 ~ 1e-8 of its threshold stays uncertified (and is refused).
+MAX_NODES = 1 << 16
+
+
+def harmonics_range(harmonics: int, xp=np):
+    return xp.arange(1, harmonics + 1, dtype=xp.float64)
+
+
+@functools.lru_cache(maxsize=64)
+def grid(harmonics: int, nodes: int):
+    """`(tau, cos(n tau), sin(n tau))` on `nodes` equispaced points (numpy constants),
+    the basis arrays of shape `(nodes, H)`."""
+    tau = 2.0 * np.pi * np.arange(nodes) / nodes
+    arg = np.outer(tau, np.arange(1, harmonics + 1))
+    return tau, np.cos(arg), np.sin(arg)
+
+
+def basis(tau, harmonics: int):
+    """`cos(n tau)`, `sin(n tau)` for `n = 1..H`: arrays of shape `tau.shape + (H,)`."""
+    tau = jnp.asarray(tau, dtype=jnp.float64)
+    arg = tau[..., None] * harmonics_range(harmonics, jnp)
+    return jnp.cos(arg), jnp.sin(arg)
+
+
+def values(const, cos, sin, tau):
+    """`p(tau)` for coefficients `const` `(...)`, `cos`/`sin` `(..., H)` at times `tau` `(N,)`:
+    shape `(..., N)`."""
+    c, s = basis(tau, cos.shape[-1])
+    return const[..., None] + jnp.einsum("nh,...h->...n", c, cos) + jnp.einsum("nh,...h->...n", s, sin)
+
+
+def derivatives(cos, sin, tau):
+    """`p'(tau)`: shape `(..., N)`."""
+    c, s = basis(tau, cos.shape[-1])
+    n = harmonics_range(cos.shape[-1], jnp)
+    return jnp.einsum("nh,...h->...n", c * n, sin) - jnp.einsum("nh,...h->...n", s * n, cos)
+
+
+def at_nodes(mean, cos, sin, nodes: int):
+    """Sides and side rates of a gait (`mean` `(..., 3)`, `cos`/`sin` `(..., 3, H)`) at `nodes`
+    equispaced times: two 3-tuples of `(..., N)` arrays (the *component layout*).
+
+    The harmonic sum is written out (H terms, the basis a compile-time constant) rather than
+    a matrix product: with the node axis last it fuses with the constraint solve into one
+    elementwise kernel.
+    """
+    _, cb, sb = grid(cos.shape[-1], nodes)
+    sides, rates = [], []
+    for i in range(3):
+        s = mean[..., i, None] + np.zeros(nodes)
+        r = jnp.zeros_like(s)
+        for h in range(cos.shape[-1]):
+            a, b = cos[..., i, h, None], sin[..., i, h, None]
+            s = s + a * cb[:, h] + b * sb[:, h]
+            r = r + (h + 1) * (b * cb[:, h] - a * sb[:, h])
+        sides.append(s)
+        rates.append(r)
+    return tuple(sides), tuple(rates)
+
+
+def at_time(mean, cos, sin, tau):
+    """Sides and side rates at one time `tau` for coefficients laid out *batch last*
+    (`mean` `(3, ...)`, `cos`/`sin` `(3, H, ...)`): two 3-tuples of `(...)` arrays.
+
+    The layout of the batched integrator: `cos(n tau)` is evaluated once for the whole batch
+    and the batch is the fast axis of every product."""
+    harmonics = cos.shape[1]
+    n = harmonics_range(harmonics, jnp)
+    c, s = jnp.cos(n * tau), jnp.sin(n * tau)
+    sides, rates = [], []
+    for i in range(3):
+        side, rate = mean[i], jnp.zeros_like(mean[i])
+        for h in range(harmonics):
+            side = side + cos[i, h] * c[h] + sin[i, h] * s[h]
+            rate = rate + n[h] * (sin[i, h] * c[h] - cos[i, h] * s[h])
+        sides.append(side)
+        rates.append(rate)
+    return tuple(sides), tuple(rates)
+
+
+def curvature_bound(cos, sin, xp=np):
+    """`M2 = sum_n n^2 |p_n| >= max |p''|` (last axis: harmonics)."""
+    n = harmonics_range(cos.shape[-1], xp)
+    # The tiny offset keeps the square root differentiable at zero amplitude.
+    return xp.sum(n**2 * xp.sqrt(cos * cos + sin * sin + 1e-300), axis=-1)
+
+
+def interpolation_slack(cos, sin, nodes: int, xp=np):
+    """`h^2 M2 / 8` for a grid of `nodes` points: how far `p` may dip between grid points."""
+    return (2.0 * np.pi / nodes) ** 2 * curvature_bound(cos, sin, xp) / 8.0
+
+
+def peak_bound(cos, sin, nodes: int, xp=np):
+    """Certified upper bound of `max_tau |sum_n a_n cos(n tau) + b_n sin(n tau)|`: the grid
+    maximum plus `interpolation_slack` (last axis harmonics)."""
+    _, c, s = grid(cos.shape[-1], nodes)
+    vals = cos @ c.T + sin @ s.T
+    return xp.max(xp.abs(vals), axis=-1) + interpolation_slack(cos, sin, nodes, xp)
+
+
+def peak(cos, sin, samples: int = 4096, xp=np):
+    """Sampled `max_tau |sum_n a_n cos(n tau) + b_n sin(n tau)|` on `samples` points; below
+    the true peak by at most `interpolation_slack(samples)`."""
+    _, c, s = grid(cos.shape[-1], samples)
+    return xp.max(xp.abs(cos @ c.T + sin @ s.T), axis=-1)
+
+
+def certified_minimum(const, cos, sin, threshold=0.0, start_nodes=None):
+    """Certify `p(tau) >= threshold` for every `tau` (module docstring), on the host.
+
+    Arrays `const` `(B,)`, `cos`/`sin` `(B, H)`. Returns `(ok, grid_min, argmin_tau)`: `ok` is
+    False where a grid point violates the bound, or where the bound could not be certified
+    at `MAX_NODES` points (a minimum within ~1e-8 of the threshold).
+    """
+    const, cos, sin = (np.asarray(x, np.float64) for x in (const, cos, sin))
+    b, h = cos.shape
+    ok = np.zeros(b, dtype=bool)
+    pending = np.ones(b, dtype=bool)
+    gmin = np.full(b, np.inf)
+    gtau = np.zeros(b)
+    n = start_nodes or default_grid(h)
+    while pending.any() and n <= MAX_NODES:
+        idx = np.nonzero(pending)[0]
+        tau, c, s = grid(h, n)
+        vals = const[idx, None] + cos[idx] @ c.T + sin[idx] @ s.T
+        j = np.argmin(vals, axis=-1)
+        mn = vals[np.arange(idx.size), j]
+        gmin[idx], gtau[idx] = mn, tau[j]
+        proven = mn - interpolation_slack(cos[idx], sin[idx], n) >= threshold
+        violated = mn < threshold
+        ok[idx[proven]] = True
+        pending[idx[proven | violated]] = False
+        n *= 2
+    return ok, gmin, gtau
+
+
+def default_grid(harmonics: int) -> int:
+    """The starting grid of the certified checks: `max(256, 32 H)` points."""
+    return int(max(256, 32 * harmonics))
+
+
+def pad_harmonics(coefficients, harmonics: int):
+    """Coefficients `(..., H)` padded with zeros to `harmonics >= H` harmonics."""
+    extra = harmonics - coefficients.shape[-1]
+    if extra < 0:
+        raise ValueError(f"cannot pad {coefficients.shape[-1]} harmonics down to {harmonics}")
+    pad = [(0, 0)] * (coefficients.ndim - 1) + [(0, extra)]
+    return jnp.pad(coefficients, pad)
+
+
+def rate_averages(cos, sin):
+    """`W[..., j, i] = <p_j p_i'>` over a period for the rows `j, i` of `cos`/`sin`
+    (`(..., R, H)`), from the coefficients alone: `W = (1/2) sum_n n (a_jn b_in - b_jn a_in)`.
+    Antisymmetric; the signed areas that drive net motion at second order."""
+    n = harmonics_range(cos.shape[-1], jnp)
+    cs = jnp.einsum("n,...jn,...in->...ji", n, cos, sin)
+    return 0.5 * (cs - jnp.swapaxes(cs, -1, -2))
