@@ -3,7 +3,7 @@
 **The benchmark gait set** (`benchmark_gaits`): random gaits around the equilateral mean
 triangle `(1, 1, 1)`, `H` harmonics (default 2) with independent standard-normal
 coefficients, each gait scaled to a peak relative side amplitude of exactly 0.2
-(`Gait.amplitude` on 1024 samples). With `R = 0.1` every such gait is valid: the sides stay
+(`Gait.with_amplitude` on 1024 samples). With `R = 0.1` every such gait is valid: the sides stay
 in `[0.8, 1.2]`, far from contact (`2R = 0.2`), and every triangle inequality keeps a margin
 of at least `0.4` (13% of the perimeter); `check_valid` certifies this with
 `trijax.validate`. Seeded, so every run uses the same gaits.
@@ -17,7 +17,6 @@ import platform
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 import trijax as tj
@@ -28,27 +27,17 @@ SEED = 2012
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 
 
-@jax.jit
-def _scale_to_amplitude(cos, sin):
-    tau = 2.0 * jnp.pi * jnp.arange(1024) / 1024
-    n = jnp.arange(1, cos.shape[-1] + 1)
-    dev = jnp.einsum("bih,th->bit", cos, jnp.cos(tau[:, None] * n)) + jnp.einsum(
-        "bih,th->bit", sin, jnp.sin(tau[:, None] * n))
-    peak = jnp.max(jnp.abs(dev), axis=(-2, -1))[:, None, None]
-    return AMPLITUDE * cos / peak, AMPLITUDE * sin / peak
-
-
 def benchmark_gaits(count: int, harmonics: int = 2, seed: int = SEED) -> tj.Gait:
     """`count` gaits of the benchmark set (see module docstring), batched, `(count, 3, H)`."""
     rng = np.random.default_rng(seed + 1000 * harmonics)
     cos = rng.standard_normal((count, 3, harmonics))
     sin = rng.standard_normal((count, 3, harmonics))
-    out_c, out_s = [], []
+    parts = []
     for start in range(0, count, 16384):  # bounded memory for the amplitude samples
-        c, s = _scale_to_amplitude(cos[start:start + 16384], sin[start:start + 16384])
-        out_c.append(np.asarray(c))
-        out_s.append(np.asarray(s))
-    return tj.Gait(np.ones((count, 3)), np.concatenate(out_c), np.concatenate(out_s))
+        raw = tj.Gait(np.ones((min(16384, count - start), 3)), cos[start:start + 16384], sin[start:start + 16384])
+        scaled = raw.with_amplitude(AMPLITUDE, samples=1024)
+        parts.append((np.asarray(scaled.cos), np.asarray(scaled.sin)))
+    return tj.Gait(np.ones((count, 3)), np.concatenate([c for c, _ in parts]), np.concatenate([s for _, s in parts]))
 
 
 def check_valid(gait: tj.Gait, robot: tj.Robot) -> None:

@@ -5,10 +5,10 @@ from the trace, and attributes each kernel to a stage of the algorithm through t
 locations XLA keeps in the compiled HLO (every fused op remembers the Python function that
 emitted it):
 
-- harmonic sums: sides and side rates at the nodes (`sides_at_nodes`);
+- harmonic sums: sides and side rates at the nodes (`_fourier.at_nodes`);
 - twist solve: geometry, pair coefficients, the 3x3 tension solve (`solve_components`);
 - spectral: antiderivative GEMM, FFT, and the rotation / weights (`_motion_and_mean_angle`);
-- run-time checks: validity of the sides at the nodes, finiteness (`_check_traced`);
+- run-time checks: validity of the sides at the nodes, finiteness (`_one_period`'s guard);
 - loop and copies: the chunk loop of `_over_batch`, slicing, output writes.
 
 A kernel that mixes stages (XLA fuses across function boundaries) is split in proportion
@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import collections
 import glob
-import json
 import os
 import re
 import sys
@@ -37,17 +36,16 @@ import jax.numpy as jnp
 sys.path.insert(0, os.path.dirname(__file__))
 import trijax as tj  # noqa: E402
 from _common import benchmark_gaits, write_json  # noqa: E402
-from trijax._core._period import _net_motion  # noqa: E402
 
 HEAVY = {"divide", "sqrt", "rsqrt", "cosine", "sine", "exponential", "log", "power", "tan", "atan2"}
 STAGES = [  # function name -> stage; the innermost frame with a listed name decides
-    ("sides_at_nodes", "harmonic sums"),
+    ("at_nodes", "harmonic sums"),
     ("heron16", "run-time checks"),
     ("_node_violation", "run-time checks"),
-    ("_check_traced", "run-time checks"),
+    ("error_if", "run-time checks"),
     ("branched_error_if_impl", "run-time checks"),
     ("body_components", "twist solve: geometry (sphere centres)"),
-    ("pair_coefficients", "twist solve: pair coefficients"),
+    ("pair", "twist solve: pair coefficients"),
     ("solve_sym3", "twist solve: 3x3 LDL solve"),
     ("_Shape.couple", "twist solve: mobility products M f"),
     ("_Shape.block", "twist solve: mobility products M f"),
@@ -154,10 +152,10 @@ def profile(fn, *args, repeats=5):
 def forward_and_gradient(robot, nodes):
     """The two profiled functions: the batched map, and the gradient of the summed `dX`
     with respect to the Fourier coefficients."""
-    forward = jax.jit(lambda g: _net_motion(g, robot, nodes, True))
+    forward = jax.jit(lambda g: tj.net_motion(g, robot, nodes=nodes))
 
     def loss(cos, sin, mean):
-        return jnp.sum(_net_motion(tj.Gait(mean, cos, sin), robot, nodes, True)[..., 0])
+        return jnp.sum(tj.net_motion(tj.Gait(mean, cos, sin), robot, nodes=nodes)[..., 0])
 
     gradient = jax.jit(jax.grad(loss, argnums=(0, 1)))
     return forward, gradient

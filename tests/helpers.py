@@ -1,11 +1,12 @@
 """Shared test helpers (importable from every test module: `pythonpath = ["tests"]`)."""
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 import trijax as tj
 
 MODELS = tj.MODELS
-
 
 
 def random_gait(rng, harmonics=2, amplitude=0.15, mean=(1.0, 1.0, 1.0), radius=0.1, margin=0.05):
@@ -15,11 +16,28 @@ def random_gait(rng, harmonics=2, amplitude=0.15, mean=(1.0, 1.0, 1.0), radius=0
     for _ in range(1000):
         c = rng.normal(size=(3, harmonics))
         s = rng.normal(size=(3, harmonics))
-        peak = float(tj.Gait(mean, c, s).amplitude(4096))
-        g = tj.Gait(mean, c * amplitude / peak, s * amplitude / peak)
+        g = tj.Gait(mean, c, s).with_amplitude(amplitude)
         try:
             tj.validate(g, robot, triangle_margin=margin)
             return g
         except ValueError:
             continue
     raise RuntimeError("no valid random gait found")
+
+
+def rel(a, b):
+    """Relative error `|a - b| / |b|` (Euclidean norms)."""
+    return float(np.linalg.norm(np.asarray(a) - np.asarray(b)) / np.linalg.norm(np.asarray(b)))
+
+
+def check_directional_derivatives(f, args, h=1e-6, seed=2):
+    """`jax.grad` of `f` along random directions against central differences."""
+    rng = np.random.default_rng(seed)
+    grads = jax.grad(f, argnums=tuple(range(len(args))))(*args)
+    for i, (arg, gr) in enumerate(zip(args, grads)):
+        d = jnp.asarray(rng.normal(size=np.shape(arg)))
+        plus, minus = list(args), list(args)
+        plus[i], minus[i] = arg + h * d, arg - h * d
+        fd = (f(*plus) - f(*minus)) / (2 * h)
+        np.testing.assert_allclose(jnp.sum(gr * d), fd, rtol=1e-6)
+        assert abs(float(jnp.sum(gr * d))) > 0

@@ -3,8 +3,6 @@ per-period map on a grid of amplitudes and sphere sizes."""
 
 from __future__ import annotations
 
-import functools
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp

@@ -14,12 +14,9 @@ dissipation metric `G(q_bar)`, `<P> = sum_n n^2 (c_n^T G c_n + s_n^T G s_n) / 2`
 
 from __future__ import annotations
 
-import functools
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from .._core import _fourier
 from .._core._gait import Gait

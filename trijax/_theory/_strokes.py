@@ -14,7 +14,6 @@ import functools
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from .._core._gait import Gait
 from .._core._robot import Robot

@@ -1,18 +1,12 @@
-"""The seed's surrogate (corrected) and the generalised small-amplitude theory, checked
-against the full simulation."""
+"""The seed's surrogate (`_theory/_seed.py`), corrected, checked against the full simulation."""
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import trijax as tj
 
-from helpers import MODELS
-
-
-def rel(a, b):
-    return float(np.linalg.norm(np.asarray(a) - np.asarray(b)) / np.linalg.norm(np.asarray(b)))
+from helpers import MODELS, check_directional_derivatives, rel
 
 
 def seed_vs_sim(gait, radius):
@@ -148,124 +142,12 @@ def test_surrogate_refuses_non_equilateral_mean():
         tj.paper_surrogate(g, tj.Robot(0.05))
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_generalised_theory_error_is_third_order(model):
-    rng = np.random.default_rng(8)
-    mean = np.array([1.0, 1.2, 0.85])  # scalene
-    for h in (1, 2, 3):
-        c, s = rng.normal(size=(3, h)), rng.normal(size=(3, h))
-        eps = np.array([0.02, 0.01, 0.005])
-        ev, eo = [], []
-        for e in eps:
-            g = tj.Gait(mean, e * c / h, e * s / h)
-            robot = tj.Robot(0.1, model)
-            sim = tj.period_summary(g, robot)
-            th = tj.small_amplitude(g, robot)
-            eo.append(abs(float(th.omega) / float(sim.mean.omega) - 1))
-            if model != "stokes":
-                ev.append(rel(th.velocity, sim.mean.velocity))
-            else:
-                assert np.abs(np.asarray(th.velocity)).max() < 1e-14 * e**2  # roundoff of a zero
-        for err in (ev, eo):
-            if err:
-                slope = np.polyfit(np.log(eps), np.log(err), 1)[0]
-                assert slope > 0.85, (h, err, slope)  # relative O(eps): absolute O(eps^3)
-                assert err[-1] < 0.05
-
-
-def test_generalised_theory_reduces_to_the_seed():
-    g = tj.generic_gait(1e-2)
-    diffs = []
-    radii = np.array([1e-2, 1e-3, 1e-4])
-    for radius in radii:
-        robot = tj.Robot(radius, "oseen-linear")
-        th = tj.small_amplitude(g, robot)
-        sp = tj.paper_surrogate(g, robot)
-        diffs.append(rel(th.velocity, sp.velocity))
-        np.testing.assert_allclose(th.omega, sp.omega, rtol=radius * 10)
-    assert diffs[-1] < 1e-3
-    assert abs(np.polyfit(np.log(radii), np.log(diffs), 1)[0] - 1) < 0.1
-
-
-def test_small_amplitude_power_matches_simulation():
-    g = tj.Gait([1.0, 1.1, 0.95], 1e-3 * np.eye(3)[:, :2], 1e-3 * np.roll(np.eye(3), 1, 0)[:, :2])
-    for model in MODELS:
-        robot = tj.Robot(0.1, model)
-        np.testing.assert_allclose(tj.small_amplitude(g, robot).mean_power,
-                                   tj.period_summary(g, robot).mean_power, rtol=5e-3)
-
-
-@pytest.mark.parametrize("mean", [(1.0, 1.0, 1.0), (1.0, 1.25, 0.9)])
-def test_optimal_stroke_beats_10000_random_gaits(mean):
-    robot = tj.Robot(0.1, "rpy")
-    opt = tj.optimal_stroke(mean, robot, "speed", amplitude=5e-3)
-    sim_opt = tj.period_summary(opt.gait, robot)
-    np.testing.assert_allclose(sim_opt.speed_per_power, opt.value, rtol=5e-3)
-    rng = np.random.default_rng(1)
-    n, h = 10_000, 3
-    c, s = rng.normal(size=(n, 3, h)), rng.normal(size=(n, 3, h))
-    raw = tj.Gait(np.broadcast_to(mean, (n, 3)), c, s)
-    # Same mean power as the optimum (the theory's power is exact at this amplitude to 1e-3).
-    scale = np.sqrt(float(opt.mean_power) / np.asarray(tj.small_amplitude(raw, robot).mean_power))
-    gaits = tj.Gait(raw.mean, c * scale[:, None, None], s * scale[:, None, None])
-    sim = tj.period_summary(gaits, robot)
-    np.testing.assert_allclose(sim.mean_power, float(sim_opt.mean_power), rtol=2e-2)
-    assert float(sim_opt.mean.speed) > np.asarray(sim.mean.speed).max()
-
-
-def test_optimal_rotation_and_zero_rotation_strokes():
-    robot = tj.Robot(0.1, "rpy")
-    mean = (1.0, 1.25, 0.9)
-    speed = tj.optimal_stroke(mean, robot, "speed")
-    zero = tj.optimal_stroke(mean, robot, "speed-zero-rotation")
-    rot = tj.optimal_stroke(mean, robot, "rotation")
-    pure = tj.optimal_stroke(mean, robot, "pure-rotation")
-    assert float(zero.value) <= float(speed.value) and float(pure.value) <= float(rot.value)
-    assert abs(float(zero.twist[2])) < 1e-12 * float(jnp.linalg.norm(zero.twist[:2]))
-    assert float(jnp.linalg.norm(pure.twist[:2])) < 1e-12 * abs(float(pure.twist[2]))
-    # Simulated at amplitude 0.005 they realise the predicted ratios.
-    for o in (speed, zero):
-        np.testing.assert_allclose(tj.period_summary(o.gait, robot).speed_per_power, o.value, rtol=5e-3)
-    for o in (rot, pure):
-        ps = tj.period_summary(o.gait, robot)
-        np.testing.assert_allclose(abs(ps.mean.omega) / ps.mean_power, o.value, rtol=5e-3)
-
-
-def test_surrogate_gradients_against_finite_differences():
-    # With respect to the Fourier coefficients (what the optimiser uses) for both
-    # surrogates, and the radius for the seed's. (Derivatives of the generalised theory in
-    # the mean shape or the radius differentiate through the connection's own Jacobian; they
-    # work, but compiling them costs minutes, so they are not part of the suite.)
+def test_seed_surrogate_gradients_against_finite_differences():
+    # With respect to the Fourier coefficients (what the optimiser uses) and the radius.
     g = tj.generic_gait(0.02)
 
     def seed_obj(cos, radius):
         sp = tj.paper_surrogate(tj.Gait(g.mean, cos, g.sin), tj.Robot(radius, "rpy"))
         return sp.velocity[0] + 3 * sp.velocity[1] + 0.1 * sp.omega
 
-    def theory_obj(cos):
-        th = tj.small_amplitude(tj.Gait(g.mean, cos, g.sin), tj.Robot(0.05, "rpy"))
-        return th.speed / th.mean_power + 0.01 * th.omega
-
-    h = 1e-6
-    rng = np.random.default_rng(2)
-    for f, args in ((seed_obj, (g.cos, jnp.asarray(0.05))), (theory_obj, (g.cos,))):
-        grads = jax.grad(f, argnums=tuple(range(len(args))))(*args)
-        for i, (arg, gr) in enumerate(zip(args, grads)):
-            d = jnp.asarray(rng.normal(size=np.shape(arg)))
-            plus, minus = list(args), list(args)
-            plus[i], minus[i] = arg + h * d, arg - h * d
-            fd = (f(*plus) - f(*minus)) / (2 * h)
-            np.testing.assert_allclose(jnp.sum(gr * d), fd, rtol=1e-6)
-            assert abs(float(jnp.sum(gr * d))) > 0
-
-
-def test_surrogate_errors_map():
-    errs = tj.surrogate_errors(tj.isosceles_gait(1.0), [0.01, 0.05], [0.002, 0.02, 0.1])
-    seed = np.asarray(errs.seed)
-    assert seed.shape == (2, 3)
-    assert np.all(np.diff(seed, axis=1) > 0)  # worse as delta grows
-    assert seed[0, 0] < 0.05 < seed[0, 2]  # the seed is within 5% only at small delta
-    assert np.all(np.asarray(errs.theory) < 5e-3)  # exact in delta: only O(eps^2) left
-    ratio = np.asarray(errs.theory)[0] / np.asarray(errs.theory)[1]
-    np.testing.assert_allclose(ratio, (0.01 / 0.05) ** 2, rtol=0.2)  # second order in eps
-    assert np.all(np.isnan(np.asarray(errs.seed_omega)))  # isosceles: no rotation to compare
+    check_directional_derivatives(seed_obj, (g.cos, jnp.asarray(0.05)))
