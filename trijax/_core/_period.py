@@ -163,7 +163,10 @@ def _one_period(gait: Gait, robot: Robot, nodes: int, check: bool):
     out = (net, jnp.mean(power, axis=-1), angle, jnp.abs(net - coarse))
     bad = _node_violation(sides, robot) | ~jnp.all(jnp.isfinite(net))
     if check:
-        return eqx.error_if(out, bad, _INVALID)
+        # One checked scalar that every output depends on: the check cannot be dropped
+        # with an unused output, and a single-valued callback also works under shard_map.
+        token = eqx.error_if(jnp.zeros((), net.dtype), bad, _INVALID)
+        return jax.tree_util.tree_map(lambda x: x + token, out)
     return jax.tree_util.tree_map(lambda x: jnp.where(bad, jnp.nan, x), out)
 
 

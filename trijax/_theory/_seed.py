@@ -13,7 +13,7 @@ with (absolute coefficients, so `eps` is folded in; `w_xy = <x~ y~_tau>` in unit
     D = +(4/(3 sqrt3)) <l~ m~_tau + k~ l~_tau + m~ k~_tau>                     (printed: opposite sign)
 
 **Corrections to the printed text** (found by the full simulation and confirmed by
-re-deriving; `tests/test_theory.py` checks each):
+re-deriving; `tests/theory/test_seed.py` checks each):
 
 1. eq. (A-B), `B`: the printed `B = (1/2)<2 k~ l~_tau - l~ m~_tau - m~ k~_tau>` has the wrong
    sign. The seed's own eq. (eqn-X-3), written in medians `a~, b~, c~`, is right; converting
