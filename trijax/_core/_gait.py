@@ -11,6 +11,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import _fourier
 from .._precision import as_float64
@@ -29,9 +30,14 @@ class Gait(eqx.Module):
     - `cos`, `sin`: coefficients of `cos(n tau)` and `sin(n tau)`, `n = 1..H`, shape
       `(..., 3, H)`, absolute lengths (the seed's `eps * k~` etc.).
 
-    Leading axes are batch axes: a batch of gaits is one `Gait`. Shapes are checked here (also
-    under `jit`); values (finiteness, a valid triangle all along the period) are checked by
-    `trijax.validate`, which every public entry point runs when called eagerly.
+    Leading axes are batch axes: a batch of gaits is one `Gait`; the batch axes of `mean`,
+    `cos` and `sin` broadcast (one mean for a batch of oscillations). Shapes are checked here
+    (also under `jit`); values (finiteness, a valid triangle all along the period) are
+    checked by `trijax.validate`, which every public entry point runs when called eagerly.
+
+    **Arithmetic** acts on the oscillation about the mean: `f * gait` scales it (`f` a number
+    or an array over the batch), `gait_a + gait_b` superposes two oscillations about the same
+    mean (harmonics padded to the larger count), `-gait` is the oscillation reversed in sign.
     """
 
     mean: Float[Array, "... 3"]
@@ -49,12 +55,18 @@ class Gait(eqx.Module):
                 raise ValueError(
                     f"gait.{name} must have shape (..., 3, H) with H >= 1 harmonics; got {c.shape}"
                 )
-        if cos.shape != sin.shape:
-            raise ValueError(f"gait.cos and gait.sin differ in shape: {cos.shape} vs {sin.shape}")
-        if cos.shape[:-2] != mean.shape[:-1]:
+        if cos.shape[-1] != sin.shape[-1]:
+            raise ValueError(f"gait.cos and gait.sin differ in harmonics: {cos.shape} vs {sin.shape}")
+        try:  # batch axes broadcast: one mean for a batch of oscillations, and so on
+            batch = jnp.broadcast_shapes(mean.shape[:-1], cos.shape[:-2], sin.shape[:-2])
+        except ValueError:
             raise ValueError(
-                f"batch axes differ: gait.mean {mean.shape} vs gait.cos {cos.shape}"
-            )
+                f"batch axes differ and do not broadcast: gait.mean {mean.shape}, gait.cos {cos.shape}, "
+                f"gait.sin {sin.shape}"
+            ) from None
+        mean = jnp.broadcast_to(mean, batch + mean.shape[-1:])
+        cos = jnp.broadcast_to(cos, batch + cos.shape[-2:])
+        sin = jnp.broadcast_to(sin, batch + sin.shape[-2:])
         self.mean = mean
         self.cos = cos
         self.sin = sin
@@ -104,6 +116,40 @@ class Gait(eqx.Module):
         """The same gait with its coefficients padded by zeros to `harmonics` harmonics."""
         return Gait(self.mean, _fourier.pad_harmonics(self.cos, harmonics), _fourier.pad_harmonics(self.sin, harmonics))
 
+    # -- arithmetic on the oscillation -------------------------------------------------
+
+    # numpy arrays on the left of `*` defer to `Gait.__rmul__` instead of broadcasting.
+    __array_ufunc__ = None
+
+    def __mul__(self, factor) -> "Gait":
+        f = as_float64(factor, "gait scale factor")[..., None, None]
+        return Gait(self.mean, f * self.cos, f * self.sin)
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, factor) -> "Gait":
+        return self * (1.0 / as_float64(factor, "gait scale factor"))
+
+    def __neg__(self) -> "Gait":
+        return Gait(self.mean, -self.cos, -self.sin)
+
+    def __add__(self, other) -> "Gait":
+        if not isinstance(other, Gait):
+            return NotImplemented
+        if not _is_traced(self.mean, other.mean):
+            a, b = np.asarray(self.mean), np.asarray(other.mean)
+            if a.shape[-1:] != b.shape[-1:] or not np.allclose(a, b, rtol=1e-12, atol=0.0):
+                raise ValueError("gait + gait superposes oscillations about one mean; the means differ "
+                                 f"({a.tolist()} vs {b.tolist()}): change one mean first")
+        h = max(self.harmonics, other.harmonics)
+        x, y = self.with_harmonics(h), other.with_harmonics(h)
+        return Gait(self.mean, x.cos + y.cos, x.sin + y.sin)
+
+    def __sub__(self, other) -> "Gait":
+        if not isinstance(other, Gait):
+            return NotImplemented
+        return self + (-other)
+
     def reversed(self) -> "Gait":
         """The time-reversed gait `side(-tau)`."""
         return Gait(self.mean, self.cos, -self.sin)
@@ -128,3 +174,7 @@ class Gait(eqx.Module):
 def stack(gaits) -> Gait:
     """Stack a sequence of gaits (same `H`) into one batched `Gait`."""
     return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *gaits)
+
+
+def _is_traced(*xs) -> bool:
+    return any(isinstance(x, jax.core.Tracer) for x in xs)

@@ -85,19 +85,18 @@ class HydroModel(eqx.Module):
         alpha, beta = self.pair(r, radius)
         return jnp.maximum(jnp.abs(alpha), jnp.abs(alpha + beta))
 
-    def certifies_definite(self, lower_sides, radius) -> np.ndarray:
-        """True where sides bounded below by `lower_sides` (`(..., 3)`, numpy) give a positive
+    def certifies_definite(self, lower_sides, radius, xp=np):
+        """True where sides bounded below by `lower_sides` (`(..., 3)`) give a positive
         definite matrix by block Gershgorin (module docstring); False means inconclusive.
+        `xp`: numpy on the host, `jax.numpy` under tracing.
 
         Assumes the block norm decreases with the separation (true of every model here);
         a model for which it does not must override this method."""
         if self.always_definite:
-            return np.ones(np.shape(lower_sides)[:-1], dtype=bool)
-        # The pair coefficients of every model here decrease with r, so the bound at the
-        # smallest separation bounds them all.
-        lower = np.asarray(lower_sides, np.float64)
-        positive = lower > 0  # a non-positive lower bound proves nothing
-        b = np.where(positive, np.asarray(self.block_norm(jnp.asarray(np.where(positive, lower, 1.0)), radius)), np.inf)
+            return xp.ones(lower_sides.shape[:-1], dtype=bool)
+        positive = lower_sides > 0  # a non-positive lower bound proves nothing
+        b = self.block_norm(jnp.asarray(xp.where(positive, lower_sides, 1.0)), radius)
+        b = xp.where(positive, xp.asarray(b), xp.inf)
         k, l, m = b[..., 0], b[..., 1], b[..., 2]
         # Sphere 1 touches sides k, l; sphere 2 sides l, m; sphere 3 sides m, k.
         return (k + l < 1.0) & (l + m < 1.0) & (m + k < 1.0)

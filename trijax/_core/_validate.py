@@ -18,7 +18,10 @@ spheres come within a few radii), the smallest eigenvalue is checked on a grid o
 
 from __future__ import annotations
 
+import functools
+
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from . import _fourier
@@ -134,3 +137,63 @@ def _check_definite(mean, cos, sin, radius, model, batch, offset, rows):
             f"(smallest eigenvalue {lam[j, n]:.3g}) near tau = {tau[n]:.4f}: spheres too close "
             f"for this model; use model='rpy' or a smaller radius"
         )
+
+
+def _constraint_polynomials(gait, margin):
+    """The six constraints as trigonometric polynomials `(const, cos, sin)`, each `(..., 6)` /
+    `(..., 6, H)`: three sides (to compare with `2R`), then the three triangle inequalities
+    `s_j + s_k - s_i - margin * perimeter` (to compare with 0)."""
+    signs = jnp.asarray(np.ones((3, 3)) - 2.0 * np.eye(3))  # row i: -1 at i, +1 elsewhere
+    perim = jnp.sum(gait.mean, axis=-1, keepdims=True)
+    const = jnp.concatenate([gait.mean, gait.mean @ signs.T - margin * perim], axis=-1)
+    cos = jnp.concatenate([gait.cos, jnp.einsum("ij,...jh->...ih", signs, gait.cos)], axis=-2)
+    sin = jnp.concatenate([gait.sin, jnp.einsum("ij,...jh->...ih", signs, gait.sin)], axis=-2)
+    return const, cos, sin
+
+
+@functools.partial(jax.jit, static_argnames=("nodes",))
+def _mask(gait, robot, margin, nodes: int):
+    const, cos, sin = _constraint_polynomials(gait, margin)
+    _, cb, sb = _fourier.grid(gait.harmonics, nodes)
+    vals = const[..., None] + cos @ cb.T + sin @ sb.T  # (..., 6, nodes)
+    lower = jnp.min(vals, axis=-1) - _fourier.interpolation_slack(cos, sin, nodes, jnp)
+    threshold = jnp.concatenate([jnp.full(3, 2.0 * robot.radius), jnp.zeros(3)])
+    ok = jnp.all(lower >= threshold, axis=-1)
+    finite = jnp.all(jnp.isfinite(gait.mean), axis=-1) & jnp.all(jnp.isfinite(gait.cos), axis=(-2, -1)) & jnp.all(
+        jnp.isfinite(gait.sin), axis=(-2, -1))
+    ok = ok & finite & jnp.all(gait.mean > 0, axis=-1)
+    model = robot.model
+    if not model.always_definite:
+        certified = model.certifies_definite(lower[..., :3], robot.radius, xp=jnp)
+        # Where the bound is inconclusive: the smallest eigenvalue on the validation grid
+        # (sampled, as `validate` does).
+        from ._geometry import body_positions
+
+        h = gait.harmonics
+        _, c2, s2 = _fourier.grid(h, _fourier.default_grid(h))
+        sides = gait.mean[..., None, :] + jnp.einsum("nh,...ih->...ni", c2, gait.cos) + jnp.einsum(
+            "nh,...ih->...ni", s2, gait.sin)
+        sides = jnp.where(ok[..., None, None], sides, 1.0)  # keep the geometry defined
+        lam = jnp.linalg.eigvalsh(interaction_matrix(body_positions(sides), robot.radius, model))
+        sampled = jnp.all(jnp.min(lam, axis=-1) > 1e-12, axis=-1)
+        ok = ok & (certified | sampled)
+    return ok
+
+
+def is_valid(gait, robot, *, triangle_margin=DEFAULT_TRIANGLE_MARGIN, nodes: int | None = None):
+    """A boolean mask over the batch of `gait`: True where the gait is valid for `robot` at
+    every `tau` (the checks of `validate`), without raising. Jittable and vmappable.
+
+    Certified on a fixed grid of `nodes` points (default `max(1024, 64 H)`): a constraint
+    counts as met when its grid minimum minus `h^2 max|p''| / 8` clears the bound, so True
+    proves validity; a valid gait is refused only if it comes within that slack (about
+    `1e-5 L` at the default grid for amplitude 0.2, `H = 2`) of a bound, where `validate`
+    would refine the grid. Definiteness of the `"oseen"` and `"oseen-linear"` matrices as
+    in `validate` (block-Gershgorin certificate, sampled eigenvalues where inconclusive).
+    `triangle_margin` is a leaf: changing it does not recompile.
+    """
+    h = gait.harmonics
+    nodes = int(max(1024, 64 * h)) if nodes is None else int(nodes)
+    if nodes < 8:
+        raise ValueError(f"nodes must be at least 8, got {nodes}")
+    return _mask(gait, robot, jnp.asarray(triangle_margin, jnp.float64), nodes)
