@@ -1,0 +1,52 @@
+"""Gait files (`_io/_gaitfile.py`): exact round trips, results read back, damaged files named."""
+
+import json
+
+import numpy as np
+import pytest
+
+import trijax as tj
+
+
+def test_round_trips_are_exact(tmp_path):
+    gait, robot = tj.generic_gait(0.13), tj.Robot(0.07, "oseen")
+    saved = tj.save_gait(tmp_path / "g.json", gait, robot, provenance={"made_by": "test"})
+    back = tj.load_gait(saved)
+    for a, b in zip((gait.mean, gait.cos, gait.sin), (back.gait.mean, back.gait.cos, back.gait.sin)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # JSON floats round-trip exactly
+    assert back.robot.model.name == "oseen" and float(back.robot.radius) == 0.07
+    assert back.provenance == {"made_by": "test"}
+    batch = tj.random_gaits(__import__("jax").random.PRNGKey(0), 7, eps=0.2)
+    back = tj.load_gait(tj.save_gait(tmp_path / "b.npz", batch))
+    assert back.robot is None and back.gait.batch_shape == (7,)
+    np.testing.assert_array_equal(np.asarray(back.gait.sin), np.asarray(batch.sin))
+    with pytest.raises(ValueError, match="save it as .npz"):
+        tj.save_gait(tmp_path / "b.json", batch)
+    with pytest.raises(ValueError, match=r"ends in .json \(one gait\) or .npz"):
+        tj.save_gait(tmp_path / "g.txt", gait)
+
+
+def test_a_result_file_feeds_back(tmp_path):
+    gait = tj.isosceles_gait(0.1)
+    result = {"status": "converged", "objective": "efficiency", "gait": {
+        "mean": np.asarray(gait.mean).tolist(), "cos": np.asarray(gait.cos).tolist(),
+        "sin": np.asarray(gait.sin).tolist()}, "robot": {"model": "rpy", "radius": 0.1, "delta": 0.075}}
+    (tmp_path / "result.json").write_text(json.dumps(result))
+    back = tj.load_gait(tmp_path / "result.json")
+    np.testing.assert_array_equal(np.asarray(tj.net_motion(back.gait, back.robot)),
+                                  np.asarray(tj.net_motion(gait, tj.Robot(0.1, "rpy"))))
+    assert back.provenance["objective"] == "efficiency"
+
+
+def test_damaged_or_foreign_files_are_named(tmp_path):
+    good = tj.save_gait(tmp_path / "g.npz", tj.generic_gait(0.1))
+    raw = open(good, "rb").read()
+    open(tmp_path / "cut.npz", "wb").write(raw[: len(raw) // 2])
+    (tmp_path / "bad.json").write_text("{not json")
+    (tmp_path / "other.json").write_text(json.dumps({"hello": 1}))
+    (tmp_path / "list.json").write_text("[1, 2]")
+    for name, match in (("cut.npz", "not a readable trijax gait file"), ("bad.json", "not a readable JSON"),
+                        ("other.json", "no gait entry"), ("list.json", "not an object"), ("missing.json", "no gait file")):
+        with pytest.raises(ValueError, match=match) as err:
+            tj.load_gait(tmp_path / name)
+        assert name in str(err.value)
