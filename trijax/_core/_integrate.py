@@ -117,11 +117,22 @@ def _integrate_batch(gait, robot, pose0, rtol, atol, *, periods, samples, solver
 
 @functools.partial(
     jax.jit,
-    static_argnames=("periods", "samples", "solver", "max_steps", "adjoint", "compose", "chunk"),
+    static_argnames=("periods", "samples", "solver", "max_steps", "adjoint", "compose", "chunk", "check"),
 )
-def _integrate(gait, robot, pose0, rtol, atol, chunk, **static):
+def _integrate(gait, robot, pose0, rtol, atol, chunk, check, **static):
     batch = gait.batch_shape
-    flat = flatten_batch((gait, pose0), len(batch))
+    flat_gait, flat_pose = flatten_batch((gait, pose0), len(batch))
+    bad = _invalid_at_nodes(flat_gait, robot)  # (B,)
+    if check:
+        # The solve depends on the checked scalar, so an invalid gait stops the program
+        # before the integration, not after max_steps steps.
+        token = eqx.error_if(jnp.zeros((), flat_pose.dtype), jnp.any(bad), _INVALID)
+        flat_pose = flat_pose + token
+    else:
+        # Invalid rows integrate a rigid stand-in (no stroke) and come out as NaN.
+        stand_in = jnp.maximum(1.0, 10.0 * robot.radius)
+        keep = lambda x, y: jnp.where(bad.reshape((-1,) + (1,) * (x.ndim - 1)), y, x)  # noqa: E731
+        flat_gait = Gait(keep(flat_gait.mean, stand_in), keep(flat_gait.cos, 0.0), keep(flat_gait.sin, 0.0))
 
     def chunked(gp):
         # Equal chunks of at most `chunk` gaits (padded with copies of the last gait), each
@@ -134,10 +145,12 @@ def _integrate(gait, robot, pose0, rtol, atol, chunk, **static):
         )
         return poses.reshape((-1,) + poses.shape[2:])[:size], steps.reshape(-1)[:size]
 
-    poses, steps = over_devices(chunked)(flat)
+    poses, steps = over_devices(chunked)((flat_gait, flat_pose))
     periods, samples = static["periods"], static["samples"]
     ts = jnp.linspace(0.0, PERIOD * periods, samples * periods + 1)
-    sides = flat[0].sides(ts)  # (B, T, 3)
+    sides = gait.sides(ts).reshape((-1,) + ts.shape + (3,))  # (B, T, 3), the gaits as given
+    if not check:
+        poses = jnp.where(bad[:, None, None], jnp.nan, poses)
     unflat = lambda x: x.reshape(batch + x.shape[1:])  # noqa: E731
     return Trajectory(
         times=jnp.broadcast_to(ts, batch + ts.shape),
@@ -147,6 +160,25 @@ def _integrate(gait, robot, pose0, rtol, atol, chunk, **static):
         sides=unflat(sides),
         steps=unflat(steps),
     )
+
+
+_INVALID = (
+    "trijax: invalid gait for simulate (degenerate triangle, overlapping spheres or non-finite "
+    "coefficients at a quadrature node); call trijax.validate(gait, robot) for details"
+)
+
+
+def _invalid_at_nodes(gaits: Gait, robot: Robot):
+    """Per gait of a flat batch: True where the sides at the per-period map's default nodes
+    are not a valid, non-overlapping triangle, or a coefficient is not finite (the run-time
+    check of `net_motion`)."""
+    from ._geometry import heron16
+    from ._period import default_nodes
+
+    sides, _ = _fourier.at_nodes(gaits.mean, gaits.cos, gaits.sin, default_nodes(gaits.harmonics))
+    stacked = jnp.stack(sides, axis=-1)  # (B, N, 3)
+    bad = jnp.any(heron16(stacked) <= 0.0, axis=-1) | jnp.any(stacked < 2.0 * robot.radius, axis=(-2, -1))
+    return bad | ~jnp.all(jnp.isfinite(stacked), axis=(-2, -1))
 
 
 def _prepare(gaits, robot, periods, samples_per_period, rtol, atol, chunk, initial_pose, validate):
@@ -181,6 +213,7 @@ def simulate_batch(
     initial_pose=(0.0, 0.0, 0.0),
     chunk: int = 1024,
     validate: bool = True,
+    check: bool = True,
 ) -> Trajectory:
     """Integrate the poses of a batch of gaits over `periods` periods with an adaptive
     diffrax solver: a `Trajectory` with the gaits' batch axes in front of every field.
@@ -207,6 +240,11 @@ def simulate_batch(
       basis `cos(n tau)` is evaluated once per stage for the whole chunk. With several
       devices the batch is split over them (`trijax._core._sharding`).
     - `validate`: certify the gaits first when called eagerly (as `net_motion`).
+    - `check`: at run time (also under `jit`/`vmap`/`grad`) the sides at the per-period map's
+      nodes are checked before integrating, and an invalid gait raises
+      (`jax.errors.JaxRuntimeError`) instead of running the solver into its step limit;
+      `check=False` gives NaN poses (and sphere centres) for an invalid gait's row and
+      integrates the others.
     """
     if not isinstance(gaits, Gait) or not isinstance(robot, Robot):
         raise ValueError("simulate_batch(gaits, robot, ...) needs a trijax.Gait and a trijax.Robot")
@@ -226,6 +264,7 @@ def simulate_batch(
         adjoint=adjoint,
         compose=bool(compose),
         chunk=int(chunk),
+        check=bool(check),
     )
 
 
@@ -243,6 +282,7 @@ def simulate(
     compose: bool = False,
     initial_pose=(0.0, 0.0, 0.0),
     validate: bool = True,
+    check: bool = True,
 ) -> Trajectory:
     """Integrate the pose of one gait over `periods` periods: `simulate_batch` on a batch of
     one (same options; `Trajectory` fields without batch axes). For many gaits use
@@ -253,12 +293,14 @@ def simulate(
         raise ValueError(
             f"simulate takes one gait; got a batch {gait.batch_shape} (use tj.simulate_batch, or jax.vmap over it)"
         )
+    if validate and not is_traced(gait, robot):
+        validate_gait(gait, robot)  # here, so that messages name the gait, not a batch of one
     one = jax.tree_util.tree_map(lambda x: x[None], gait)
     traj = simulate_batch(
         one, robot, periods, samples_per_period=samples_per_period, rtol=rtol, atol=atol, solver=solver,
         max_steps=max_steps, adjoint=adjoint, compose=compose,
         initial_pose=_one_pose(initial_pose),
-        chunk=1, validate=validate,
+        chunk=1, validate=False, check=check,
     )
     return jax.tree_util.tree_map(lambda x: x[0], traj)
 
