@@ -19,7 +19,7 @@ import numpy as np
 
 from ._gait import Gait
 from ._geometry import lab_positions
-from .._precision import as_float64
+from .._precision import as_float64, require_float64
 from ._robot import Robot
 from ._se2 import PERIOD, compose as se2_compose, inverse as se2_inverse, power as se2_power
 from . import _fourier
@@ -183,6 +183,7 @@ def _invalid_at_nodes(gaits: Gait, robot: Robot):
 
 def _prepare(gaits, robot, periods, samples_per_period, rtol, atol, chunk, initial_pose, validate):
     """Check the options and the gaits; the initial poses broadcast to `batch + (3,)`."""
+    require_float64()
     _check_options(rtol, atol, periods=periods, samples_per_period=samples_per_period, chunk=chunk)
     batch = gaits.batch_shape
     pose0 = as_float64(initial_pose, "initial_pose")

@@ -36,6 +36,7 @@ from ._se2 import MeanMotion, mean_motion_from_net
 from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over_devices, pad_rows
 from ._solve import solve_components
 from ._trig import cos_sin
+from .._precision import require_float64
 from .._typing import Array, Float, Motion
 from ._validate import is_traced, validate as validate_gait
 
@@ -235,6 +236,7 @@ def _evaluate(gait: Gait, robot: Robot, nodes: int, check: bool, select):
 
 
 def _prepare(gait: Gait, robot: Robot, nodes, validate: bool) -> int:
+    require_float64()  # x64 switched off after the gait was built would compute in float32
     if not isinstance(gait, Gait):
         raise ValueError(f"expected a trijax.Gait, got {type(gait).__name__}")
     if not isinstance(robot, Robot):

@@ -51,6 +51,7 @@ import numpy as np
 from .._core._gait import Gait
 from .._core._robot import Robot
 from .._core._validate import is_traced, validate as validate_gait
+from .._precision import require_float64
 from .._typing import Array, Float
 from ._small_amplitude import averages
 
@@ -94,6 +95,7 @@ def paper_surrogate(gait: Gait, robot: Robot, *, as_printed: bool = False, valid
     """
     if not isinstance(gait, Gait) or not isinstance(robot, Robot):
         raise ValueError("paper_surrogate(gait, robot) needs a trijax.Gait and a trijax.Robot")
+    require_float64()
     _require_equilateral(gait)
     if validate and not is_traced(gait, robot):
         validate_gait(gait, robot)

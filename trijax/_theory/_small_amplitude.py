@@ -24,6 +24,7 @@ from .._core._robot import Robot
 from .._core._se2 import exp as se2_exp
 from .._core._solve import dissipation_metric, local_connection
 from .._core._validate import is_traced, validate as validate_gait
+from .._precision import require_float64
 from .._typing import Array, Float
 
 
@@ -91,6 +92,7 @@ def small_amplitude(gait: Gait, robot: Robot, conn: Connection | None = None, *,
     `trijax.net_motion`."""
     if not isinstance(gait, Gait) or not isinstance(robot, Robot):
         raise ValueError("small_amplitude(gait, robot) needs a trijax.Gait and a trijax.Robot")
+    require_float64()
     if validate and not is_traced(gait, robot):
         validate_gait(gait, robot)
     return _small_amplitude(gait, robot, connection(gait.mean, robot) if conn is None else conn)
