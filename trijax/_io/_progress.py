@@ -1,0 +1,69 @@
+"""One progress meter for every long phase (optimise, refine, sweep)."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+class Progress:
+    """A status line on stderr: `name [#####.....] done/total unit, rate, time left, status`.
+
+    On a terminal the line is rewritten in place, at most five times a second; elsewhere (a
+    log file, a pipe) one line is printed each time another tenth of `total` is done, and at
+    the end. `start` is the amount already done when the meter starts (a resumed run), so
+    that the rate and the time left count only this run's work. Disabled, it prints nothing.
+    """
+
+    WIDTH = 24
+
+    def __init__(self, name: str, total: int, *, unit: str = "steps", enabled: bool = True, start: int = 0,
+                 stream=None):
+        self.name, self.total, self.unit, self.enabled = name, max(int(total), 1), unit, enabled
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.start, self.t0 = int(start), time.perf_counter()
+        self.last_draw = 0.0
+        self.next_mark = self._mark_after(self.start)
+        self.done = int(start)
+        self.status = ""
+
+    def _mark_after(self, done):
+        tenth = self.total / 10.0
+        return (int(done / tenth) + 1) * tenth
+
+    def update(self, done: int, status: str = "") -> None:
+        """Report `done` of `total`; `status` is appended to the line."""
+        self.done, self.status = int(done), status
+        if not self.enabled:
+            return
+        if self.tty:
+            now = time.perf_counter()
+            if now - self.last_draw >= 0.2:
+                self.last_draw = now
+                self._draw(end="")
+        elif self.done >= self.next_mark:
+            self.next_mark = self._mark_after(self.done)
+            self._draw(end="\n")
+
+    def close(self, status: str | None = None) -> None:
+        """The final line (always printed when enabled, ending the terminal line)."""
+        if status is not None:
+            self.status = status
+        if self.enabled:
+            self._draw(end="\n")
+
+    def line(self) -> str:
+        filled = int(self.WIDTH * min(self.done, self.total) / self.total)
+        elapsed = time.perf_counter() - self.t0
+        work = self.done - self.start
+        rate = work / elapsed if elapsed > 0 and work > 0 else float("nan")
+        left = (self.total - self.done) / rate if rate == rate and rate > 0 else float("nan")
+        timing = f"{rate:.3g} {self.unit}/s, {left:.0f} s left" if rate == rate else "starting"
+        text = (f"{self.name} [{'#' * filled}{'.' * (self.WIDTH - filled)}] {self.done}/{self.total} {self.unit}, "
+                f"{timing}")
+        return text + (f", {self.status}" if self.status else "")
+
+    def _draw(self, end: str) -> None:
+        self.stream.write(("\r" if self.tty else "") + self.line() + ("   " if self.tty else "") + end)
+        self.stream.flush()
