@@ -65,12 +65,14 @@ def test_interrupted_sweep_resumes_to_the_same_result(gaits, tmp_path, capsys):
     assert sorted(f for f in os.listdir(path) if f.startswith("chunk_")) == [
         "chunk_000000.npz", "chunk_000001.npz"]
     assert not [f for f in os.listdir(path) if f.startswith(".tmp")]
+    assert not (path / ".lock").exists()  # the interrupted sweep released its folder
     with pytest.raises(ValueError, match="incomplete: 1 of 3"):
         tj.load_sweep(path)
     seen = []
     resumed = tj.sweep(efficiency, gaits, ROBOT, path, chunk=CHUNK, on_chunk=lambda i, r: seen.append(i))
     assert seen == [2]  # only the missing chunk is computed
-    assert "chunk 3/3, 23/23 gaits" in capsys.readouterr().err
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "23/23 gaits" in err and "chunk 3/3" in err
     whole = tj.sweep(efficiency, gaits, ROBOT, tmp_path / "whole", chunk=CHUNK, progress=False)
     for k in whole:
         np.testing.assert_array_equal(resumed[k], whole[k])
@@ -107,7 +109,7 @@ def test_mismatching_manifest_is_refused(gaits, tmp_path):
     # A corrupt manifest is refused too.
     (tmp_path / "bad").mkdir()
     (tmp_path / "bad" / "manifest.json").write_text(json.dumps({"format": "something else"}))
-    with pytest.raises(ValueError, match="not a trijax-sweep-1 manifest"):
+    with pytest.raises(ValueError, match="not a trijax sweep manifest"):
         tj.sweep(efficiency, gaits, ROBOT, tmp_path / "bad", chunk=CHUNK, progress=False)
 
 

@@ -1,12 +1,12 @@
 """Sweeps over very many gaits: chunked, bounded in memory, streamed to disk, resumable.
 
 `sweep(fn, gaits, robot, path)` evaluates `fn(period_summary(chunk, robot))` chunk by chunk
-and writes each chunk's results to `path/chunk_000123.npz`, next to a manifest
-`path/manifest.json` that records what is being computed (function name, gait count, chunk
-size, model, radius, nodes, a fingerprint of the gaits). Files are written to a temporary
-file in the same folder and moved into place with `os.replace`, so an interrupted sweep
-leaves only whole chunks; rerunning the same call skips them. A folder whose manifest
-describes another sweep is refused with a `ValueError`, never overwritten.
+and writes each chunk's results to `path/chunk_000123.npz`. The folder is a run folder
+(`trijax._io._runfolder`): its manifest records what is being computed (function name, gait
+count, chunk size, model, radius, nodes, a fingerprint of the gaits), a lock keeps a second
+writer out, and every file is written atomically, so an interrupted sweep leaves only whole
+chunks; rerunning the same call skips them. A folder that holds another sweep is refused
+with a `ValueError` naming what differs, never overwritten.
 
 Gaits come either as one batched `Gait` (any batch shape, flattened in C order) or as a
 function `chunk_index -> Gait` returning the gaits of that chunk, so that `10^6` gaits need
@@ -17,33 +17,37 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import json
 import os
-import sys
-import time
 from collections.abc import Callable, Mapping
 from operator import attrgetter
 
 import jax
 import numpy as np
 
-from .._io._checkpoint import atomic_write
 from .._core._gait import Gait
 from .._core._period import PeriodSummary, default_nodes, period_summary
 from .._core._robot import Robot
 from .._core._sharding import flatten_batch, pad_rows
 from .._core._validate import validate as validate_gaits
+from .._io import _runfolder
+from .._io._progress import Progress
 
-FORMAT = "trijax-sweep-1"
-MANIFEST = "manifest.json"
+KIND = "sweep"
+CHUNK_PREFIX = "chunk_"
 
 
 def summary_fields(*fields: str) -> Callable[[PeriodSummary], dict]:
     """A sweep function returning the named fields of the `PeriodSummary`: attribute paths
     such as `"net"`, `"mean_power"`, `"speed_per_power"`, `"mean.radius"`,
-    `"velocity_mean_axes"`. Its name (for the manifest) lists the fields."""
+    `"velocity_mean_axes"`. Its name (for the manifest) lists the fields. The same fields
+    give the same function, so sweeps of it share their compiled chunk evaluation."""
     if not fields or not all(isinstance(f, str) and f for f in fields):
         raise ValueError(f"summary_fields needs field names, got {fields!r}")
+    return _summary_fields(fields)
+
+
+@functools.lru_cache(maxsize=None)
+def _summary_fields(fields):
     getters = {f: attrgetter(f) for f in fields}
 
     def fn(summary: PeriodSummary) -> dict:
@@ -81,78 +85,15 @@ def _flat(gait: Gait) -> Gait:
     return flatten_batch(gait, b)
 
 
-def _chunk_file(path, index):
-    return os.path.join(path, f"chunk_{index:06d}.npz")
+def _chunk_file(index):
+    return f"{CHUNK_PREFIX}{index:06d}.npz"
 
 
 def read_manifest(path) -> dict | None:
-    """The manifest of the sweep folder `path`, or `None` if there is none."""
-    file = os.path.join(path, MANIFEST)
-    if not os.path.exists(file):
-        return None
-    with open(file) as f:
-        try:
-            manifest = json.load(f)
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{file} is not a sweep manifest (invalid JSON: {e})") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
-        raise ValueError(f"{file} is not a {FORMAT} manifest")
-    return manifest
-
-
-def _check_manifest(path, manifest, resume):
-    old = read_manifest(path)
-    if old is None:
-        leftovers = [f for f in os.listdir(path) if f.startswith("chunk_")]
-        if leftovers:
-            raise ValueError(
-                f"sweep folder {path} holds chunk files but no manifest; refusing to mix results "
-                "(use an empty folder)"
-            )
-        atomic_write(os.path.join(path, MANIFEST), lambda f: f.write(json.dumps(manifest, indent=1).encode()))
-        return
-    differ = [
-        f"{k}: {old.get(k)!r} there, {manifest[k]!r} here"
-        for k in manifest
-        if old.get(k) != manifest[k]
-    ]
-    if differ:
-        raise ValueError(
-            f"sweep folder {path} holds a different sweep ({'; '.join(differ)}); use another "
-            "folder or delete this one"
-        )
-    if not resume:
-        raise ValueError(
-            f"sweep folder {path} already holds this sweep; pass resume=True to continue it, "
-            "or delete the folder to start over"
-        )
-
-
-class _Progress:
-    """One line on stderr, rewritten per chunk: chunks, gaits, rate, time left."""
-
-    def __init__(self, name, chunks, count, enabled):
-        self.name, self.chunks, self.count, self.enabled = name, chunks, count, enabled
-        self.start = time.perf_counter()
-        self.done_gaits = 0
-
-    def update(self, done_chunks, done_gaits, new_gaits):
-        if not self.enabled:
-            return
-        self.done_gaits += new_gaits
-        elapsed = time.perf_counter() - self.start
-        rate = self.done_gaits / elapsed if elapsed > 0 else float("nan")
-        left = (self.count - done_gaits) / rate if rate > 0 else float("nan")
-        sys.stderr.write(
-            f"\r{self.name}: chunk {done_chunks}/{self.chunks}, {done_gaits}/{self.count} gaits, "
-            f"{rate:.3g} gaits/s, {left:.0f} s left   "
-        )
-        sys.stderr.flush()
-
-    def close(self):
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+    """What the sweep folder `path` computes (function, count, chunk, chunks, model, radius,
+    harmonics, nodes, check, gaits fingerprint), or `None` if it holds no manifest."""
+    manifest = _runfolder.read_manifest(path, KIND)
+    return None if manifest is None else manifest["options"]
 
 
 def _as_dict(out) -> dict:
@@ -260,13 +201,12 @@ def sweep(
     first = gaits_of(0)
     harmonics = first.harmonics
     nodes = default_nodes(harmonics) if nodes is None else nodes
-    manifest = {
-        "format": FORMAT,
+    options = {
         "function": fname,
         "count": count,
         "chunk": chunk,
         "chunks": chunks,
-        "model": robot.model,
+        "model": robot.model.name,
         "radius": float(np.asarray(robot.radius)),
         "harmonics": harmonics,
         "nodes": nodes,
@@ -274,46 +214,46 @@ def sweep(
         # A chunk function is fingerprinted by its first chunk only.
         "gaits": source or "chunk0:" + _fingerprint(first),
     }
-    path = os.fspath(path)
-    os.makedirs(path, exist_ok=True)
-    _check_manifest(path, manifest, resume)
+    folder = _runfolder.RunFolder(path, KIND, options, claims=(CHUNK_PREFIX,))
+    with folder.open(resume):
+        evaluate = _evaluator(fn, nodes, bool(check))
+        todo = [i for i in range(chunks) if not folder.exists(_chunk_file(i))]
+        done_chunks = chunks - len(todo)
+        done_gaits = count - sum(min(chunk, count - i * chunk) for i in todo)
+        bar = Progress(fname, count, unit="gaits", enabled=progress, start=done_gaits)
 
-    evaluate = _evaluator(fn, nodes, bool(check))
-    todo = [i for i in range(chunks) if not os.path.exists(_chunk_file(path, i))]
-    bar = _Progress(fname, chunks, count, progress)
-    done_chunks = chunks - len(todo)
-    done_gaits = count - sum(min(chunk, count - i * chunk) for i in todo)
+        def write(i, out, size):
+            nonlocal done_chunks, done_gaits
+            arrays = {k: np.asarray(v)[:size] for k, v in out.items()}
+            for k, v in arrays.items():
+                if v.shape[:1] != (size,):
+                    raise ValueError(f"sweep function output {k!r} has shape {v.shape}; its leading axis must be "
+                                     "the chunk's gaits")
+            folder.write(_chunk_file(i), lambda f: np.savez(f, **arrays))
+            done_chunks += 1
+            done_gaits += size
+            bar.update(done_gaits, f"chunk {done_chunks}/{chunks}")
+            if on_chunk is not None:
+                on_chunk(i, arrays)
 
-    def write(i, out, size):
-        nonlocal done_chunks, done_gaits
-        arrays = {k: np.asarray(v)[:size] for k, v in out.items()}
-        for k, v in arrays.items():
-            if v.shape[:1] != (size,):
-                raise ValueError(f"sweep function output {k!r} has shape {v.shape}; its leading axis must be the chunk's gaits")
-        atomic_write(_chunk_file(path, i), lambda f: np.savez(f, **arrays))
-        done_chunks += 1
-        done_gaits += size
-        bar.update(done_chunks, done_gaits, size)
-        if on_chunk is not None:
-            on_chunk(i, arrays)
-
-    try:
-        pending = None
-        for i in todo:
-            g = first if i == 0 else gaits_of(i)
-            size = g.mean.shape[0]
-            if validate:
-                validate_gaits(g, robot)
-            if size < chunk:  # pad the last chunk: one compiled shape for every chunk
-                g = pad_rows(g, chunk)
-            out = evaluate(g, robot)  # dispatched asynchronously: overlaps the write below
+        try:
+            pending = None
+            for i in todo:
+                g = first if i == 0 else gaits_of(i)
+                size = g.mean.shape[0]
+                if validate:
+                    validate_gaits(g, robot)
+                if size < chunk:  # pad the last chunk: one compiled shape for every chunk
+                    g = pad_rows(g, chunk)
+                out = evaluate(g, robot)  # dispatched asynchronously: overlaps the write below
+                if pending is not None:
+                    write(*pending)
+                pending = (i, out, size)
             if pending is not None:
                 write(*pending)
-            pending = (i, out, size)
-        if pending is not None:
-            write(*pending)
-    finally:
-        bar.close()
+        finally:
+            if todo:
+                bar.close(f"chunk {done_chunks}/{chunks}")
     return load_sweep(path) if load else None
 
 
@@ -323,7 +263,7 @@ def load_sweep(path) -> dict[str, np.ndarray]:
     manifest = read_manifest(path)
     if manifest is None:
         raise ValueError(f"{path} holds no sweep manifest")
-    files = [_chunk_file(path, i) for i in range(manifest["chunks"])]
+    files = [os.path.join(path, _chunk_file(i)) for i in range(manifest["chunks"])]
     missing = [f for f in files if not os.path.exists(f)]
     if missing:
         raise ValueError(
