@@ -167,15 +167,14 @@ def write_summary(args, summary: dict) -> dict:
 def scaled(gait, eps: float, samples: int = 4096):
     """`gait` rescaled (about its mean) to peak relative side amplitude `eps`
     (`Gait.amplitude`, trijax's definition of the seed's `eps`)."""
-    factor = eps / float(gait.amplitude(samples))
-    return tj.Gait(gait.mean, gait.cos * factor, gait.sin * factor)
+    return gait.with_amplitude(eps, samples)
 
 
 def seed_gait(name: str, eps: float):
     """The seed's gait `name` (`tj.SEED_GAITS`) at peak relative amplitude exactly `eps`.
 
-    The library's `generic_gait(e)` peaks at `1.21 e`; rescaling makes all four gaits'
-    `eps` mean the same thing (for the other three it changes nothing)."""
+    Every library gait already peaks at `eps` (`Gait.amplitude`); rescaling keeps that true
+    for any gait added to the library."""
     return scaled(tj.SEED_GAITS[name](1.0), eps)
 
 
@@ -254,10 +253,9 @@ PROBLEMS = {
 }
 
 # Quick modes (tests) optimise with these settings and eps_max = QUICK_EPS_MAX, delta 0.1,
-# RPY, so that the experiments share one set of compiled kernels in the test process
-# (`GaitSpace` and `Problem` fields are static: each new combination compiles anew, which
-# costs 10-30 s; means and sphere radii are array leaves and do not recompile). Steps below
-# the optimiser's multiplier interval (20) also skip compiling its multiplier update.
+# RPY. The optimiser compiles once per structure (problem, harmonics, number of starts,
+# model); numbers (eps_max, means, sphere radii, tolerances) are array leaves, so the quick
+# runs of all experiments share one compiled step per problem in the test process.
 QUICK_OPTIMISE = dict(harmonics=1, starts=4, steps=19)
 QUICK_EPS_MAX = 0.1
 
@@ -272,9 +270,8 @@ def optimise(key: str, robot, eps_max: float, harmonics: int, starts: int, steps
     """`tj.optimize` of problem `key` (`PROBLEMS`) over gaits with `harmonics` harmonics whose
     sides stay within `mean_i (1 +- eps_max)`, full model; returns `(result, wall seconds)`."""
     t = time.perf_counter()
-    space = tj.GaitSpace(mean=tuple(float(m) for m in mean), harmonics=harmonics, eps_max=eps_max,
-                         radius=float(robot.radius))
-    res = tj.optimize(space, robot, problem(key), tj.OptimizeConfig(starts=starts, steps=steps, seed=seed))
+    space = tj.GaitSpace(robot, mean=tuple(float(m) for m in mean), harmonics=harmonics, eps_max=eps_max)
+    res = tj.optimize(space, problem(key), tj.OptimizeConfig(starts=starts, steps=steps, seed=seed))
     return res, time.perf_counter() - t
 
 

@@ -101,7 +101,7 @@ def main(argv=None):
     for a in apex:
         mean = isosceles(math.radians(a))
         row = dict(apex_deg=a, k=mean[0], l=mean[1], m=mean[2],
-                   max_feasible_eps=tj.max_feasible_eps(mean, float(robot.radius), 0.0, 0.01))
+                   max_feasible_eps=tj.max_feasible_eps(mean, robot, gap=0.0, margin=0.01))
         row.update({f"{kind}_value": v for kind, v in closed_form(mean, robot).items()})
         row.update({f"{kind}_over_equilateral": row[f"{kind}_value"] / equi[kind] for kind in KINDS})
         family.append(row)

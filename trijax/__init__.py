@@ -46,7 +46,10 @@ from ._core._solve import (
     local_connection as local_connection,
     solve_shape as solve_shape,
 )
-from ._core._validate import validate as validate
+from ._core._validate import is_valid as is_valid, validate as validate
+from ._core._sampling import random_gaits as random_gaits
+from ._core._units import WATER_20C as WATER_20C, Units as Units
+from ._io._gaitfile import SavedGait as SavedGait, load_gait as load_gait, save_gait as save_gait
 from ._core._period import (
     PeriodSummary as PeriodSummary,
     default_nodes as default_nodes,
@@ -71,22 +74,30 @@ from ._theory._strokes import (
     optimal_stroke as optimal_stroke,
 )
 from ._theory._errors import SurrogateErrors as SurrogateErrors, surrogate_errors as surrogate_errors
-from ._optim._objectives import (
+from ._optim._evaluators import (
     EVALUATORS as EVALUATORS,
-    OBJECTIVES as OBJECTIVES,
+    Evaluator as Evaluator,
     Measures as Measures,
+    make_evaluator as make_evaluator,
+)
+from ._optim._objectives import (
+    CONSTRAINTS as CONSTRAINTS,
+    OBJECTIVES as OBJECTIVES,
+    Constraint as Constraint,
+    Objective as Objective,
     Problem as Problem,
     Scales as Scales,
-    make_evaluator as make_evaluator,
     towing_drag as towing_drag,
 )
+from ._optim._space import GaitSpace as GaitSpace, max_feasible_eps as max_feasible_eps
+from ._optim._solvers import OPTIMIZERS as OPTIMIZERS, Solver as Solver
+from ._optim._task import Task as Task
 from ._optim._optimize import (
     Interrupted as Interrupted,
     OptimizeConfig as OptimizeConfig,
     OptimizeResult as OptimizeResult,
     optimize as optimize,
 )
-from ._optim._space import GaitSpace as GaitSpace, max_feasible_eps as max_feasible_eps
 from ._scale._sweep import (
     load_sweep as load_sweep,
     read_manifest as read_sweep_manifest,

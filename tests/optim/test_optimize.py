@@ -1,10 +1,11 @@
-"""Gait optimisation: valid iterates, objectives, the small-amplitude oracle, resume, CLI."""
+"""Gait optimisation: valid iterates, objectives, the small-amplitude oracle, resume.
 
-import json
+Every optimisation here uses `STARTS` starts and one harmonic, so tests with the same
+problem structure share the compiled step (numbers such as `eps_max`, the mean sides and
+tolerances are array leaves and do not recompile)."""
+
 import os
 import signal
-import subprocess
-import sys
 
 import jax
 import jax.numpy as jnp
@@ -16,24 +17,24 @@ from trijax._optim._objectives import Problem
 from trijax._optim._optimize import Interrupted, OptimizeConfig, optimize
 from trijax._optim._space import GaitSpace
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 ROBOT = tj.Robot.from_delta(0.1, "rpy")
 R = float(ROBOT.radius)
+STARTS = 16
 
 
 def check_valid(space, gaits):
     """Every gait valid over the whole period: the certified check and a fine grid."""
-    tj.validate(gaits, ROBOT, triangle_margin=space.margin)
+    tj.validate(gaits, ROBOT, triangle_margin=float(space.margin))
     tau = np.linspace(0, 2 * np.pi, 2048, endpoint=False)
     sides = np.asarray(gaits.sides(tau))
     mean = np.asarray(gaits.mean)[..., None, :]
-    assert np.all(np.abs(sides - mean) < space.eps_max * mean)
-    assert np.all(sides >= 2 * R + space.gap)
+    assert np.all(np.abs(sides - mean) < float(space.eps_max) * mean)
+    assert np.all(sides >= 2 * R + float(space.gap))
 
 
 @pytest.mark.parametrize("harmonics, free", [(1, False), (3, False), (2, True)])
 def test_any_raw_parameters_give_a_valid_gait(harmonics, free):
-    space = GaitSpace(harmonics=harmonics, eps_max=0.3, radius=R, free_mean=free)
+    space = GaitSpace(ROBOT, harmonics=harmonics, eps_max=0.3, free_mean=free)
     params = space.init(jax.random.PRNGKey(harmonics), 500, scale=10.0)  # far into saturation
     gaits = space.gait(params)
     check_valid(space, gaits)
@@ -46,13 +47,19 @@ def test_any_raw_parameters_give_a_valid_gait(harmonics, free):
 
 def test_infeasible_box_is_refused():
     with pytest.raises(ValueError, match="largest feasible eps_max is 0.3233"):
-        GaitSpace(eps_max=0.35, radius=0.1)
+        GaitSpace(tj.Robot(0.1), eps_max=0.35)
     with pytest.raises(ValueError, match="largest feasible"):
-        GaitSpace(eps_max=0.2, radius=0.45)  # contact: 2R = 0.9 > 0.8
+        GaitSpace(tj.Robot(0.45), eps_max=0.2)  # contact: 2R = 0.9 > 0.8
+    # The box is limited by the triangle inequality for small spheres, by contact for large
+    # ones: the robot's radius is the one used.
+    assert tj.max_feasible_eps((1, 1, 1), tj.Robot(0.1)) == pytest.approx((3 - 2 - 0.01 * 3) / 3, rel=1e-12)
+    assert tj.max_feasible_eps((1, 1, 1), tj.Robot(0.4)) == pytest.approx(1 - 2 * 0.4, rel=1e-12)
+    with pytest.raises(ValueError, match="needs a trijax.Robot"):
+        GaitSpace(0.1)
 
 
 def test_params_from_gait_reproduces_the_shape():
-    space = GaitSpace(harmonics=2, eps_max=0.2, radius=R)
+    space = GaitSpace(ROBOT, harmonics=2, eps_max=0.2)
     g = tj.generic_gait(0.05)
     back = space.gait(space.params_from_gait(g, fraction=0.8))
     ratio = np.asarray(back.cos) / np.where(np.asarray(g.cos) == 0, 1, np.asarray(g.cos))
@@ -60,10 +67,34 @@ def test_params_from_gait_reproduces_the_shape():
     np.testing.assert_allclose(float(jnp.max(space.amplitude_bound(back.cos, back.sin) / (0.2 * back.mean))), 0.8, rtol=1e-12)
 
 
-def run(problem, space, steps=40, starts=6, **kw):
+def test_problem_names_and_aliases():
+    # tj.OBJECTIVES names exactly what Problem accepts; the theory's list is another one.
+    for name in tj.OBJECTIVES:
+        kw = {"min_speed": 1e-5} if name == "power" else {}
+        assert Problem(name, **kw).objective.name == name
+    with pytest.raises(ValueError, match="unknown objective"):
+        Problem("speed-zero-rotation")
+    assert set(tj.STROKE_OBJECTIVES) == {"speed", "speed-zero-rotation", "rotation", "pure-rotation"}
+    p = Problem("efficiency", zero_rotation=True, tol=1e-5)
+    assert [c.name for c in p.constraints] == ["zero-rotation"] and float(p.tol) == 1e-5
+    assert p.describe() == "efficiency, zero rotation" and p.stroke() == "speed-zero-rotation"
+    assert Problem("rotation", no_translation=True).stroke() == "pure-rotation"
+    assert Problem("speed", target_radius=2.0).stroke() is None
+    assert Problem("speed-along", direction=0.5).describe() == "speed-along along 0.5 rad"
+    for bad, message in [(dict(zero_rotation=True, target_omega=0.1), "contradicts"),
+                         (dict(no_translation=True), "contradicts efficiency"),
+                         (dict(direction=1.0), "speed-along"),
+                         (dict(target_radius=0.0), "non-zero"),
+                         (dict(min_speed=-1.0), "positive"),
+                         (dict(tol=0.0), "positive")]:
+        with pytest.raises(ValueError, match=message):
+            Problem("efficiency", **bad)
+
+
+def run(problem, space, steps=40, **kw):
     iterates = []
-    cfg = OptimizeConfig(starts=starts, steps=steps, seed=1, **kw)
-    res = optimize(space, ROBOT, problem, cfg, callback=lambda phase, k, st: iterates.append(space.gait(st.params)))
+    cfg = OptimizeConfig(starts=STARTS, steps=steps, seed=1, **kw)
+    res = optimize(space, problem, cfg, callback=lambda phase, k, st: iterates.append(space.gait(st.params)))
     return res, iterates
 
 
@@ -80,15 +111,13 @@ OBJECTIVE_CASES = [
 @pytest.mark.parametrize("case", range(len(OBJECTIVE_CASES)))
 def test_objectives_move_the_right_way_with_valid_iterates(case):
     problem, measure, sign = OBJECTIVE_CASES[case]
-    space = GaitSpace(harmonics=1, eps_max=0.1, radius=R)
-    from trijax._optim._objectives import make_evaluator
-
-    full = make_evaluator("full")
+    space = GaitSpace(ROBOT, harmonics=1, eps_max=0.1)
+    full = tj.make_evaluator("full")
     res, iterates = run(problem, space, steps=30, warm_start=False)
     # The physical quantity, recomputed independently, improves for the best start ...
     first = sign * np.asarray(measure(full(iterates[0], ROBOT)))
     last = sign * np.asarray(measure(full(iterates[-1], ROBOT)))
-    feasible = np.asarray(res.violations) <= problem.tol
+    feasible = np.asarray(res.violations) <= float(problem.tol)
     assert feasible.any()
     assert last[feasible].max() > first.max()
     # ... and every iterate is a valid gait (certified, and on a fine grid).
@@ -98,34 +127,34 @@ def test_objectives_move_the_right_way_with_valid_iterates(case):
 
 @pytest.mark.parametrize("zero_rotation", [False, True])
 def test_small_amplitude_optimum_matches_the_closed_form(zero_rotation):
-    space = GaitSpace(harmonics=1, eps_max=0.01, radius=R)
+    space = GaitSpace(ROBOT, harmonics=1, eps_max=0.01)
     problem = Problem("efficiency", zero_rotation=zero_rotation)
-    res = optimize(space, ROBOT, problem, OptimizeConfig(starts=16, steps=200, seed=3, warm_start=False))
+    res = optimize(space, problem, OptimizeConfig(starts=STARTS, steps=200, seed=3, warm_start=False))
     oracle = tj.optimal_stroke(np.ones(3), ROBOT, "speed-zero-rotation" if zero_rotation else "speed")
     found = float(res.measures.speed / res.measures.power)
     assert res.feasible
     assert abs(found / float(oracle.value) - 1) < 5e-3, (found, float(oracle.value))
     if zero_rotation:
-        assert abs(float(res.measures.omega)) <= problem.tol * 0.01**2
+        assert abs(float(res.measures.omega)) <= float(problem.tol) * 0.01**2
 
 
 def test_scalene_oracle_with_rotation_constraint():
     # Scalene: the unconstrained optimum rotates, so the constraint is active.
     mean = (1.0, 1.25, 0.9)
-    space = GaitSpace(mean=mean, harmonics=1, eps_max=0.01, radius=R)
+    space = GaitSpace(ROBOT, mean=mean, harmonics=1, eps_max=0.01)
     free = tj.optimal_stroke(mean, ROBOT, "speed")
     assert abs(float(free.twist[2])) > 1e-3 * float(jnp.linalg.norm(free.twist[:2]))
     problem = Problem("efficiency", zero_rotation=True)
-    res = optimize(space, ROBOT, problem, OptimizeConfig(starts=16, steps=250, seed=0, warm_start=False))
+    res = optimize(space, problem, OptimizeConfig(starts=STARTS, steps=250, seed=0, warm_start=False))
     oracle = tj.optimal_stroke(mean, ROBOT, "speed-zero-rotation")
     assert res.feasible
     assert abs(float(res.measures.speed / res.measures.power) / float(oracle.value) - 1) < 5e-3
 
 
 def test_target_radius():
-    space = GaitSpace(harmonics=1, eps_max=0.1, radius=R)
+    space = GaitSpace(ROBOT, harmonics=1, eps_max=0.1)
     problem = Problem("speed", target_radius=3.0)
-    res = optimize(space, ROBOT, problem, OptimizeConfig(starts=6, steps=60, seed=2))
+    res = optimize(space, problem, OptimizeConfig(starts=STARTS, steps=60, seed=2))
     assert res.feasible
     mm = tj.mean_motion(res.gait, ROBOT)
     np.testing.assert_allclose(float(mm.radius), 3.0, rtol=1e-5)
@@ -133,51 +162,55 @@ def test_target_radius():
 
 
 def test_lbfgs_improves_efficiency():
-    space = GaitSpace(harmonics=1, eps_max=0.1, radius=R)
-    res = optimize(space, ROBOT, Problem("efficiency"), OptimizeConfig(starts=6, steps=15, optimizer="lbfgs",
-                                                                      warm_start=False, seed=1))
+    space = GaitSpace(ROBOT, harmonics=1, eps_max=0.1)
+    res = optimize(space, Problem("efficiency"), OptimizeConfig(starts=STARTS, steps=15, optimizer="lbfgs",
+                                                                warm_start=False, seed=1))
     assert res.history["best_value"][-1] > 1.05 * res.history["best_value"][0]
     oracle = tj.optimal_stroke(np.ones(3), ROBOT, "speed")
     assert float(res.measures.speed / res.measures.power) > 0.98 * float(oracle.value)
 
 
 def test_surrogate_search_is_refined_on_the_full_model():
-    space = GaitSpace(harmonics=1, eps_max=0.05, radius=R)
+    space = GaitSpace(ROBOT, harmonics=1, eps_max=0.05)
     problem = Problem("efficiency", zero_rotation=True)
-    res = optimize(space, ROBOT, problem, OptimizeConfig(starts=16, steps=60, evaluator="theory", refine_steps=40,
-                                                         refine_top=16))
+    res = optimize(space, problem, OptimizeConfig(starts=STARTS, steps=60, evaluator="theory", refine_steps=40,
+                                                  refine_top=STARTS))
     assert set(res.history["phase"]) == {"main", "refine"}
-    assert res.values.shape == (16,)
+    assert res.values.shape == (STARTS,)
     ps = tj.period_summary(res.gait, ROBOT)
     np.testing.assert_allclose(res.value * res.scales.speed / res.scales.power, float(ps.speed_per_power), rtol=1e-12)
     assert res.feasible
+    with pytest.raises(ValueError, match="equilateral"):
+        optimize(GaitSpace(ROBOT, mean=(1.0, 1.1, 0.9), harmonics=1, eps_max=0.05), problem,
+                 OptimizeConfig(starts=STARTS, evaluator="seed"))
 
 
 def test_thousand_starts_in_one_step():
-    space = GaitSpace(harmonics=1, eps_max=0.1, radius=R)
-    res = optimize(space, ROBOT, Problem("efficiency"), OptimizeConfig(starts=1024, steps=15, nodes=32))
+    space = GaitSpace(ROBOT, harmonics=1, eps_max=0.1)
+    res = optimize(space, Problem("efficiency"), OptimizeConfig(starts=1024, steps=15, nodes=32))
     assert res.values.shape == (1024,)
     assert res.history["best_value"][-1] > res.history["best_value"][0]
 
 
 def test_resume_after_step_limit_and_signal_is_bit_for_bit(tmp_path):
-    space = GaitSpace(harmonics=1, eps_max=0.1, radius=R)
+    space = GaitSpace(ROBOT, harmonics=1, eps_max=0.1)
     problem = Problem("efficiency", zero_rotation=True)
-    cfg = OptimizeConfig(starts=6, steps=45, checkpoint_every=10, al_every=10, seed=5)
-    full = optimize(space, ROBOT, problem, cfg, checkpoint_dir=str(tmp_path / "a"))
+    cfg = OptimizeConfig(starts=STARTS, steps=45, checkpoint_every=10, al_every=10, seed=5)
+    full = optimize(space, problem, cfg, checkpoint_dir=str(tmp_path / "a"))
     with pytest.raises(Interrupted):
-        optimize(space, ROBOT, problem, cfg, checkpoint_dir=str(tmp_path / "b"), stop_after=17)
+        optimize(space, problem, cfg, checkpoint_dir=str(tmp_path / "b"), stop_after=17)
     with pytest.raises(ValueError, match="never overwritten"):
-        optimize(space, ROBOT, problem, cfg, checkpoint_dir=str(tmp_path / "b"))
+        optimize(space, problem, cfg, checkpoint_dir=str(tmp_path / "b"))
 
     def sigterm_at_31(phase, step, state):
         if step == 31:
             os.kill(os.getpid(), signal.SIGTERM)
 
     with pytest.raises(Interrupted) as info:
-        optimize(space, ROBOT, problem, cfg, checkpoint_dir=str(tmp_path / "b"), resume=True, callback=sigterm_at_31)
+        optimize(space, problem, cfg, checkpoint_dir=str(tmp_path / "b"), resume=True, callback=sigterm_at_31)
     assert info.value.step == 31
-    resumed = optimize(space, ROBOT, problem, cfg, checkpoint_dir=str(tmp_path / "b"), resume=True)
+    assert not (tmp_path / "b" / ".lock").exists()  # released by the interrupted run
+    resumed = optimize(space, problem, cfg, checkpoint_dir=str(tmp_path / "b"), resume=True)
     np.testing.assert_array_equal(np.asarray(resumed.gaits.cos), np.asarray(full.gaits.cos))
     np.testing.assert_array_equal(np.asarray(resumed.gaits.sin), np.asarray(full.gaits.sin))
     np.testing.assert_array_equal(resumed.values, full.values)
@@ -186,64 +219,43 @@ def test_resume_after_step_limit_and_signal_is_bit_for_bit(tmp_path):
 
 
 def test_bad_checkpoints_are_refused(tmp_path):
-    space = GaitSpace(harmonics=1, eps_max=0.1, radius=R)
+    space = GaitSpace(ROBOT, harmonics=1, eps_max=0.1)
     problem = Problem("efficiency")
-    cfg = OptimizeConfig(starts=6, steps=5, seed=0)
-    optimize(space, ROBOT, problem, cfg, checkpoint_dir=str(tmp_path))
-    ck = tmp_path / "checkpoint-main.npz"
+    cfg = OptimizeConfig(starts=STARTS, steps=5, seed=0)
+    optimize(space, problem, cfg, checkpoint_dir=str(tmp_path))
+    ck = tmp_path / "checkpoint-main.eqx"
     before = ck.read_bytes()
-    other = GaitSpace(harmonics=1, eps_max=0.12, radius=R)
-    with pytest.raises(ValueError, match="different configuration.*eps_max|differs in: space"):
-        optimize(other, ROBOT, problem, cfg, checkpoint_dir=str(tmp_path), resume=True)
+    other = GaitSpace(ROBOT, harmonics=1, eps_max=0.12)
+    with pytest.raises(ValueError, match="different configuration.*space.eps_max: 0.1 there, 0.12 here"):
+        optimize(other, problem, cfg, checkpoint_dir=str(tmp_path), resume=True)
+    with pytest.raises(ValueError, match="different configuration.*problem.tol"):
+        optimize(space, Problem("efficiency", tol=1e-5), cfg, checkpoint_dir=str(tmp_path), resume=True)
     assert ck.read_bytes() == before  # refused, not overwritten
+    # A longer run of the same options resumes from the checkpoint.
+    longer = optimize(space, problem, OptimizeConfig(starts=STARTS, steps=7, seed=0), checkpoint_dir=str(tmp_path),
+                      resume=True)
+    assert longer.steps == 7 and len(longer.history["step"]) == 7
     ck.write_bytes(before[: len(before) // 2])
     with pytest.raises(ValueError, match="corrupt"):
-        optimize(space, ROBOT, problem, cfg, checkpoint_dir=str(tmp_path), resume=True)
+        optimize(space, problem, cfg, checkpoint_dir=str(tmp_path), resume=True)
 
 
-def cli(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "trijax", "optimize", *args], capture_output=True, text=True, cwd=cwd)
+class Drift(tj.Objective):
+    """The README's example of a new objective: speed across the body x-axis."""
+
+    name = "drift"
+
+    def value(self, m, s):
+        return jnp.abs(m.velocity[..., 1]) / s.speed
 
 
-def test_cli_end_to_end(tmp_path, capsys):
-    # In-process, so the compiled kernels are shared with the tests above.
-    from trijax._app._cli import main
+def test_a_new_objective_is_one_class():
+    from trijax._app._cli import build_parser
 
-    out = tmp_path / "run"
-    common = ["optimize", "--zero-rotation", "--harmonics", "1", "--starts", "6", "--eps-max", "0.1", "--seed", "2",
-              "--out", str(out), "--quiet"]
-    assert main([*common, "--steps", "12"]) == 0
-    res = json.loads((out / "result.json").read_text())
-    assert res["feasible"] and res["steps"] == 12
-    assert set(res["gait"]) == {"mean", "cos", "sin"} and len(res["net_motion"]) == 3
-    assert res["margins"]["amplitude"] > 0 and res["margins"]["contact"] > 0 and res["margins"]["triangle"] > 0
-    assert res["config"]["seed"] == 2 and "jax" in res["versions"]
-    assert abs(res["omega"]) <= 1e-6 * 0.1**2
-    hist = (out / "history.csv").read_text().splitlines()
-    assert hist[0].startswith("step,") and len(hist) == 13
-    for name in ("sides", "shape_loop", "trajectory", "convergence"):
-        assert (out / f"{name}.png").stat().st_size > 1000 and (out / f"{name}.pdf").exists()
-    table = capsys.readouterr().out
-    assert "efficiency |V|/<P>" in table and "small-amplitude optimum" in table
-    # The same folder again needs --resume; with it, a longer run continues from step 12.
-    assert main([*common, "--steps", "12"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert "--resume" in err[-1] and "Traceback" not in "".join(err)
-    assert main([*common, "--steps", "20", "--resume", "--no-plot"]) == 0
-    assert json.loads((out / "result.json").read_text())["steps"] == 20
-
-
-@pytest.mark.parametrize("args, message", [
-    (["--eps-max", "0.5"], "largest feasible eps_max"),
-    (["--objective", "fastest"], "invalid choice"),
-    (["--zero-rotation", "--target-omega", "0.01"], "contradicts"),
-    (["--starts", "0"], "positive int"),
-    (["--mean", "1,1"], "three comma-separated"),
-    (["--direction", "1.0"], "speed-along"),
-])
-def test_cli_bad_options_one_line(tmp_path, args, message):
-    proc = cli(*args, "--out", str(tmp_path / "x"), "--quiet")
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert lines and message in lines[-1] and "Traceback" not in proc.stderr
-    assert len([l for l in lines if "error" in l]) == 1
+    assert tj.OBJECTIVES["drift"] is Drift
+    assert build_parser().parse_args(["optimize", "--objective", "drift"]).objective == "drift"
+    space = GaitSpace(ROBOT, harmonics=1, eps_max=0.1)
+    res, iterates = run(Problem("drift"), space, steps=10, warm_start=False)
+    vy = np.abs(np.asarray(tj.period_summary(res.gaits, ROBOT).mean.velocity[:, 1]))
+    np.testing.assert_allclose(res.values, vy / float(res.scales.speed), rtol=1e-12)
+    assert res.history["best_value"][-1] > res.history["best_value"][0]

@@ -1,4 +1,4 @@
-"""Command line: `trijax simulate ...` (and, with the optimiser, `trijax optimize ...`)."""
+"""Command line: `trijax simulate ...` and `trijax optimize ...` (`python -m trijax`)."""
 
 from __future__ import annotations
 
@@ -39,12 +39,14 @@ _finite = _number(float, "a finite number", lambda v: True, unparsable="a number
 
 
 def _robot_args(p):
-    from .._core._robot import MODELS
+    from .._core._models import MODELS
+    from .._core._robot import DEFAULT_DELTA, DEFAULT_RADIUS
 
     p.add_argument("--model", choices=MODELS, default="rpy", help="hydrodynamic model (default rpy)")
     size = p.add_mutually_exclusive_group()
-    size.add_argument("--radius", type=_positive(), help="sphere radius R in units of L (default 0.1333 = delta 0.1)")
-    size.add_argument("--delta", type=_positive(), help="the seed's delta = 3R/(4L) (default 0.1)")
+    size.add_argument("--radius", type=_positive(),
+                      help=f"sphere radius R in units of L (default {DEFAULT_RADIUS:.4g} = delta {DEFAULT_DELTA:g})")
+    size.add_argument("--delta", type=_positive(), help=f"the seed's delta = 3R/(4L) (default {DEFAULT_DELTA:g})")
 
 
 def _make_robot(args):
@@ -52,7 +54,7 @@ def _make_robot(args):
 
     if args.radius is not None:
         return Robot(args.radius, args.model)
-    return Robot.from_delta(0.1 if args.delta is None else args.delta, args.model)
+    return Robot.from_delta(model=args.model) if args.delta is None else Robot.from_delta(args.delta, args.model)
 
 
 def _simulate_cmd(args):
@@ -70,7 +72,7 @@ def _simulate_cmd(args):
     traj = simulate(gait, robot, periods=args.periods, compose=True)
     rows = [
         ("gait", f"{args.gait}, eps = {args.eps:g}"),
-        ("robot", f"model {robot.model}, R = {float(robot.radius):.5g} L, delta = {float(robot.delta(gait)):.4g}"),
+        ("robot", f"model {robot.model.name}, R = {float(robot.radius):.5g} L, delta = {float(robot.delta(gait)):.4g}"),
         ("net motion per period", f"dX = {net[0]:+.10e}, dY = {net[1]:+.10e}, dtheta = {net[2]:+.10e}"),
         ("quadrature error bound", f"{float(np.max(err)):.1e}"),
         ("mean velocity (body axes)", f"({mm.velocity[0]:+.6e}, {mm.velocity[1]:+.6e}) L omega"),
@@ -86,7 +88,7 @@ def _simulate_cmd(args):
     summary = {
         "gait": args.gait,
         "eps": args.eps,
-        "model": robot.model,
+        "model": robot.model.name,
         "radius": float(robot.radius),
         "delta": float(robot.delta(gait)),
         "net_motion": [float(x) for x in net],
@@ -103,7 +105,7 @@ def _simulate_cmd(args):
         plt = _plot._plt()
         fig, ax = plt.subplots(figsize=(5.5, 5.0))
         _plot.plot_trajectory(traj, radius=robot.radius, ax=ax, circle=(mm.centre, mm.radius),
-                              title=f"{args.gait} gait, {args.periods} periods, {robot.model}")
+                              title=f"{args.gait} gait, {args.periods} periods, {robot.model.name}")
         paths = _plot.save(fig, os.path.join(args.out, "trajectory"))
         print(f"figure: {paths[0]}")
     print(f"summary: {os.path.join(args.out, 'summary.json')}")
@@ -113,20 +115,15 @@ def _simulate_cmd(args):
 def _optimize_cmd(args):
     import time
 
-    import numpy as np
-
     from .._optim._objectives import Problem
     from .._optim._optimize import Interrupted, OptimizeConfig, optimize
     from .._optim._space import GaitSpace
     from ._report import write_report
 
     robot = _make_robot(args)
-    mean = _parse_mean(args.mean)
-    if args.direction is not None and args.objective != "speed-along":
-        raise ValueError("--direction only applies to --objective speed-along")
     problem = Problem(
-        objective=args.objective,
-        direction=float(args.direction or 0.0),
+        args.objective,
+        direction=args.direction,
         zero_rotation=args.zero_rotation,
         no_translation=args.no_translation,
         target_omega=args.target_omega,
@@ -134,26 +131,25 @@ def _optimize_cmd(args):
         min_speed=args.min_speed,
         tol=args.tol,
     )
-    space = GaitSpace(mean=mean, harmonics=args.harmonics, eps_max=args.eps_max, radius=float(robot.radius),
+    space = GaitSpace(robot, mean=_parse_mean(args.mean), harmonics=args.harmonics, eps_max=args.eps_max,
                       gap=args.gap, margin=args.margin, free_mean=args.free_mean)
     config = OptimizeConfig(
         starts=args.starts, steps=args.steps, optimizer=args.optimizer, learning_rate=args.lr,
         evaluator=args.evaluator, refine_steps=args.refine_steps, refine_top=args.refine_top, seed=args.seed,
         checkpoint_every=args.checkpoint_every, nodes=args.nodes,
     )
-    os.makedirs(args.out, exist_ok=True)
-    print(f"trijax optimize: {problem.describe()}; model {robot.model}, R = {float(robot.radius):.4g} L, "
+    print(f"trijax optimize: {problem.describe()}; model {robot.model.name}, R = {float(robot.radius):.4g} L, "
           f"eps_max = {args.eps_max:g}, H = {args.harmonics}, {args.starts} starts -> {args.out}", file=sys.stderr)
     t0 = time.time()
     try:
-        result = optimize(space, robot, problem, config, checkpoint_dir=args.out, resume=args.resume,
+        result = optimize(space, problem, config, checkpoint_dir=args.out, resume=args.resume,
                           progress=not args.quiet)
     except Interrupted as e:
         print(f"trijax: interrupted at step {e.step}; state saved in {e.checkpoint}; "
               f"rerun the same command with --resume to continue", file=sys.stderr)
         return 130
     wall = time.time() - t0
-    summary = write_report(args.out, result, space, robot, problem, config, vars(args), wall, plots=not args.no_plot)
+    summary = write_report(args.out, result, space, problem, config, vars(args), wall, plots=not args.no_plot)
     width = max(len(k) for k, _ in summary)
     for k, v in summary:
         print(f"{k:<{width}}  {v}")
@@ -185,15 +181,18 @@ def build_parser():
     sim.add_argument("--no-plot", action="store_true")
     sim.set_defaults(func=_simulate_cmd)
 
-    from .._optim._objectives import EVALUATORS, OBJECTIVES
-    from .._optim._optimize import OPTIMIZERS
+    from .._optim._evaluators import EVALUATORS
+    from .._optim._objectives import OBJECTIVES
+    from .._optim._solvers import OPTIMIZERS
 
     opt = sub.add_parser("optimize", help="find an optimal gait (the main job)",
                          description="Multi-start gait optimisation; writes result.json, history.csv and "
                                      "figures to --out, checkpoints as it goes (--resume continues).")
     opt.add_argument("--objective", choices=OBJECTIVES, default="efficiency",
                      help="what to maximise (efficiency = mean speed / mean power; power is minimised)")
-    opt.add_argument("--direction", type=_finite, default=None, help="body-axis angle for speed-along (rad)")
+    opt.add_argument("--direction", type=_finite, default=None,
+                     help="for speed-along: angle in radians in the body frame, counter-clockwise from the "
+                          "body x-axis (centroid to sphere 1)")
     opt.add_argument("--zero-rotation", action="store_true", help="constrain Omega = 0 (a straight swimmer)")
     opt.add_argument("--no-translation", action="store_true", help="constrain V = 0 (a pure rotor)")
     opt.add_argument("--target-omega", type=_finite, default=None, help="constrain Omega to this value (units omega)")

@@ -3,26 +3,12 @@
 from __future__ import annotations
 
 import csv
-import json
+import io
 import os
-import platform
 
-import jax.numpy as jnp
 import numpy as np
 
-
-def versions() -> dict:
-    import diffrax
-    import equinox
-    import jax
-    import jaxlib
-    import optax
-
-    from .. import __version__
-
-    return {"trijax": __version__, "jax": jax.__version__, "jaxlib": jaxlib.__version__, "diffrax": diffrax.__version__,
-            "equinox": equinox.__version__, "optax": optax.__version__, "numpy": np.__version__,
-            "python": platform.python_version()}
+from .._io._runfolder import atomic_write, atomic_write_json, software_versions
 
 
 def margins(gait, space, samples: int = 8192) -> dict:
@@ -36,29 +22,28 @@ def margins(gait, space, samples: int = 8192) -> dict:
     tri = min((np.delete(sides, i, axis=1).sum(axis=1) - sides[:, i]).min() for i in range(3))
     return {
         "amplitude": float(np.min(float(space.eps_max) - dev / mean)),  # fraction of each mean side
-        "contact": float(sides.min() - 2 * space.radius - space.gap),  # L
-        "triangle": float(tri - space.margin * perim),  # L
+        "contact": float(sides.min() - 2 * float(space.robot.radius) - float(space.gap)),  # L
+        "triangle": float(tri - float(space.margin) * perim),  # L
         "peak_relative_amplitude": float(np.max(dev / mean)),
     }
 
 
-def write_report(out, result, space, robot, problem, config, options, wall, plots=True):
-    from .._optim._objectives import towing_drag
-    from .._core._period import net_motion_and_error, period_summary
-    from .._theory._theory import optimal_stroke
+def write_report(out, result, space, problem, config, options, wall, plots=True):
+    """`result.json`, `history.csv` (atomically) and the figures of one run in `out`; returns
+    the summary table as `(label, text)` rows."""
+    from .._core._period import period_summary
     from .._core._validate import validate
+    from .._optim._objectives import towing_drag
+    from .._theory._strokes import optimal_stroke
 
-    gait = result.gait
-    validate(gait, robot, triangle_margin=space.margin)  # certified over the whole period
+    gait, robot, tol = result.gait, space.robot, float(problem.tol)
+    validate(gait, robot, triangle_margin=float(space.margin))  # certified over the whole period
     summ = period_summary(gait, robot)
-    net, err = net_motion_and_error(gait, robot)
     mm = summ.mean
     speed, power = float(mm.speed), float(summ.mean_power)
     drag = float(towing_drag(gait.mean, robot, mm.velocity)) if speed > 0 else float("nan")
-    feasible_values = result.values[result.violations <= problem.tol]
-    from .._optim._optimize import _stroke_objective
-
-    kind = _stroke_objective(problem)
+    feasible_values = result.values[result.violations <= tol]
+    kind = problem.stroke()
     oracle = None
     if kind is not None and not space.free_mean:
         oracle = float(optimal_stroke(gait.mean, robot, kind, amplitude=1e-3).value)
@@ -67,12 +52,13 @@ def write_report(out, result, space, robot, problem, config, options, wall, plot
         "status": result.status,
         "feasible": result.feasible,
         "objective": problem.describe(),
+        "problem": problem.options(),
         "objective_value_normalised": result.value,
         "constraint_violation_normalised": result.violation,
         "gait": {"mean": np.asarray(gait.mean).tolist(), "cos": np.asarray(gait.cos).tolist(),
                  "sin": np.asarray(gait.sin).tolist()},
-        "net_motion": np.asarray(net).tolist(),
-        "quadrature_error_bound": float(np.max(np.asarray(err))),
+        "net_motion": np.asarray(summ.net).tolist(),
+        "quadrature_error_bound": float(np.max(np.asarray(summ.error))),
         "mean_velocity_body": np.asarray(mm.velocity).tolist(),
         "mean_velocity_mean_axes": np.asarray(summ.velocity_mean_axes).tolist(),
         "speed": speed,
@@ -89,21 +75,21 @@ def write_report(out, result, space, robot, problem, config, options, wall, plot
                    if feasible_values.size else None},
         "steps": result.steps,
         "wall_time_s": wall,
-        "robot": {"model": robot.model, "radius": float(robot.radius), "delta": float(robot.delta(gait))},
+        "robot": {"model": robot.model.name, "radius": float(robot.radius), "delta": float(robot.delta(gait))},
         "config": {k: v for k, v in options.items() if k != "func"},
         "seed": config.seed,
-        "versions": versions(),
+        "versions": software_versions(),
     }
-    with open(os.path.join(out, "result.json"), "w") as f:
-        json.dump(res, f, indent=2)
+    atomic_write_json(os.path.join(out, "result.json"), res, indent=2)
     hist = result.history
     if hist:
         keys = list(hist)
-        with open(os.path.join(out, "history.csv"), "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(keys)
-            for row in zip(*(hist[k] for k in keys)):
-                w.writerow([x.item() if hasattr(x, "item") else x for x in row])
+        text = io.StringIO()
+        w = csv.writer(text)
+        w.writerow(keys)
+        for row in zip(*(hist[k] for k in keys)):
+            w.writerow([x.item() if hasattr(x, "item") else x for x in row])
+        atomic_write(os.path.join(out, "history.csv"), lambda f: f.write(text.getvalue().encode()))
     if plots:
         _figures(out, result, gait, robot, mm)
     rows = [
@@ -115,7 +101,7 @@ def write_report(out, result, space, robot, problem, config, options, wall, plot
         ("mean power <P>", f"{power:.6e} (6 pi eta R L^2 omega^2)"),
         ("efficiency |V|/<P>", f"{speed / power:.6e}" + (f"  (small-amplitude optimum {oracle:.6e})" if oracle else "")),
         ("Lighthill c|V|^2/<P>", f"{drag * speed**2 / power:.4e}"),
-        ("constraint violation", f"{result.violation:.2e} (normalised, tol {problem.tol:g})"),
+        ("constraint violation", f"{result.violation:.2e} (normalised, tol {tol:g})"),
         ("margins", f"amplitude {marg['amplitude']:.2e}, contact {marg['contact']:.3g} L, triangle {marg['triangle']:.3g} L"),
         ("files", f"{out}/result.json, history.csv" + (", sides/shape_loop/trajectory/convergence .png/.pdf" if plots else "")),
     ]

@@ -1,60 +1,65 @@
-"""Multi-start gait optimisation with optax: one jitted step for all starts.
+"""Multi-start gait optimisation: one jitted step for all starts.
 
-`optimize(space, robot, problem, config)` maximises `problem`'s objective over the valid
-gaits of `space` (a `GaitSpace`: every iterate is a valid gait by construction) from
-`config.starts` starts at once. Constraints are handled by an **augmented Lagrangian**,
+`optimize(space, problem, config)` maximises `problem`'s objective over the valid gaits of
+`space` (a `GaitSpace`, which holds the robot: every iterate is a valid gait by
+construction) from `config.starts` starts at once. The compiled code takes three pytrees,
+the `Task` (space, problem, evaluator), the `Solver` (descent rule and numeric settings)
+and the `State`; all numbers are array leaves, so runs that differ only in numbers
+(tolerances, targets, directions, `eps_max`, the radius, learning rate, `gtol`, `ftol`,
+`mu0`, `mu_growth`, `mu_max`, `patience`, `al_every`, the phase length) share one
+compilation.
 
-    L(x) = -f(x) + sum_eq (lam c + mu c^2 / 2) + sum_ineq (max(0, lam + mu g)^2 - lam^2) / (2 mu),
+Constraints are handled by an **augmented Lagrangian** (`trijax._optim._task`), minimised
+by the solver's rule (`trijax._optim._solvers`: Adam or L-BFGS). Every `al_every` steps
+the multipliers are updated, `lam <- lam + mu c`, and `mu` grows by `mu_growth` (up to
+`mu_max`) where the violation did not fall by 4x; after every step one Gauss-Newton
+projection keeps the iterates on the constraint manifold while the multipliers converge.
+A start is *done* when it is feasible (normalised violation <= `problem.tol`) and
+stationary (gradient norm <= `gtol`, or relative loss change <= `ftol` for `patience`
+steps); done starts are frozen, and the run stops when all are done or after `steps`
+steps. Eight projections then polish every start. With a surrogate evaluator the
+`refine_top` best starts are refined on the full model for `refine_steps` steps. The result
+is the best feasible start on the full model, with the spread over all starts.
 
-minimised by Adam (`optax.adam`; all starts form one pytree: they are independent, so the
-gradient of the summed loss is each start's own gradient) or L-BFGS (`optax.lbfgs`, vmapped
-per start, because its line search needs each start's own loss). Every `al_every` steps the
-multipliers are updated, `lam <- lam + mu c`, and `mu` grows by `mu_growth` where the
-violation did not fall by 4x. A start is *done* when it is feasible (normalised violation
-<= `problem.tol`) and stationary (gradient norm <= `gtol`, or relative loss change <= `ftol`
-for `patience` steps); done starts are frozen, and the run stops when all are done or after
-`steps` steps. With a surrogate evaluator the `refine_top` best starts are then refined on
-the full model for `refine_steps` steps. The result is the best feasible start on the full
-model, with the spread over all starts.
+**Warm start.** Where the problem has a closed-form small-amplitude counterpart
+(`Problem.stroke`), start 0 is `trijax.optimal_stroke` at half of `eps_max`.
 
-**Checkpoints.** Every `checkpoint_every` steps, on SIGINT/SIGTERM and at the end of each
-phase, the whole state (parameters, optimiser state, multipliers, penalties, flags, step,
-RNG key) and the history are written atomically (`trijax._checkpoint`). Resuming reloads
-them and continues. XLA on the CPU is deterministic, so a resumed run ends **bit for bit**
-equal to an uninterrupted one on the same machine and software versions (tested); on other
-hardware expect agreement to rounding. The configuration fingerprint that a checkpoint must
-match covers everything except `steps` and `checkpoint_every`, so a run can be extended.
+**Checkpoints.** `checkpoint_dir` is a run folder (`trijax._io._runfolder`): its manifest
+records the run's options (everything but `steps` and `checkpoint_every`, so a run can be
+extended), a lock keeps a second writer out, and every `checkpoint_every` steps, on
+SIGINT/SIGTERM and at the end of each phase the whole state (parameters, optimiser state,
+multipliers, penalties, flags, step, RNG key) and the history are written atomically.
+Resuming reloads them and continues. XLA on the CPU is deterministic, so a resumed run ends
+**bit for bit** equal to an uninterrupted one on the same machine and software versions
+(tested); on other hardware expect agreement to rounding.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
-import os
 import signal
-import sys
 import threading
-import time
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
-from .._io import _checkpoint
 from .._core._gait import Gait
-from ._objectives import EVALUATORS, Measures, Problem, Scales, make_evaluator
+from .._io._progress import Progress
+from .._io._runfolder import RunFolder
+from ._evaluators import EVALUATORS, FullEvaluator, Measures, make_evaluator
+from ._objectives import Problem, Scales
+from ._solvers import OPTIMIZERS, Solver, freeze
 from ._space import GaitSpace
-from .._core._robot import Robot
-
-OPTIMIZERS = ("adam", "lbfgs")
+from ._task import Task
 
 
 @dataclasses.dataclass(frozen=True)
 class OptimizeConfig:
-    """Optimiser settings (see the module docstring)."""
+    """Optimiser settings (see the module docstring). `optimizer` names a rule in
+    `OPTIMIZERS`, `evaluator` one in `EVALUATORS`; `nodes` applies to the full model."""
 
     starts: int = 256
     steps: int = 300
@@ -78,9 +83,9 @@ class OptimizeConfig:
 
     def __post_init__(self):
         if self.optimizer not in OPTIMIZERS:
-            raise ValueError(f"unknown optimizer {self.optimizer!r}; choose one of {OPTIMIZERS}")
+            raise ValueError(f"unknown optimizer {self.optimizer!r}; choose one of {tuple(OPTIMIZERS)}")
         if self.evaluator not in EVALUATORS:
-            raise ValueError(f"unknown evaluator {self.evaluator!r}; choose one of {EVALUATORS}")
+            raise ValueError(f"unknown evaluator {self.evaluator!r}; choose one of {tuple(EVALUATORS)}")
         for name in ("starts", "steps", "al_every", "patience", "checkpoint_every"):
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
@@ -94,13 +99,11 @@ class OptimizeConfig:
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be positive and finite, got {v!r}")
 
-    def kernel(self) -> "OptimizeConfig":
-        """This configuration with the fields that the compiled kernels do not read reset,
-        so that runs differing only in those share compiled code."""
-        return dataclasses.replace(self, starts=1, steps=1, evaluator="full", refine_steps=0, refine_top=0, seed=0,
-                                   init_scale=1.0, warm_start=False, al_every=1, checkpoint_every=1)
+    def solver(self) -> Solver:
+        return OPTIMIZERS[self.optimizer].from_config(self)
 
-    def fingerprint_dict(self) -> dict:
+    def options(self) -> dict:
+        """The settings a run folder must match: all but `steps` and `checkpoint_every`."""
         d = dataclasses.asdict(self)
         d.pop("steps")
         d.pop("checkpoint_every")
@@ -127,7 +130,7 @@ class Interrupted(KeyboardInterrupt):
     """A run stopped by a signal or a step limit, after saving its checkpoint."""
 
     def __init__(self, checkpoint: str | None, step: int):
-        where = f"checkpoint saved to {checkpoint}" if checkpoint else "no checkpoint path given"
+        where = f"checkpoint saved to {checkpoint}" if checkpoint else "no checkpoint folder given"
         super().__init__(f"interrupted at step {step}; {where}")
         self.checkpoint = checkpoint
         self.step = step
@@ -135,7 +138,7 @@ class Interrupted(KeyboardInterrupt):
 
 class OptimizeResult(eqx.Module):
     """The outcome of `optimize`. `values`/`violations`: every final start on the full model
-    (normalised units, see `trijax._objectives`)."""
+    (normalised units, see `trijax._optim._objectives`)."""
 
     gait: Gait
     value: float
@@ -152,192 +155,95 @@ class OptimizeResult(eqx.Module):
 
 
 # ----------------------------------------------------------------------------------------
-# The pieces: loss, projection, step, multiplier update, polish. They are jitted at module
-# level with the run's static configuration (`OptimizeConfig`, the evaluator) as static
-# arguments and the space, robot, problem and scales as pytree arguments, so repeated and
-# resumed runs in one process reuse the compiled code.
+# The compiled piece: one module-level jit of (state, task, solver) pytrees. Repeated and
+# resumed runs in one process, and runs that differ only in numbers, reuse its code.
 # ----------------------------------------------------------------------------------------
 
 
-def _optimizer(config: OptimizeConfig):
-    # Adam's direction only: the decaying learning rate is applied in the step from the
-    # traced step count, so the schedule's length is not compiled in.
-    return optax.scale_by_adam() if config.optimizer == "adam" else optax.lbfgs()
+@jax.jit
+def _iterate(state: State, task: Task, solver: Solver, steps, project, keep):
+    """Half an iteration for all starts, chosen by the traced flag `project`:
 
+    - a **step** (`project` false): every `al_every` steps the multiplier update
+      (`lam <- lam + mu c`, `mu` grown where the violation did not fall 4x), then the
+      solver's update of the augmented Lagrangian, then the stationarity and done flags;
+    - a **projection** (`project` true): one Gauss-Newton step of the starts not in `keep`.
 
-def _loss(params, lam_eq, lam_in, mu, space, robot, problem, scales, evaluate):
-    """Augmented Lagrangian per start: `(L, (value, violation))`, shape `(B,)`."""
-    m = evaluate(space.gait(params), robot)
-    f = problem.value(m, scales)
-    ce = problem.equality(m, scales)
-    ci = problem.inequality(m, scales)
-    mu_ = mu[..., None]
-    l = -f + jnp.sum(lam_eq * ce + 0.5 * mu_ * ce**2, axis=-1)
-    l = l + jnp.sum((jnp.maximum(0.0, lam_in + mu_ * ci) ** 2 - lam_in**2) / (2 * mu_), axis=-1)
-    return l, (f, problem.violation(m, scales))
-
-
-def _project(params, space, robot, problem, scales, evaluate):
-    """One Gauss-Newton step onto the constraints for every start:
-    `x <- x - J^T (J J^T + 1e-12 I)^-1 c(x)`, with `c` the equality residuals and the violated
-    inequalities (normalised) and `J = dc/dx`. The starts are independent, so `J` comes from
-    `m` reverse passes through the batched evaluation. It moves each start the least
-    distance that removes the residual to first order; repeated, it converges
-    quadratically onto the constraint manifold."""
-    m_con = problem.n_eq + problem.n_ineq
-    if m_con == 0:
-        return params
-
-    def residual(p):
-        m = evaluate(space.gait(p), robot)
-        return jnp.concatenate([problem.equality(m, scales), jnp.maximum(problem.inequality(m, scales), 0.0)], -1)
-
-    c, pullback = jax.vjp(residual, params)
-    rows = [pullback(jnp.zeros_like(c).at[:, k].set(1.0))[0] for k in range(m_con)]
-    flat = jnp.stack([jnp.concatenate([x.reshape(x.shape[0], -1) for x in jax.tree_util.tree_leaves(r)], 1)
-                      for r in rows], axis=1)  # (B, m, n)
-    gram = flat @ jnp.swapaxes(flat, 1, 2) + 1e-12 * jnp.eye(m_con)
-    y = jnp.linalg.solve(gram, c[..., None])[..., 0]  # (B, m)
-
-    def shift(x, *r):
-        return x - sum(y[:, k].reshape((-1,) + (1,) * (x.ndim - 1)) * r[k] for k in range(m_con))
-
-    return jax.tree_util.tree_map(shift, params, *rows)
-
-
-def _freeze(done, new, old):
-    """Keep `old` for the starts that are done (leaves without a start axis, such as Adam's
-    step count, are shared by all starts and advance)."""
-
-    def pick(a, b):
-        if jnp.ndim(a) == 0 or jnp.shape(a)[0] != done.shape[0]:
-            return a
-        mask = done.reshape(done.shape + (1,) * (jnp.ndim(a) - 1))
-        return jnp.where(mask, b, a)
-
-    return jax.tree_util.tree_map(pick, new, old)
-
-
-@functools.partial(jax.jit, static_argnames=("config", "evaluator"))
-def _step(state: State, space, robot, problem, scales, steps, *, config: OptimizeConfig, evaluator: str):
-    """One step for all starts: an optimiser update of the augmented Lagrangian, then (with
-    constraints) one projection, so the iterates track the constraint manifold while the
-    multipliers converge. Returns `(state, info)`."""
-    evaluate = make_evaluator(evaluator, config.nodes)
-    optimizer = _optimizer(config)
-
-    def loss(p, lam_e, lam_i, mu):
-        return _loss(p, lam_e, lam_i, mu, space, robot, problem, scales, evaluate)
-
-    if config.optimizer == "adam":
-
-        def total(p):
-            l, aux = loss(p, state.lam_eq, state.lam_in, state.mu)
-            return jnp.sum(l), (l, aux)
-
-        (_, (l, (f, viol))), g = jax.value_and_grad(total, has_aux=True)(state.params)
-        direction, opt_state = optimizer.update(g, state.opt_state, state.params)
-        # Exponential decay to 1e-3 of the initial rate over the phase: large steps to
-        # explore, small ones to converge.
-        lr = config.learning_rate * 1e-3 ** (state.step / steps)
-        params = jax.tree_util.tree_map(lambda x, d: x - lr * d, state.params, direction)
-        gnorm = jnp.sqrt(sum(jnp.sum(x.reshape(x.shape[0], -1) ** 2, -1) for x in jax.tree_util.tree_leaves(g)))
-    else:
-
-        def one(p, s, lam_e, lam_i, mu):
-            def single(q):
-                batched = jax.tree_util.tree_map(lambda x: x[None], q)
-                return loss(batched, lam_e[None], lam_i[None], mu[None])[0][0]
-
-            value, g = jax.value_and_grad(single)(p)
-            updates, s = optimizer.update(g, s, p, value=value, grad=g, value_fn=single)
-            return optax.apply_updates(p, updates), s, optax.tree_utils.tree_norm(g)
-
-        l, (f, viol) = loss(state.params, state.lam_eq, state.lam_in, state.mu)
-        params, opt_state, gnorm = jax.vmap(one)(state.params, state.opt_state, state.lam_eq, state.lam_in, state.mu)
-    params = _project(params, space, robot, problem, scales, evaluate)
-    small = jnp.abs(l - state.prev_loss) <= config.ftol * jnp.maximum(1.0, jnp.abs(l))
-    stall = jnp.where(small, state.stall + 1, 0)
-    stationary = (gnorm <= config.gtol) | (stall >= config.patience)
-    new = dataclasses.replace(
-        state,
-        params=_freeze(state.done, params, state.params),
-        opt_state=_freeze(state.done, opt_state, state.opt_state),
-        prev_loss=l,
-        stall=stall,
-        done=state.done | (stationary & (viol <= problem.tol)),
-        step=state.step + 1,
-    )
-    return new, {"loss": l, "value": f, "violation": viol, "gnorm": gnorm}
-
-
-@functools.partial(jax.jit, static_argnames=("config", "evaluator"))
-def _multipliers(state: State, space, robot, problem, scales, *, config: OptimizeConfig, evaluator: str):
-    """`lam <- lam + mu c` and a growing `mu` for the live starts; L-BFGS memories are reset
-    because the loss has changed."""
-    m = make_evaluator(evaluator, config.nodes)(space.gait(state.params), robot)
-    ce = problem.equality(m, scales)
-    ci = problem.inequality(m, scales)
-    viol = problem.violation(m, scales)
-    live = ~state.done
+    Both need the measures at `state.params` and one batched reverse pass through the
+    evaluator (the step: the Lagrangian's gradient; the projection: the residual's Jacobian
+    rows), so they share this one function and the physics' reverse pass, the costly part
+    to compile, is compiled once per problem. The reverse pass takes `max(1, n)` cotangents
+    (`n` constraint components); a step uses the first. Returns `(state, info)`, `info`
+    the loss, objective, violation and gradient norm at the iterate the step started from.
+    """
+    problem, scales = task.problem, task.scales
+    n = problem.n_eq + problem.n_ineq
+    m, pullback = jax.vjp(task.measures, state.params)
+    value, viol = task.score(m)
+    due = ~project & (state.step > 0) & (state.step % solver.al_every == 0)
+    update = due & ~state.done
+    ce, ci = problem.equality(m, scales), problem.inequality(m, scales)
     mu = state.mu[:, None]
-    lam_eq = jnp.where(live[:, None], state.lam_eq + mu * ce, state.lam_eq)
-    lam_in = jnp.where(live[:, None], jnp.maximum(0.0, state.lam_in + mu * ci), state.lam_in)
-    grow = live & (viol > 0.25 * state.viol_prev) & (viol > problem.tol)
-    opt_state = state.opt_state
-    if config.optimizer == "lbfgs":
-        opt_state = _freeze(~live, jax.vmap(_optimizer(config).init)(state.params), opt_state)
-    return dataclasses.replace(
+    grow = update & (viol > 0.25 * state.viol_prev) & (viol > problem.tol)
+    stepped = dataclasses.replace(
         state,
-        lam_eq=lam_eq,
-        lam_in=lam_in,
-        mu=jnp.where(grow, jnp.minimum(state.mu * config.mu_growth, config.mu_max), state.mu),
-        viol_prev=viol,
-        stall=jnp.zeros_like(state.stall),
-        opt_state=opt_state,
+        lam_eq=jnp.where(update[:, None], state.lam_eq + mu * ce, state.lam_eq),
+        lam_in=jnp.where(update[:, None], jnp.maximum(0.0, state.lam_in + mu * ci), state.lam_in),
+        mu=jnp.where(grow, jnp.minimum(state.mu * solver.mu_growth, solver.mu_max), state.mu),
+        viol_prev=jnp.where(due, viol, state.viol_prev),
+        stall=jnp.where(due, 0, state.stall),
+        opt_state=solver.reset(state.opt_state, state.params, update),
     )
 
+    def lagrangian(mm):
+        return task.lagrangian(mm, stepped.lam_eq, stepped.lam_in, stepped.mu)
 
-@functools.partial(jax.jit, static_argnames=("evaluator", "nodes", "iterations"))
-def _polish(params, space, robot, problem, scales, *, evaluator: str, nodes, iterations: int = 8):
-    """`iterations` projection steps: meets the constraint tolerance to rounding."""
-    evaluate = make_evaluator(evaluator, nodes)
-    return jax.lax.fori_loop(0, iterations, lambda _, p: _project(p, space, robot, problem, scales, evaluate), params)
+    loss = lagrangian(m)
+    dloss = jax.grad(lambda mm: jnp.sum(lagrangian(mm)))(m)
+    if n:
+        residual, pull_residual = jax.vjp(task.residual, m)
+        (drows,) = jax.vmap(pull_residual)(jnp.broadcast_to(jnp.eye(n)[:, None, :], (n,) + residual.shape))
+        first = jax.tree_util.tree_map(lambda d, g: jnp.zeros_like(d).at[0].set(g), drows, dloss)
+        cotangents = jax.tree_util.tree_map(lambda a, b: jnp.where(project, a, b), drows, first)
+    else:
+        cotangents = jax.tree_util.tree_map(lambda g: g[None], dloss)
+    (back,) = jax.vmap(pullback)(cotangents)  # like params, leading axis: the cotangents
+
+    def step(_):
+        grad = jax.tree_util.tree_map(lambda x: x[0], back)
+        params, opt_state, gnorm = solver.descend(task, stepped, loss, grad, state.step / steps)
+        small = jnp.abs(loss - state.prev_loss) <= solver.ftol * jnp.maximum(1.0, jnp.abs(loss))
+        stall = jnp.where(small, stepped.stall + 1, 0)
+        stationary = (gnorm <= solver.gtol) | (stall >= solver.patience)
+        new = dataclasses.replace(
+            stepped,
+            params=freeze(state.done, params, state.params),
+            opt_state=freeze(state.done, opt_state, stepped.opt_state),
+            prev_loss=loss,
+            stall=stall,
+            done=state.done | (stationary & (viol <= problem.tol)),
+            step=state.step + 1,
+        )
+        return new, gnorm
+
+    def projection(_):
+        moved = task.gauss_newton(state.params, residual, back)
+        params = freeze(keep, moved, state.params)
+        return dataclasses.replace(state, params=params), jnp.zeros_like(loss)
+
+    new, gnorm = jax.lax.cond(project, projection, step, None) if n else step(None)
+    return new, {"loss": loss, "value": value, "violation": viol, "gnorm": gnorm}
+
+
+_STEP, _PROJECT = np.bool_(False), np.bool_(True)
+
+
+POLISH = 8  # projections after a phase: meet the constraint tolerance to rounding
 
 
 # ----------------------------------------------------------------------------------------
 # The driver
 # ----------------------------------------------------------------------------------------
-
-
-class _Progress:
-    """A one-line progress bar on stderr (every 10% when stderr is not a terminal)."""
-
-    def __init__(self, name, total, enabled):
-        self.name, self.total, self.enabled = name, total, enabled
-        self.tty = enabled and sys.stderr.isatty()
-        self.last = 0.0
-        self.printed = -1
-
-    def update(self, step, entry, final=False):
-        if not self.enabled:
-            return
-        now = time.monotonic()
-        every = max(1, self.total // 10)
-        if self.tty and not final and now - self.last < 0.2:
-            return
-        if not self.tty and not final and step % every:
-            return
-        if not self.tty and step == self.printed:
-            return
-        self.last, self.printed = now, step
-        width = 24
-        filled = int(width * step / max(self.total, 1))
-        line = (f"{self.name} [{'#' * filled}{'.' * (width - filled)}] {step}/{self.total}  "
-                f"best {entry['best_value']:+.5g}  violation {entry['best_violation']:.1e}  "
-                f"feasible {entry['feasible']}/{entry['starts']}  done {entry['done']}")
-        sys.stderr.write(("\r" if self.tty else "") + line + ("\n" if (final or not self.tty) else ""))
-        sys.stderr.flush()
 
 
 def _history_entry(step, info, tol):
@@ -354,6 +260,11 @@ def _history_entry(step, info, tol):
         "starts": int(value.size),
         "median_gnorm": float(np.median(np.asarray(info["gnorm"]))),
     }
+
+
+def _status_text(entry):
+    return (f"best {entry['best_value']:+.5g}, violation {entry['best_violation']:.1e}, "
+            f"feasible {entry['feasible']}/{entry['starts']}, done {entry['done']}")
 
 
 class _Signals:
@@ -378,159 +289,161 @@ class _Signals:
         return False
 
 
-def _stroke_objective(problem: Problem):
-    """The closed-form small-amplitude counterpart of `problem`, if any."""
-    if problem.target_omega is not None or problem.target_radius is not None or problem.min_speed is not None:
-        return None
-    if problem.objective in ("speed", "efficiency"):
-        return "speed-zero-rotation" if problem.zero_rotation else "speed"
-    if problem.objective in ("rotation", "rotation-efficiency"):
-        return "pure-rotation" if problem.no_translation else "rotation"
-    return None
+@dataclasses.dataclass
+class _Run:
+    """The host side of one `optimize` call: what every phase shares."""
+
+    solver: Solver
+    config: OptimizeConfig
+    folder: RunFolder | None
+    progress: bool
+    stop_after: int | None
+    signals: _Signals
+    callback: object
+
+    def fresh_state(self, params, task: Task, key) -> State:
+        b = params["coef"].shape[0]
+        return State(
+            params=params,
+            opt_state=self.solver.init(params),
+            # Explicit dtypes: a weakly typed leaf would change type after one step and
+            # trigger a second compilation.
+            lam_eq=jnp.zeros((b, task.problem.n_eq), jnp.float64),
+            lam_in=jnp.zeros((b, task.problem.n_ineq), jnp.float64),
+            mu=jnp.broadcast_to(self.solver.mu0, (b,)),
+            viol_prev=jnp.full((b,), jnp.inf, jnp.float64),
+            prev_loss=jnp.full((b,), jnp.inf, jnp.float64),
+            stall=jnp.zeros((b,), jnp.int32),
+            done=jnp.zeros((b,), bool),
+            step=jnp.zeros((), jnp.int32),
+            key=key,
+        )
+
+    def phase(self, name: str, label: str, task: Task, steps: int, params, key):
+        """Run (or resume) phase `name` for `steps` steps; `(state, history, status)` with
+        the final parameters polished."""
+        checkpoint = f"checkpoint-{name}.eqx"
+        path = self.folder.file(checkpoint) if self.folder else None
+        state = self.fresh_state(params, task, key)
+        history = []
+        if self.folder and self.folder.exists(checkpoint):
+            state, extra = self.folder.load_tree(checkpoint, state)
+            history = extra.get("history", [])
+
+        def save():
+            if self.folder:
+                self.folder.save_tree(checkpoint, state, {"phase": name, "history": history})
+
+        bar = Progress(label, steps, unit="steps", enabled=self.progress, start=int(state.step))
+        steps_arr = jnp.asarray(steps, jnp.float64)
+        constrained = task.problem.n_eq + task.problem.n_ineq > 0
+        taken = 0
+        while int(state.step) < steps and not bool(jnp.all(state.done)):
+            before = state.done
+            state, info = _iterate(state, task, self.solver, steps_arr, _STEP, before)
+            if constrained:
+                state, _ = _iterate(state, task, self.solver, steps_arr, _PROJECT, before)
+            taken += 1
+            at = int(state.step)
+            entry = _history_entry(at, info, float(task.problem.tol))
+            entry["done"] = int(jnp.sum(state.done))
+            history.append(entry)
+            bar.update(at, _status_text(entry))
+            if self.callback is not None:
+                self.callback(label, at, state)
+            if self.signals.caught is not None or (self.stop_after is not None and at >= self.stop_after):
+                save()
+                bar.close()
+                raise Interrupted(path, at)
+            if at % self.config.checkpoint_every == 0:
+                save()
+        if history:
+            bar.close(_status_text(history[-1]))
+        if taken or (self.folder and not self.folder.exists(checkpoint)):
+            save()
+        status = "converged" if bool(jnp.all(state.done)) else "max_steps"
+        # Deterministic in the checkpointed state, so a resumed run polishes identically.
+        polished = state
+        if constrained:
+            none = jnp.zeros_like(state.done)
+            for _ in range(POLISH):
+                polished, _ = _iterate(polished, task, self.solver, steps_arr, _PROJECT, none)
+        return polished, history, status
 
 
-def _initial_params(space: GaitSpace, robot: Robot, problem: Problem, config: OptimizeConfig, starts: int, key):
-    params = space.init(key, starts, scale=config.init_scale)
-    kind = _stroke_objective(problem)
+def _initial_params(task: Task, config: OptimizeConfig, key):
+    space = task.space
+    params = space.init(key, config.starts, scale=config.init_scale)
+    kind = task.problem.stroke()
     if config.warm_start and kind is not None and not space.free_mean:
-        from .._theory._theory import optimal_stroke
+        from .._theory._strokes import optimal_stroke
 
-        stroke = optimal_stroke(space.mean, robot, kind, amplitude=0.5 * float(space.eps_max))
+        stroke = optimal_stroke(space.mean, task.robot, kind, amplitude=0.5 * space.eps_max)
         warm = space.params_from_gait(stroke.gait, fraction=0.9)["coef"]
         params = dict(params, coef=params["coef"].at[0].set(warm))
     return params
 
 
-def _fresh_state(params, opt_init, problem, config, key):
-    b = params["coef"].shape[0]
-    return State(
-        params=params,
-        opt_state=opt_init(params),
-        # Explicit dtypes: a weakly typed leaf would change type after one step and
-        # trigger a second compilation.
-        lam_eq=jnp.zeros((b, problem.n_eq), jnp.float64),
-        lam_in=jnp.zeros((b, problem.n_ineq), jnp.float64),
-        mu=jnp.full((b,), config.mu0, jnp.float64),
-        viol_prev=jnp.full((b,), jnp.inf, jnp.float64),
-        prev_loss=jnp.full((b,), jnp.inf, jnp.float64),
-        stall=jnp.zeros((b,), jnp.int32),
-        done=jnp.zeros((b,), bool),
-        step=jnp.zeros((), jnp.int32),
-        key=key,
-    )
+def _run_options(space: GaitSpace, problem: Problem, config: OptimizeConfig) -> dict:
+    """What a run folder of `optimize` records and must match to be resumed."""
+    robot = space.robot
+    return {"space": space.options(),
+            "robot": {"radius": float(robot.radius), "model": robot.model.name},
+            "problem": problem.options(), "optimizer": config.options()}
 
 
-def _run_config(space, robot, problem, config, phase):
-    return {
-        "space": {"mean": np.asarray(space.mean).tolist(), "harmonics": space.harmonics, "eps_max": float(space.eps_max),
-                  "radius": space.radius, "gap": space.gap, "margin": space.margin, "free_mean": space.free_mean},
-        "robot": {"radius": float(robot.radius), "model": robot.model},
-        "problem": dataclasses.asdict(problem) if dataclasses.is_dataclass(problem) else {},
-        "optimizer": config.fingerprint_dict(),
-        "phase": phase,
-    }
-
-
-def _phase(name, space, robot, problem, scales, config, evaluator, steps, params0, key, checkpoint, resume, progress,
-           stop_after, signals, callback):
-    if config.optimizer == "adam":
-        opt_init = _optimizer(config).init
-    else:
-        opt_init = jax.vmap(_optimizer(config).init)
-    steps_arr = jnp.asarray(steps, jnp.float64)
-    step_fn = functools.partial(_step, config=config.kernel(), evaluator=evaluator)
-    update = functools.partial(_multipliers, config=config.kernel(), evaluator=evaluator)
-    run_cfg = _run_config(space, robot, problem, config, name)
-    state = _fresh_state(params0, opt_init, problem, config, key)
-    history = []
-    if checkpoint and os.path.exists(checkpoint):
-        if not resume:
-            raise ValueError(f"{checkpoint} exists: pass resume=True (--resume) to continue that run, "
-                             f"or choose another output folder; it is never overwritten")
-        state, extra = _checkpoint.load(checkpoint, state, run_cfg)
-        history = extra.get("history", [])
-    bar = _Progress(name, steps, progress)
-
-    def save():
-        if checkpoint:
-            _checkpoint.save(checkpoint, state, run_cfg, {"history": history, "complete": False})
-
-    while int(state.step) < steps and not bool(jnp.all(state.done)):
-        k = int(state.step)
-        if k > 0 and k % config.al_every == 0:
-            state = update(state, space, robot, problem, scales)
-        state, info = step_fn(state, space, robot, problem, scales, steps_arr)
-        entry = _history_entry(int(state.step), info, problem.tol)
-        entry["done"] = int(jnp.sum(state.done))
-        history.append(entry)
-        bar.update(int(state.step), entry)
-        at = int(state.step)
-        if callback is not None:
-            callback(name, at, state)
-        if signals.caught is not None or (stop_after is not None and at >= stop_after):
-            save()
-            bar.update(at, entry, final=True)
-            raise Interrupted(checkpoint, at)
-        if at % config.checkpoint_every == 0:
-            save()
-    if history:
-        bar.update(int(state.step), history[-1], final=True)
-    if checkpoint:
-        _checkpoint.save(checkpoint, state, run_cfg, {"history": history, "complete": True})
-    status = "converged" if bool(jnp.all(state.done)) else "max_steps"
-    # Deterministic in the checkpointed state, so a resumed run polishes identically.
-    polished = _polish(state.params, space, robot, problem, scales, evaluator=evaluator, nodes=config.nodes)
-    return dataclasses.replace(state, params=polished), history, status
-
-
-def optimize(space: GaitSpace, robot: Robot, problem: Problem, config: OptimizeConfig = OptimizeConfig(), *,
+def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = OptimizeConfig(), *,
              checkpoint_dir: str | None = None, resume: bool = False, progress: bool = False,
              stop_after: int | None = None, callback=None) -> OptimizeResult:
-    """Optimise `problem` over `space` for `robot` (module docstring).
+    """Optimise `problem` over `space` (module docstring); the robot is `space.robot`.
 
-    - `checkpoint_dir`: where checkpoints go (`checkpoint-main.npz`, `checkpoint-refine.npz`);
-      an existing checkpoint is resumed with `resume=True` and otherwise refused.
+    - `checkpoint_dir`: the run folder (`manifest.json`, `checkpoint-main.eqx`,
+      `checkpoint-refine.eqx`); a folder holding this run is resumed with `resume=True` and
+      refused otherwise, one holding another run is refused.
     - `stop_after`: stop (checkpoint saved, `Interrupted` raised) after this many steps of the
       current phase, as a signal would; for tests and time-sliced runs.
     - `callback(phase, step, state)`: called on the host after every step (e.g. to inspect
       `space.gait(state.params)`).
     """
-    if not isinstance(space, GaitSpace) or not isinstance(robot, Robot) or not isinstance(problem, Problem):
-        raise ValueError("optimize(space, robot, problem, config) needs a GaitSpace, a Robot and a Problem")
-    if abs(space.radius - float(robot.radius)) > 1e-12 * max(1.0, space.radius):
-        raise ValueError(f"the GaitSpace was built for R = {space.radius}, the robot has R = {float(robot.radius)}")
-    if config.evaluator == "seed" and np.ptp(np.asarray(space.mean)) > 0:
-        raise ValueError("the seed evaluator needs an equilateral (fixed) mean triangle")
-    scales = Scales.of(float(space.eps_max), float(robot.radius), float(np.mean(np.asarray(space.mean))))
+    if not isinstance(space, GaitSpace) or not isinstance(problem, Problem):
+        raise ValueError("optimize(space, problem, config) needs a GaitSpace (which holds the robot) and a Problem")
+    if not isinstance(config, OptimizeConfig):
+        raise ValueError(f"config must be an OptimizeConfig, got {type(config).__name__}")
+    evaluator = make_evaluator(config.evaluator, config.nodes)
+    if evaluator.needs_equilateral and (space.free_mean or np.ptp(np.asarray(space.mean)) > 0):
+        raise ValueError(f"the {config.evaluator} evaluator needs an equilateral fixed mean triangle")
+    task = Task(space, problem, evaluator)
+    full = task.with_evaluator(FullEvaluator(config.nodes))
     key = jax.random.PRNGKey(config.seed)
     key, sub = jax.random.split(key)
-    params = _initial_params(space, robot, problem, config, config.starts, sub)
-
-    def path(name):
-        return os.path.join(checkpoint_dir, f"checkpoint-{name}.npz") if checkpoint_dir else None
-
+    params = _initial_params(task, config, sub)
+    folder = RunFolder(checkpoint_dir, "optimize", _run_options(space, problem, config), claims=("checkpoint-",)) \
+        if checkpoint_dir else None
     with _Signals() as signals:
-        state, history, status = _phase("optimise", space, robot, problem, scales, config, config.evaluator,
-                                        config.steps, params, key, path("main"), resume, progress, stop_after, signals,
-                                        callback)
-        history = [dict(h, phase="main") for h in history]
-        if config.evaluator != "full" and config.refine_steps > 0:
-            final = _evaluate_full(space, robot, problem, scales, config, state.params)
-            order = _ranking(final[0], final[1], problem.tol)[: min(config.refine_top, config.starts)]
-            top = jax.tree_util.tree_map(lambda x: x[jnp.asarray(order)], state.params)
-            state, refine_hist, status = _phase("refine", space, robot, problem, scales, config, "full",
-                                                config.refine_steps, top, key, path("refine"), resume, progress,
-                                                stop_after, signals, callback)
-            history += [dict(h, phase="refine") for h in refine_hist]
-    values, violations, measures = _evaluate_full(space, robot, problem, scales, config, state.params)
-    best = int(_ranking(values, violations, problem.tol)[0])
+        if folder:
+            folder.open(resume)
+        try:
+            run = _Run(config.solver(), config, folder, progress, stop_after, signals, callback)
+            state, history, status = run.phase("main", "optimise", task, config.steps, params, key)
+            history = [dict(h, phase="main") for h in history]
+            if config.evaluator != FullEvaluator.name and config.refine_steps > 0:
+                values, violations, _ = _evaluate(full, state.params)
+                order = _ranking(values, violations, float(problem.tol))[: min(config.refine_top, config.starts)]
+                top = jax.tree_util.tree_map(lambda x: x[jnp.asarray(order)], state.params)
+                state, refined, status = run.phase("refine", "refine", full, config.refine_steps, top, key)
+                history += [dict(h, phase="refine") for h in refined]
+        finally:
+            if folder:
+                folder.close()
+    values, violations, measures = _evaluate(full, state.params)
+    best = int(_ranking(values, violations, float(problem.tol))[0])
     gaits = space.gait(state.params)
     pick = lambda x: x[best]  # noqa: E731
     return OptimizeResult(
         gait=jax.tree_util.tree_map(pick, gaits),
         value=float(values[best]),
         violation=float(violations[best]),
-        feasible=bool(violations[best] <= problem.tol),
+        feasible=bool(violations[best] <= float(problem.tol)),
         measures=jax.tree_util.tree_map(pick, measures),
         values=values,
         violations=violations,
@@ -538,13 +451,16 @@ def optimize(space: GaitSpace, robot: Robot, problem: Problem, config: OptimizeC
         history={k: np.asarray([h[k] for h in history]) for k in (history[0] if history else {})},
         status=status,
         steps=int(state.step),
-        scales=scales,
+        scales=task.scales,
     )
 
 
-def _evaluate_full(space, robot, problem, scales, config, params):
-    m = make_evaluator("full", config.nodes)(space.gait(params), robot)
-    return np.asarray(problem.value(m, scales)), np.asarray(problem.violation(m, scales)), m
+def _evaluate(task: Task, params):
+    """Objective, violation (numpy) and measures of every start, eagerly (the full model's
+    per-period kernel is compiled once per shape, whatever the problem)."""
+    m = task.measures(params)
+    value, viol = task.score(m)
+    return np.asarray(value), np.asarray(viol), m
 
 
 def _ranking(values, violations, tol):

@@ -7,7 +7,7 @@ optimiser is a valid gait by construction, with no penalty to tune.
 
 1. *Amplitude.* Side `i`'s oscillation is `p_i(tau) = sum_n a_in cos(n tau) + b_in sin(n tau)`
    for raw coefficients `(a, b)`. Let `U_i >= max_tau |p_i|` be the certified bound "grid
-   maximum + h^2 M2 / 8" (see `trijax._validate`). The gait's coefficients are
+   maximum + h^2 M2 / 8" (`trijax._core._fourier.peak_bound`). The gait's coefficients are
    `(a, b) * eps_max mean_i tanh(U_i) / U_i`, so `max_tau |side_i - mean_i| <=
    eps_max mean_i tanh(U_i) < eps_max mean_i` exactly, for every `tau`. (For one harmonic
    `U_i = |(a, b)|` exactly.)
@@ -28,7 +28,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._core import _fourier
 from .._core._gait import Gait
+from .._core._robot import Robot
 
 # In-plane orthonormal basis of {x : x1 + x2 + x3 = 0}.
 _PLANE = np.array([[2.0, -1.0, -1.0], [0.0, 1.0, -1.0]]) / np.array([[np.sqrt(6.0)], [np.sqrt(2.0)]])
@@ -42,50 +44,60 @@ def box_limits(eps_max: float, radius: float, gap: float, margin: float, perimet
     return lo, hi
 
 
-def max_feasible_eps(mean, radius: float, gap: float, margin: float) -> float:
-    """Largest `eps_max` for which the amplitude box around `mean` is all valid triangles."""
+def max_feasible_eps(mean, robot: Robot, gap: float = 0.0, margin: float = 0.01) -> float:
+    """Largest `eps_max` for which the amplitude box around `mean` is all valid triangles
+    for `robot`'s spheres (module docstring, point 2)."""
     mean = np.asarray(mean, float)
     p = mean.sum()
-    contact = 1.0 - (2.0 * radius + gap) / mean.min()
+    contact = 1.0 - (2.0 * float(robot.radius) + gap) / mean.min()
     # mean_j (1-e) + mean_k (1-e) - mean_i (1+e) >= margin p  <=>  e <= (p - 2 mean_i - margin p) / p
     tri = min((p - 2.0 * m - margin * p) / p for m in mean)
     return float(min(contact, tri))
 
 
+def _leaf(x) -> jax.Array:
+    return jnp.asarray(x, jnp.float64)
+
+
 class GaitSpace(eqx.Module):
-    """The map from raw parameters to valid gaits (module docstring).
+    """The map from raw parameters to valid gaits of `robot` (module docstring).
 
     Raw parameters are a dict `{"coef": (..., 3, 2, H)}` (`[side, cos/sin, harmonic]`) plus
     `{"shape": (..., 2)}` when `free_mean`. Any real values give a valid gait.
+
+    The robot is the source of the sphere radius (and the model the optimiser evaluates).
+    Numbers (the robot's radius, `mean`, `eps_max`, `gap`, `margin`) are array leaves, so
+    spaces that differ only in them share compiled code; `harmonics` and `free_mean` are
+    structure.
     """
 
-    # Array leaves, so that spaces differing only in these values share compiled code.
+    robot: Robot
     mean: jax.Array  # (3,): the fixed mean, or the centre of the free-mean disk
     eps_max: jax.Array
     disk: jax.Array  # radius of the free-mean disk (0 if fixed)
+    gap: jax.Array
+    margin: jax.Array
     harmonics: int = eqx.field(static=True)
-    radius: float = eqx.field(static=True)  # these three are only checked at construction
-    gap: float = eqx.field(static=True)
-    margin: float = eqx.field(static=True)
     free_mean: bool = eqx.field(static=True)
     grid: int = eqx.field(static=True)
 
-    def __init__(self, mean=(1.0, 1.0, 1.0), harmonics: int = 2, eps_max: float = 0.2, radius: float = 0.1,
+    def __init__(self, robot: Robot, mean=(1.0, 1.0, 1.0), harmonics: int = 2, eps_max: float = 0.2,
                  gap: float = 0.0, margin: float = 0.01, free_mean: bool = False):
+        if not isinstance(robot, Robot):
+            raise ValueError(f"GaitSpace(robot, ...) needs a trijax.Robot first, got {type(robot).__name__}")
         mean_np = np.asarray(mean, dtype=float)
         if mean_np.shape != (3,) or not np.all(np.isfinite(mean_np)) or np.any(mean_np <= 0):
             raise ValueError(f"mean must be three positive finite side lengths, got {mean}")
-        if not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
+        if not isinstance(harmonics, (int, np.integer)) or isinstance(harmonics, bool) or harmonics < 1:
             raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
-        for name, v in (("eps_max", eps_max), ("radius", radius)):
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be positive and finite, got {v}")
-        if not (eps_max < 1):
-            raise ValueError(f"eps_max must be below 1, got {eps_max}")
+        eps_max, gap, margin = float(eps_max), float(gap), float(margin)
+        if not (np.isfinite(eps_max) and 0 < eps_max < 1):
+            raise ValueError(f"eps_max must lie in (0, 1), got {eps_max}")
         for name, v in (("gap", gap), ("margin", margin)):
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be non-negative and finite, got {v}")
-        feasible = max_feasible_eps(mean_np, radius, gap, margin)
+        radius = float(robot.radius)
+        feasible = max_feasible_eps(mean_np, robot, gap, margin)
         if eps_max > feasible:
             raise ValueError(
                 f"eps_max = {eps_max:g} allows sides outside the valid triangles for mean {mean_np.tolist()}, "
@@ -98,24 +110,29 @@ class GaitSpace(eqx.Module):
             # In-plane distance from the centre to the faces mean_i = lo, hi.
             disk = float(min(hi - centre[0], centre[0] - lo) * np.sqrt(6.0) / 2.0)
             mean_np = centre
-        self.mean = jnp.asarray(mean_np)
-        self.eps_max = jnp.asarray(float(eps_max))
-        self.disk = jnp.asarray(disk)
+        self.robot = robot
+        self.mean = _leaf(mean_np)
+        self.eps_max = _leaf(eps_max)
+        self.disk = _leaf(disk)
+        self.gap = _leaf(gap)
+        self.margin = _leaf(margin)
         self.harmonics = int(harmonics)
-        self.radius = float(radius)
-        self.gap = float(gap)
-        self.margin = float(margin)
         self.free_mean = bool(free_mean)
         self.grid = max(64, 32 * int(harmonics))
 
+    def options(self) -> dict:
+        """The space as JSON values (for run fingerprints and reports; the robot apart)."""
+        return {"mean": np.asarray(self.mean).tolist(), "harmonics": self.harmonics, "eps_max": float(self.eps_max),
+                "gap": float(self.gap), "margin": float(self.margin), "free_mean": self.free_mean}
+
     # -- raw parameters ----------------------------------------------------------------
-    def init(self, key, starts: int | None = None, scale: float = 1.0):
+    def init(self, key, starts: int | None = None, scale=1.0):
         """Random raw parameters (`starts` of them along a leading axis, or one). Harmonic `n`
         gets standard deviation `scale / n` so that low harmonics dominate."""
         shape = () if starts is None else (starts,)
         k1, k2 = jax.random.split(key)
-        n = jnp.arange(1, self.harmonics + 1, dtype=jnp.float64)
-        coef = jax.random.normal(k1, shape + (3, 2, self.harmonics), dtype=jnp.float64) * scale / n
+        n = _fourier.harmonics_range(self.harmonics, jnp)
+        coef = jax.random.normal(k1, shape + (3, 2, self.harmonics), dtype=jnp.float64) * (scale / n)
         params = {"coef": coef}
         if self.free_mean:
             params["shape"] = 0.5 * jax.random.normal(k2, shape + (2,), dtype=jnp.float64)
@@ -129,14 +146,9 @@ class GaitSpace(eqx.Module):
         return self.mean + self.disk * (jnp.tanh(r) / r * z) @ jnp.asarray(_PLANE)
 
     def amplitude_bound(self, cos, sin):
-        """Certified upper bound of `max_tau |sum_n cos_n cos(n tau) + sin_n sin(n tau)|`
-        (grid maximum plus the `h^2 M2 / 8` interpolation bound), last axis harmonics."""
-        n = np.arange(1, self.harmonics + 1)
-        tau = 2 * np.pi * np.arange(self.grid) / self.grid
-        c, s = np.cos(np.outer(tau, n)), np.sin(np.outer(tau, n))
-        vals = cos @ c.T + sin @ s.T
-        m2 = jnp.sum(n**2 * jnp.sqrt(cos * cos + sin * sin + 1e-300), axis=-1)
-        return jnp.max(jnp.abs(vals), axis=-1) + (2 * np.pi / self.grid) ** 2 * m2 / 8.0
+        """Certified upper bound of `max_tau |sum_n cos_n cos(n tau) + sin_n sin(n tau)|` on this
+        space's grid (last axis harmonics)."""
+        return _fourier.peak_bound(cos, sin, self.grid, xp=jnp)
 
     def gait(self, params) -> Gait:
         """The valid gait of raw parameters `params` (leading axes are batch axes)."""
@@ -149,7 +161,7 @@ class GaitSpace(eqx.Module):
         factor = (self.eps_max * mean * jnp.tanh(u) / u)[..., None]
         return Gait(mean, factor * a, factor * b)
 
-    def params_from_gait(self, gait: Gait, fraction: float = 0.9):
+    def params_from_gait(self, gait: Gait, fraction=0.9):
         """Raw parameters that reproduce the shape of `gait` (fixed mean only), scaled so that
         its relatively largest side uses `fraction` of its amplitude bound.
 
@@ -163,8 +175,8 @@ class GaitSpace(eqx.Module):
             raise ValueError(f"gait has {gait.harmonics} harmonics, the space {self.harmonics}")
         if not 0 < fraction < 1:
             raise ValueError(f"fraction must lie in (0, 1), got {fraction}")
-        pad = [(0, 0)] * (gait.cos.ndim - 1) + [(0, self.harmonics - gait.harmonics)]
-        cos, sin = jnp.pad(gait.cos, pad), jnp.pad(gait.sin, pad)
+        cos = _fourier.pad_harmonics(gait.cos, self.harmonics)
+        sin = _fourier.pad_harmonics(gait.sin, self.harmonics)
         bound = self.amplitude_bound(cos, sin)
         rel = bound / (self.eps_max * self.mean)
         t = fraction * rel / jnp.max(rel, axis=-1, keepdims=True)

@@ -1,0 +1,83 @@
+"""`trijax optimize` end to end: files, resume, refusal, one-line errors.
+
+Everything runs in-process (the end-to-end run with the starts and problem of tests/optim,
+so that it shares their compiled step), except one check of the real entry point
+`python -m trijax` in a fresh interpreter."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from trijax._app._cli import main
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def test_cli_end_to_end(tmp_path, capsys):
+    out = tmp_path / "run"
+    base = ["optimize", "--zero-rotation", "--harmonics", "1", "--starts", "16", "--eps-max", "0.1",
+            "--out", str(out), "--quiet"]
+    common = [*base, "--seed", "2"]
+    assert main([*common, "--steps", "12"]) == 0
+    res = json.loads((out / "result.json").read_text())
+    assert res["feasible"] and res["steps"] == 12
+    assert set(res["gait"]) == {"mean", "cos", "sin"} and len(res["net_motion"]) == 3
+    assert res["margins"]["amplitude"] > 0 and res["margins"]["contact"] > 0 and res["margins"]["triangle"] > 0
+    assert res["config"]["seed"] == 2 and "jax" in res["versions"] and res["robot"]["model"] == "rpy"
+    assert res["problem"]["constraints"] == [{"name": "zero-rotation"}]
+    assert abs(res["omega"]) <= 1e-6 * 0.1**2
+    hist = (out / "history.csv").read_text().splitlines()
+    assert hist[0].startswith("step,") and len(hist) == 13
+    for name in ("sides", "shape_loop", "trajectory", "convergence"):
+        assert (out / f"{name}.png").stat().st_size > 1000 and (out / f"{name}.pdf").exists()
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["kind"] == "optimize" and manifest["options"]["space"]["eps_max"] == 0.1
+    table = capsys.readouterr().out
+    assert "efficiency |V|/<P>" in table and "small-amplitude optimum" in table
+    # The same folder again needs --resume; with it, a longer run continues from step 12.
+    assert main([*common, "--steps", "12"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "--resume" in err[-1] and "Traceback" not in "".join(err)
+    assert main([*common, "--steps", "20", "--resume", "--no-plot"]) == 0
+    assert json.loads((out / "result.json").read_text())["steps"] == 20
+    # Other options in the same folder are refused, naming the difference.
+    assert main([*base, "--seed", "3", "--resume"]) == 2
+    assert "optimizer.seed: 2 there, 3 here" in capsys.readouterr().err
+
+
+BAD_OPTIONS = [
+    (["--eps-max", "0.5"], "largest feasible eps_max"),
+    (["--objective", "fastest"], "invalid choice"),
+    (["--zero-rotation", "--target-omega", "0.01"], "contradicts"),
+    (["--starts", "0"], "positive int"),
+    (["--mean", "1,1"], "three comma-separated"),
+    (["--direction", "1.0"], "speed-along"),
+]
+
+
+def check_one_line(code, stderr, message):
+    assert code == 2
+    lines = stderr.strip().splitlines()
+    assert lines and message in lines[-1] and "Traceback" not in stderr
+    assert len([l for l in lines if "error" in l]) == 1
+
+
+@pytest.mark.parametrize("args, message", BAD_OPTIONS)
+def test_cli_bad_options_one_line(tmp_path, capsys, args, message):
+    try:
+        code = main(["optimize", *args, "--out", str(tmp_path / "x"), "--quiet"])
+    except SystemExit as e:  # argparse's own errors
+        code = e.code
+    check_one_line(code, capsys.readouterr().err, message)
+    assert not (tmp_path / "x").exists()  # refused before anything is written
+
+
+def test_cli_entry_point_bad_option(tmp_path):
+    # The real entry point, in a fresh interpreter.
+    args, message = BAD_OPTIONS[0]
+    proc = subprocess.run([sys.executable, "-m", "trijax", "optimize", *args, "--out", str(tmp_path / "x"), "--quiet"],
+                          capture_output=True, text=True, cwd=ROOT)
+    check_one_line(proc.returncode, proc.stderr, message)
