@@ -42,7 +42,7 @@ def _robot_args(p):
     from .._core._models import MODELS
     from .._core._robot import DEFAULT_DELTA, DEFAULT_RADIUS
 
-    p.add_argument("--model", choices=MODELS, default="rpy", help="hydrodynamic model (default rpy)")
+    p.add_argument("--model", choices=MODELS, default=None, help="hydrodynamic model (default rpy)")
     size = p.add_mutually_exclusive_group()
     size.add_argument("--radius", type=_positive(),
                       help=f"sphere radius R in units of L (default {DEFAULT_RADIUS:.4g} = delta {DEFAULT_DELTA:g})")
@@ -52,42 +52,75 @@ def _robot_args(p):
 def _make_robot(args):
     from .._core._robot import Robot
 
+    model = "rpy" if args.model is None else args.model
     if args.radius is not None:
-        return Robot(args.radius, args.model)
-    return Robot.from_delta(model=args.model) if args.delta is None else Robot.from_delta(args.delta, args.model)
+        return Robot(args.radius, model)
+    return Robot.from_delta(model=model) if args.delta is None else Robot.from_delta(args.delta, model)
+
+
+def _simulate_gait(args):
+    """`(gait, robot_from_file, label)` for `--gait NAME|FILE` and `--eps`."""
+    from .._core._library import SEED_GAITS
+    from .._io._gaitfile import load_gait
+
+    if args.gait in SEED_GAITS:
+        eps = 0.1 if args.eps is None else args.eps
+        return SEED_GAITS[args.gait](eps), None, f"{args.gait}, eps = {eps:g}"
+    if not os.path.isfile(args.gait):
+        raise ValueError(f"--gait: {args.gait!r} is neither a seed gait ({', '.join(sorted(SEED_GAITS))}) "
+                         "nor a gait file (.json, .npz, or a result.json)")
+    saved = load_gait(args.gait)
+    gait = saved.gait
+    if gait.batch_shape:
+        raise ValueError(f"--gait: {args.gait} holds a batch of {gait.batch_shape} gaits; simulate takes one")
+    label = os.path.basename(args.gait)
+    if args.eps is not None:
+        gait = gait.with_amplitude(args.eps)
+        label += f" at eps = {args.eps:g}"
+    else:
+        label += f", eps = {float(gait.amplitude()):.4g}"
+    return gait, saved.robot, label
 
 
 def _simulate_cmd(args):
     import numpy as np
 
     from . import _plot
-    from .._core._library import SEED_GAITS
-    from .._core._period import mean_motion, net_motion_and_error
     from .._core._integrate import simulate
+    from .._core._period import period_summary
+    from .._io._runfolder import atomic_write_json
 
-    gait = SEED_GAITS[args.gait](args.eps)
-    robot = _make_robot(args)
-    net, err = net_motion_and_error(gait, robot, nodes=args.nodes)
-    mm = mean_motion(gait, robot, nodes=args.nodes)
-    traj = simulate(gait, robot, periods=args.periods, compose=True)
+    gait, file_robot, label = _simulate_gait(args)
+    given = args.model is not None or args.radius is not None or args.delta is not None
+    robot = _make_robot(args) if (given or file_robot is None) else file_robot
+    summ = period_summary(gait, robot, nodes=args.nodes)
+    net, err, mm = np.asarray(summ.net), np.asarray(summ.error), summ.mean
+    straight = not np.isfinite(float(mm.radius))
     rows = [
-        ("gait", f"{args.gait}, eps = {args.eps:g}"),
+        ("gait", label),
         ("robot", f"model {robot.model.name}, R = {float(robot.radius):.5g} L, delta = {float(robot.delta(gait)):.4g}"),
         ("net motion per period", f"dX = {net[0]:+.10e}, dY = {net[1]:+.10e}, dtheta = {net[2]:+.10e}"),
         ("quadrature error bound", f"{float(np.max(err)):.1e}"),
         ("mean velocity (body axes)", f"({mm.velocity[0]:+.6e}, {mm.velocity[1]:+.6e}) L omega"),
         ("mean speed", f"{float(mm.speed):.6e} L omega"),
+        ("swimming direction", f"{np.degrees(np.arctan2(float(mm.velocity[1]), float(mm.velocity[0]))):+.2f} deg "
+                               "from the body x-axis (centroid to sphere 1) at tau = 0"),
         ("Omega", f"{float(mm.omega):+.6e} omega"),
-        ("circle radius", f"{float(mm.radius):.6g} L" if np.isfinite(mm.radius) else "inf (straight)"),
-        ("circle centre", f"({mm.centre[0]:+.6g}, {mm.centre[1]:+.6g}) L"),
+        ("mean power", f"{float(summ.mean_power):.6e} (6 pi eta R L^2 omega^2)"),
+        ("circle radius", "inf (straight)" if straight else f"{float(mm.radius):.6g} L"),
+        ("circle centre", "none (straight)" if straight else f"({mm.centre[0]:+.6g}, {mm.centre[1]:+.6g}) L"),
     ]
     width = max(len(k) for k, _ in rows)
     for k, v in rows:
         print(f"{k:<{width}}  {v}")
+    # Write before the figure, so that a failing figure loses nothing.
     os.makedirs(args.out, exist_ok=True)
     summary = {
-        "gait": args.gait,
-        "eps": args.eps,
+        "gait_name": args.gait if file_robot is None and not os.path.isfile(args.gait) else os.path.abspath(args.gait),
+        "eps": float(gait.amplitude()),
+        "gait": {"mean": np.asarray(gait.mean).tolist(), "cos": np.asarray(gait.cos).tolist(),
+                 "sin": np.asarray(gait.sin).tolist()},
+        "robot": {"model": robot.model.name, "radius": float(robot.radius), "delta": float(robot.delta(gait))},
         "model": robot.model.name,
         "radius": float(robot.radius),
         "delta": float(robot.delta(gait)),
@@ -96,16 +129,25 @@ def _simulate_cmd(args):
         "mean_velocity_body": [float(x) for x in mm.velocity],
         "speed": float(mm.speed),
         "omega": float(mm.omega),
-        "radius_of_circle": float(mm.radius) if np.isfinite(mm.radius) else None,
-        "circle_centre": [float(x) for x in mm.centre] if np.isfinite(mm.radius) else None,
+        "mean_power": float(summ.mean_power),
+        "radius_of_circle": None if straight else float(mm.radius),
+        "circle_centre": None if straight else [float(x) for x in mm.centre],
     }
-    with open(os.path.join(args.out, "summary.json"), "w") as f:
-        json.dump(summary, f, indent=2)
+    atomic_write_json(os.path.join(args.out, "summary.json"), summary, indent=2)
     if not args.no_plot:
+        traj = simulate(gait, robot, periods=args.periods, compose=True, validate=False)
+        centroid = np.asarray(traj.centroid)
+        extent = float(np.ptp(centroid, axis=0).max())
         plt = _plot._plt()
-        fig, ax = plt.subplots(figsize=(5.5, 5.0))
-        _plot.plot_trajectory(traj, radius=robot.radius, ax=ax, circle=(mm.centre, mm.radius),
-                              title=f"{args.gait} gait, {args.periods} periods, {robot.model.name}")
+        zoom = extent < 0.25  # the centroid's path would be invisible at the robot's scale
+        fig, axes = plt.subplots(1, 2 if zoom else 1, figsize=(7.0 if zoom else 3.6, 3.4), squeeze=False,
+                                 layout="constrained")
+        ax = axes[0, 0]
+        _plot.plot_trajectory(traj, radius=robot.radius, ax=ax, circle=None if straight else (mm.centre, mm.radius),
+                              title=f"{args.periods} periods, {robot.model.name}")
+        if zoom:
+            _plot.plot_centroid_path(traj, ax=axes[0, 1], circle=None if straight else (mm.centre, mm.radius),
+                                     title=f"centroid path (zoom: {extent:.2g} L across)")
         paths = _plot.save(fig, os.path.join(args.out, "trajectory"))
         print(f"figure: {paths[0]}")
     print(f"summary: {os.path.join(args.out, 'summary.json')}")
@@ -171,12 +213,15 @@ def build_parser():
 
     parser = _Parser(prog="trijax", description="Simulate and optimise the triangular micro-robot.")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
-    sim = sub.add_parser("simulate", help="simulate one of the seed's gaits")
-    sim.add_argument("--gait", choices=sorted(SEED_GAITS), default="generic")
-    sim.add_argument("--eps", type=_positive(), default=0.1, help="side amplitude / L (default 0.1)")
+    sim = sub.add_parser("simulate", help="simulate a seed gait or a gait file (e.g. an optimiser's result.json)")
+    sim.add_argument("--gait", default="generic",
+                     help=f"a seed gait ({', '.join(sorted(SEED_GAITS))}; default generic) or a gait file: "
+                          ".json/.npz from tj.save_gait, or the result.json of trijax optimize")
+    sim.add_argument("--eps", type=_positive(), default=None,
+                     help="peak relative side amplitude (default 0.1 for a seed gait; a file's gait is rescaled)")
     _robot_args(sim)
     sim.add_argument("--periods", type=_positive(int), default=20)
-    sim.add_argument("--nodes", type=_positive(int), default=None, help="quadrature nodes (even)")
+    sim.add_argument("--nodes", type=_positive(int), default=None, help="quadrature nodes (a multiple of 4, >= 8)")
     sim.add_argument("--out", default="runs/simulate", help="output folder")
     sim.add_argument("--no-plot", action="store_true")
     sim.set_defaults(func=_simulate_cmd)
@@ -239,6 +284,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("trijax: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into a reader that closed (e.g. `| head`)
+        sys.stderr.close()
+        return 141
 
 
 if __name__ == "__main__":

@@ -51,6 +51,42 @@ def plot_trajectory(traj, radius=None, ax=None, circle=None, snapshots: int = 6,
     return ax
 
 
+def plot_centroid_path(traj, ax=None, circle=None, title=None):
+    """The centroid's path alone, at its own scale (for robots that barely move): the path
+    within the strokes (grey), its positions at the period ends (black, stroboscopic), the
+    start and the end, and the exact per-period circle (`circle = (centre, radius)`), on
+    which the period ends lie."""
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(3.4, 3.4))
+    c = np.asarray(traj.centroid)
+    t = np.asarray(traj.times)
+    ends = np.isclose(np.mod(t + 1e-9, 2 * np.pi), 1e-9, atol=1e-7)
+    ax.plot(c[:, 0], c[:, 1], "-", color="0.65", lw=0.6, label="centroid")
+    ax.plot(c[ends, 0], c[ends, 1], ".", color="k", ms=2.5, label="period ends")
+    ax.plot(c[0, 0], c[0, 1], "o", color="tab:green", ms=4, label="start")
+    ax.plot(c[-1, 0], c[-1, 1], "s", color="tab:red", ms=4, label="end")
+    if circle is not None and np.isfinite(circle[1]):
+        phi = np.linspace(0, 2 * np.pi, 400)
+        centre, r = np.asarray(circle[0]), float(circle[1])
+        ax.plot(centre[0] + r * np.cos(phi), centre[1] + r * np.sin(phi), "k--", lw=0.7, label="exact circle")
+    span = np.ptp(c, axis=0)
+    if span.min() > 0.1 * span.max():  # a loop: keep the geometry
+        ax.set_aspect("equal", adjustable="datalim")
+    else:  # a line: rounding-level wobble must not fill the axis
+        axis = int(np.argmin(span))
+        mid = float(np.mean(c[:, axis]))
+        half = 0.25 * float(span.max())
+        (ax.set_ylim if axis == 1 else ax.set_xlim)(mid - half, mid + half)
+    ax.set_xlabel("X / L")
+    ax.set_ylabel("Y / L")
+    ax.ticklabel_format(style="sci", scilimits=(-2, 3))
+    ax.legend(fontsize=6.5, loc="best")
+    if title:
+        ax.set_title(title, fontsize=9)
+    return ax
+
+
 def plot_sides(gait, ax=None, samples: int = 400):
     """The three sides over one period."""
     plt = _plt()
