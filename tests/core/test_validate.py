@@ -82,7 +82,7 @@ def test_bad_values(kwargs, message):
         (dict(mean=np.ones(3), cos=np.zeros(3)), r"gait.cos must have shape \(..., 3, H\)"),
         (dict(mean=np.ones(3), cos=np.zeros((2, 4))), r"gait.cos must have shape"),
         (dict(mean=np.ones(3), cos=np.zeros((3, 0))), r"H >= 1"),
-        (dict(mean=np.ones(3), cos=np.zeros((3, 2)), sin=np.zeros((3, 3))), "differ in shape"),
+        (dict(mean=np.ones(3), cos=np.zeros((3, 2)), sin=np.zeros((3, 3))), "differ in harmonics"),
         (dict(mean=np.ones((4, 3)), cos=np.zeros((5, 3, 2))), "batch axes differ"),
         (dict(mean=np.ones(3), cos=np.zeros((3, 2), complex)), "must be real"),
         (dict(mean="abc", cos=np.zeros((3, 2))), "gait.mean must be"),

@@ -212,6 +212,9 @@ def build_parser():
     from .._core._library import SEED_GAITS
 
     parser = _Parser(prog="trijax", description="Simulate and optimise the triangular micro-robot.")
+    parser.add_argument("--no-compile-cache", action="store_true",
+                        help="do not use JAX's persistent compilation cache (default: on, in $TRIJAX_CACHE_DIR or "
+                             "~/.cache/trijax/xla)")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     sim = sub.add_parser("simulate", help="simulate a seed gait or a gait file (e.g. an optimiser's result.json)")
     sim.add_argument("--gait", default="generic",
@@ -270,12 +273,40 @@ def build_parser():
     return parser
 
 
+def compile_cache_dir() -> str:
+    """The persistent compilation cache of the command line: `$TRIJAX_CACHE_DIR`, else
+    `$XDG_CACHE_HOME/trijax/xla`, else `~/.cache/trijax/xla`."""
+    if os.environ.get("TRIJAX_CACHE_DIR"):
+        return os.environ["TRIJAX_CACHE_DIR"]
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "trijax", "xla")
+
+
+def _enable_compile_cache() -> None:
+    """JAX's persistent compilation cache, so that a second run skips compiling what a
+    first one compiled. A cache directory set for JAX already (`JAX_COMPILATION_CACHE_DIR`)
+    is respected; an unwritable one only costs the cache."""
+    import jax
+
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR") or jax.config.jax_compilation_cache_dir:
+        return
+    folder = compile_cache_dir()
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:
+        return
+    jax.config.update("jax_compilation_cache_dir", folder)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    if not args.no_compile_cache:
+        _enable_compile_cache()
     try:
         return args.func(args)
     except ValueError as e:

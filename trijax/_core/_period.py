@@ -152,30 +152,35 @@ def _node_violation(sides, robot: Robot):
     return jnp.any(heron16(sides) <= 0.0) | jnp.any(sides < 2.0 * robot.radius)
 
 
-def _one_period(gait: Gait, robot: Robot, nodes: int, check: bool):
-    """The per-period quantities of one gait: `(net, mean_power, mean_angle, error)`.
+def _one_period(gait: Gait, robot: Robot, nodes: int, mode: str):
+    """The per-period quantities of one gait: `(net, mean_power, mean_angle, error)`, and
+    whether the gait is invalid at a node.
 
-    Every output is guarded: with `check`, an invalid gait raises at run time; without, it
-    gives NaN in every output of that gait."""
+    Every output is guarded. `mode="raise"`: an invalid gait raises at run time (a host
+    callback, for traced callers); `"nan"`: NaN in every output of an invalid gait;
+    `"flag"`: NaN, and the caller raises on the host (no callback, so the compiled kernel
+    can be kept in JAX's persistent cache)."""
     sides, rates = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, nodes)
     twist, _, power, _ = solve_components(sides, rates, robot)
     net, angle = _motion_and_mean_angle(*twist)
     coarse = motion_from_twist(*(x[..., ::2] for x in twist))
     out = (net, jnp.mean(power, axis=-1), angle, jnp.abs(net - coarse))
     bad = _node_violation(sides, robot) | ~jnp.all(jnp.isfinite(net))
-    if check:
+    if mode == "raise":
         # One checked scalar that every output depends on: the check cannot be dropped
         # with an unused output, and a single-valued callback also works under shard_map.
         token = eqx.error_if(jnp.zeros((), net.dtype), bad, _INVALID)
-        return jax.tree_util.tree_map(lambda x: x + token, out)
-    return jax.tree_util.tree_map(lambda x: jnp.where(bad, jnp.nan, x), out)
+        return jax.tree_util.tree_map(lambda x: x + token, out), bad
+    return jax.tree_util.tree_map(lambda x: jnp.where(bad, jnp.nan, x), out), bad
 
 
-def _summary(gait: Gait, robot: Robot, nodes: int, check: bool) -> PeriodSummary:
-    """The one per-period kernel: the full `PeriodSummary` of a (batched) gait. Callers that
-    need only some fields select them inside their `jit`, and XLA drops the rest."""
-    net, power, angle, error = _over_batch(lambda g: _one_period(g, robot, nodes, check), gait)
-    return PeriodSummary(net=net, mean_power=power, mean_angle=angle, error=error, mean=mean_motion_from_net(net))
+def _summary(gait: Gait, robot: Robot, nodes: int, mode: str):
+    """The one per-period kernel: the full `PeriodSummary` of a (batched) gait and the
+    per-gait invalidity flags. Callers that need only some fields select them inside their
+    `jit`, and XLA drops the rest."""
+    (net, power, angle, error), bad = _over_batch(lambda g: _one_period(g, robot, nodes, mode), gait)
+    summary = PeriodSummary(net=net, mean_power=power, mean_angle=angle, error=error, mean=mean_motion_from_net(net))
+    return summary, bad
 
 
 CHUNK = 256
@@ -230,9 +235,37 @@ def _mean(s: PeriodSummary):
     return s.mean
 
 
-@functools.partial(jax.jit, static_argnames=("nodes", "check", "select"))
-def _evaluate(gait: Gait, robot: Robot, nodes: int, check: bool, select):
-    return select(_summary(gait, robot, nodes, check))
+@functools.partial(jax.jit, static_argnames=("nodes", "mode", "select"))
+def _evaluate(gait: Gait, robot: Robot, nodes: int, mode: str, select):
+    summary, bad = _summary(gait, robot, nodes, mode)
+    return select(summary), bad
+
+
+def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select):
+    """The public entry points' one path: validation, the kernel, the run-time guard."""
+    nodes = _prepare(gait, robot, nodes, validate)
+    if not check:
+        return _evaluate(gait, robot, nodes, "nan", select)[0]
+    if is_traced(gait, robot):
+        return _evaluate(gait, robot, nodes, "raise", select)[0]
+    out, bad = _evaluate(gait, robot, nodes, "flag", select)
+    bad = np.asarray(local_part(bad)).reshape(-1)
+    if bad.any():
+        _raise_invalid(gait, robot, int(np.argmax(bad)))
+    return out
+
+
+def _raise_invalid(gait: Gait, robot: Robot, index: int):
+    """A `ValueError` for the gait at flat batch `index`, invalid at a node: the certified
+    validation's message where it finds the problem, else the node check's."""
+    batch = gait.batch_shape
+    row = jax.tree_util.tree_map(lambda x: np.asarray(x).reshape((-1,) + x.shape[len(batch):])[index], gait)
+    where = "gait" if not batch else "gait[" + ", ".join(str(int(i)) for i in np.unravel_index(index, batch)) + "]"
+    try:
+        validate_gait(Gait(row.mean, row.cos, row.sin), robot)
+    except ValueError as e:
+        raise ValueError(f"{where}: {str(e).split(': ', 1)[1]}") from None
+    raise ValueError(f"{where}: " + _INVALID.split(": ", 1)[1])
 
 
 def _prepare(gait: Gait, robot: Robot, nodes, validate: bool) -> int:
@@ -259,14 +292,13 @@ def period_summary(
     - `validate`: called eagerly, certify the gait over the whole period first
       (`trijax.validate`, a `ValueError` naming the problem). Traced values cannot be
       validated when tracing; `validate=False` skips it for gaits known to be valid.
-    - `check`: at run time (also under `jit`/`vmap`/`grad`) the sides at the nodes and the
-      result are checked, and an invalid gait raises instead of returning numbers
-      (`equinox.EquinoxRuntimeError`, surfacing as `jax.errors.JaxRuntimeError` under
-      `jit`); `check=False` instead gives NaN in every output of an invalid gait, for masked
-      sweeps.
+    - `check`: the sides at the nodes and the result are checked at run time, and an invalid
+      gait raises instead of returning numbers: called eagerly, a `ValueError` naming the
+      gait's batch index (and, from `trijax.validate`, the side and the time); under
+      `jit`/`vmap`/`grad`, `jax.errors.JaxRuntimeError`. `check=False` instead gives NaN in
+      every output of an invalid gait, for masked sweeps.
     """
-    nodes = _prepare(gait, robot, nodes, validate)
-    return _evaluate(gait, robot, nodes, bool(check), _all)
+    return _run(gait, robot, nodes, bool(check), validate, _all)
 
 
 def net_motion(
@@ -279,8 +311,7 @@ def net_motion(
     `(..., 3)`. `nodes`, `validate`, `check` as for `period_summary`, of which this is the
     `net` field (the other fields are not computed).
     """
-    nodes = _prepare(gait, robot, nodes, validate)
-    return _evaluate(gait, robot, nodes, bool(check), _net)
+    return _run(gait, robot, nodes, bool(check), validate, _net)
 
 
 def net_motion_and_error(
@@ -291,13 +322,11 @@ def net_motion_and_error(
     For a spectrally converging quadrature this bounds the error of the `N/2`-node result and
     therefore, very conservatively, of the returned `N`-node result.
     """
-    nodes = _prepare(gait, robot, nodes, validate)
-    return _evaluate(gait, robot, nodes, bool(check), _net_and_error)
+    return _run(gait, robot, nodes, bool(check), validate, _net_and_error)
 
 
 def mean_motion(
     gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True
 ) -> MeanMotion:
     """Exact mean twist, circle centre and radius of `gait` (see `trijax.MeanMotion`)."""
-    nodes = _prepare(gait, robot, nodes, validate)
-    return _evaluate(gait, robot, nodes, bool(check), _mean)
+    return _run(gait, robot, nodes, bool(check), validate, _mean)

@@ -1,0 +1,51 @@
+"""Run-time guards of the per-period map (`_core/_period.py`): every output of an invalid
+gait raises or is NaN, the others are untouched; the eager kernel has no host callback."""
+
+import jax
+import numpy as np
+import pytest
+
+import trijax as tj
+from trijax._core._period import _evaluate, _net
+
+ROBOT = tj.Robot(0.1)
+
+
+def batch_with_bad_row():
+    good = tj.generic_gait(0.1)
+    flat = tj.Gait((1.0, 1.0, 1.0), np.array([[0.9, 0.0], [0.0, 0.0], [0.0, 0.0]]))  # k + ... < margin
+    touching = tj.Gait((1.0, 1.0, 1.0), np.array([[0.85, 0.0], [0.0, 0.0], [0.0, 0.0]]))  # k reaches 0.15 < 2R
+    return tj.stack_gaits([good, good * 0.5, flat, touching]), good
+
+
+def test_eager_check_names_the_row_side_and_time():
+    batch, _ = batch_with_bad_row()
+    with pytest.raises(ValueError, match=r"^gait\[2\]: spheres overlap: side k .* near tau"):
+        tj.net_motion(batch, ROBOT, validate=False)
+    with pytest.raises(ValueError, match=r"^gait\[2\]"):
+        tj.period_summary(batch, ROBOT, validate=False)
+
+
+def test_traced_check_raises_for_every_output():
+    batch, _ = batch_with_bad_row()
+    for field in ("net", "mean_power", "mean_angle", "error"):
+        with pytest.raises(jax.errors.JaxRuntimeError, match="invalid gait"):
+            jax.block_until_ready(jax.jit(lambda g: getattr(tj.period_summary(g, ROBOT), field))(batch))
+
+
+def test_unchecked_gives_nan_in_every_output_of_the_bad_rows_only():
+    batch, good = batch_with_bad_row()
+    s = tj.period_summary(batch, ROBOT, check=False, validate=False)
+    for x in (s.net, s.mean_power, s.mean_angle, s.error, s.mean.speed, s.mean.omega, s.velocity_mean_axes):
+        x = np.asarray(x)
+        assert np.isnan(x[2:]).all() and np.isfinite(x[:2]).all()
+    np.testing.assert_array_equal(np.asarray(s.net[0]), np.asarray(tj.net_motion(good, ROBOT)))
+
+
+def test_eager_kernel_has_no_host_callback():
+    # JAX does not persist compiled programs with host callbacks; the eager path must not
+    # need one (the traced path does: there the error must surface inside the caller's jit).
+    g = tj.generic_gait(0.1)
+    eager = _evaluate.lower(g, ROBOT, 96, "flag", _net).as_text()
+    traced = _evaluate.lower(g, ROBOT, 96, "raise", _net).as_text()
+    assert "callback" not in eager and "callback" in traced
