@@ -70,7 +70,10 @@ class FullEvaluator(Evaluator):
     def __call__(self, gait, robot):
         from .._core._period import period_summary
 
-        s = period_summary(gait, robot, nodes=self.nodes, validate=False)
+        # The space's gaits are valid by construction, and the report certifies the result;
+        # the in-program check (a host callback) would keep the compiled step out of JAX's
+        # persistent cache.
+        s = period_summary(gait, robot, nodes=self.nodes, validate=False, check=False)
         return Measures(velocity=s.mean.velocity, omega=s.mean.omega, speed=s.mean.speed, power=s.mean_power)
 
 
