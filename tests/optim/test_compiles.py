@@ -4,10 +4,15 @@ Every XLA compilation in the process is counted (`jax.monitoring`'s backend-comp
 event, which also fires for the small eager operations around the jitted step). A short
 optimisation runs once with base numbers; then each numeric setting is changed alone and
 the run repeated: no compilation may happen, and where the setting acts within a few steps
-the result must differ (so the number reached the computation)."""
+the result must differ (so the number reached the computation).
+
+The problems are those of test_optimize.py (same structure and number of starts), so the
+compilations are shared with it; only `target_omega` has a problem of its own, searched
+on the small-amplitude theory, which compiles in seconds."""
 
 import contextlib
 
+import jax
 import numpy as np
 import pytest
 from jax import monitoring
@@ -15,6 +20,7 @@ from jax import monitoring
 import trijax as tj
 
 COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
+STARTS = 16  # as in test_optimize.py
 
 
 @contextlib.contextmanager
@@ -33,35 +39,43 @@ def compilations():
         monitoring.unregister_event_duration_listener(listener)
 
 
-# A problem with every numeric setting of the objective and the constraints: speed along a
-# direction, on a circle of given radius at a given Omega, above a minimum speed.
 BASE = dict(
     radius=0.4 / 3, mean=(1.0, 1.0, 1.0), eps_max=0.1, gap=0.0, margin=0.01,
-    direction=0.3, target_omega=2e-3, target_radius=0.25, min_speed=3e-3, tol=1e-6,
+    direction=0.3, target_omega=2e-3, target_radius=3.0, min_speed=2e-3, tol=1e-6,
     learning_rate=0.05, gtol=1e-6, ftol=1e-12, patience=25, al_every=2, mu0=10.0, mu_growth=3.0, mu_max=1e9,
     init_scale=1.0, seed=0, steps=5,
 )
 CHANGES = dict(
     radius=0.12, mean=(1.0, 1.1, 0.95), eps_max=0.12, gap=0.01, margin=0.02,
-    direction=-0.7, target_omega=3e-3, target_radius=0.4, min_speed=4e-3, tol=1e3,
+    direction=-0.7, target_omega=3e-3, target_radius=2.0, min_speed=3e-3, tol=1e3,
     learning_rate=0.02, gtol=1e-3, ftol=1.0, patience=3, al_every=3, mu0=30.0, mu_growth=5.0, mu_max=11.0,
     init_scale=0.5, seed=1, steps=6,
 )
-# Settings that act only through convergence flags of feasible starts, or only on the
-# construction check of the space: no visible effect in five steps from random starts.
-NO_EFFECT_HERE = {"gap", "margin", "gtol", "patience"}
-STARTS = 16  # as in test_optimize.py: the final full-model evaluation is shared
+# The problem each setting is changed in (default: the zero-rotation efficiency problem of
+# the oracle, resume and command-line tests, warm start included): (problem, evaluator).
+PROBLEMS = {
+    "zero-rotation": (lambda n: tj.Problem("efficiency", zero_rotation=True, tol=n["tol"]), "full"),
+    "direction": (lambda n: tj.Problem("speed-along", direction=n["direction"]), "full"),
+    "target_radius": (lambda n: tj.Problem("speed", target_radius=n["target_radius"]), "full"),
+    "min_speed": (lambda n: tj.Problem("power", min_speed=n["min_speed"], tol=1e-3), "full"),
+    "target_omega": (lambda n: tj.Problem("speed", target_omega=n["target_omega"]), "theory"),
+    "lbfgs": (lambda n: tj.Problem("efficiency", tol=n["tol"]), "full"),  # with optimizer="lbfgs"
+}
+# Settings with no visible effect in five steps: they act only through convergence flags
+# of feasible starts (gtol, patience), on the construction check of the space (gap, margin),
+# or when the violation stalls between multiplier updates (mu_growth, mu_max), which the
+# projection after every step prevents this early.
+NO_EFFECT_HERE = {"gap", "margin", "gtol", "patience", "mu_growth", "mu_max"}
 
 
-def run(optimizer="adam", problem=None, **numbers):
+def run(problem="zero-rotation", optimizer="adam", **numbers):
     n = BASE | numbers
+    make, evaluator = PROBLEMS[problem]
     robot = tj.Robot(n["radius"], "rpy")
     space = tj.GaitSpace(robot, mean=n["mean"], harmonics=1, eps_max=n["eps_max"], gap=n["gap"], margin=n["margin"])
-    if problem is None:
-        problem = tj.Problem("speed-along", direction=n["direction"], target_omega=n["target_omega"],
-                             target_radius=n["target_radius"], min_speed=n["min_speed"], tol=n["tol"])
     config = tj.OptimizeConfig(
-        starts=STARTS, steps=n["steps"], optimizer=optimizer, seed=n["seed"], init_scale=n["init_scale"],
+        starts=STARTS, steps=n["steps"], optimizer=optimizer, evaluator=evaluator, refine_steps=0, seed=n["seed"],
+        init_scale=n["init_scale"],
         **{k: n[k] for k in ("learning_rate", "gtol", "ftol", "patience", "al_every", "mu0", "mu_growth", "mu_max")})
     trace = []
 
@@ -69,13 +83,11 @@ def run(optimizer="adam", problem=None, **numbers):
         trace.append(np.concatenate([np.asarray(state.mu), np.asarray(state.stall, float),
                                      np.asarray(state.done, float)]))
 
-    res = tj.optimize(space, problem, config, callback=record)
+    res = tj.optimize(space, make(n), config, callback=record)
     return np.concatenate([res.values, res.violations, res.history["feasible"], np.ravel(trace)])
 
 
 def test_the_counter_sees_compilations():
-    import jax
-
     with compilations() as names:
         jax.jit(lambda x: x * 3.0 + 1.0)(np.arange(7.0))
     assert len(names) == 1
@@ -83,31 +95,42 @@ def test_the_counter_sees_compilations():
 
 @pytest.fixture(scope="module")
 def base():
-    first = run()  # compiles, unless an earlier test compiled the same structure
-    with compilations() as names:
-        again = run()
-    assert names == [], f"rerunning the same optimisation compiled {names}"
-    np.testing.assert_array_equal(again, first)
-    return first
+    """The base run of each problem, computed when first needed."""
+    runs = {}
+
+    def get(problem):
+        if problem not in runs:
+            first = run(problem)  # compiles, unless an earlier test compiled the same structure
+            with compilations() as names:
+                again = run(problem)
+            assert names == [], f"rerunning the same optimisation compiled {names}"
+            np.testing.assert_array_equal(again, first)
+            runs[problem] = first
+        return runs[problem]
+
+    return get
 
 
 @pytest.mark.parametrize("setting", sorted(CHANGES))
 def test_changing_a_number_does_not_recompile(base, setting):
+    problem = setting if setting in PROBLEMS else "zero-rotation"
+    reference = base(problem)
     with compilations() as names:
-        changed = run(**{setting: CHANGES[setting]})
+        changed = run(problem, **{setting: CHANGES[setting]})
     assert names == [], f"changing {setting} compiled {names}"
     if setting not in NO_EFFECT_HERE:
-        assert changed.shape != base.shape or not np.array_equal(changed, base), f"{setting} had no effect"
+        assert changed.shape != reference.shape or not np.array_equal(changed, reference), f"{setting} had no effect"
 
 
 LBFGS_CHANGES = ("radius", "mean", "eps_max", "tol", "gtol", "ftol", "patience", "seed", "steps")
 
 
 def test_lbfgs_numbers_do_not_recompile():
-    # The problem of test_optimize.py's L-BFGS test, so that the compilation is shared.
-    problem = lambda **n: tj.Problem("efficiency", tol=(BASE | n)["tol"])  # noqa: E731
-    run("lbfgs", problem())
+    # L-BFGS on the unconstrained efficiency problem, as in test_optimize.py.
+    reference = run("lbfgs", "lbfgs")
     for setting in LBFGS_CHANGES:
         with compilations() as names:
-            run("lbfgs", problem(**{setting: CHANGES[setting]}), **{setting: CHANGES[setting]})
+            changed = run("lbfgs", "lbfgs", **{setting: CHANGES[setting]})
         assert names == [], f"changing {setting} with L-BFGS compiled {names}"
+        if setting in ("radius", "mean", "eps_max", "seed", "steps"):
+            assert changed.shape != reference.shape or not np.array_equal(changed, reference), f"{setting}: no effect"

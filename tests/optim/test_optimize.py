@@ -254,8 +254,9 @@ def test_a_new_objective_is_one_class():
 
     assert tj.OBJECTIVES["drift"] is Drift
     assert build_parser().parse_args(["optimize", "--objective", "drift"]).objective == "drift"
+    # Searched on the small-amplitude theory (cheap to compile), scored on the full model.
     space = GaitSpace(ROBOT, harmonics=1, eps_max=0.1)
-    res, iterates = run(Problem("drift"), space, steps=10, warm_start=False)
+    res, iterates = run(Problem("drift"), space, steps=10, warm_start=False, evaluator="theory", refine_steps=0)
     vy = np.abs(np.asarray(tj.period_summary(res.gaits, ROBOT).mean.velocity[:, 1]))
     np.testing.assert_allclose(res.values, vy / float(res.scales.speed), rtol=1e-12)
     assert res.history["best_value"][-1] > res.history["best_value"][0]

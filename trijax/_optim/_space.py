@@ -23,6 +23,8 @@ optimiser is a valid gait by construction, with no penalty to tune.
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -126,17 +128,13 @@ class GaitSpace(eqx.Module):
                 "gap": float(self.gap), "margin": float(self.margin), "free_mean": self.free_mean}
 
     # -- raw parameters ----------------------------------------------------------------
+    # The maps below are jitted (module-level functions of the space): called eagerly, as
+    # the driver, callbacks and tests do, they compile once per structure and shape instead
+    # of once per primitive; inside a jit they are inlined.
     def init(self, key, starts: int | None = None, scale=1.0):
         """Random raw parameters (`starts` of them along a leading axis, or one). Harmonic `n`
         gets standard deviation `scale / n` so that low harmonics dominate."""
-        shape = () if starts is None else (starts,)
-        k1, k2 = jax.random.split(key)
-        n = _fourier.harmonics_range(self.harmonics, jnp)
-        coef = jax.random.normal(k1, shape + (3, 2, self.harmonics), dtype=jnp.float64) * (scale / n)
-        params = {"coef": coef}
-        if self.free_mean:
-            params["shape"] = 0.5 * jax.random.normal(k2, shape + (2,), dtype=jnp.float64)
-        return params
+        return _init(self, key, starts, jnp.asarray(scale, jnp.float64))
 
     def mean_of(self, params):
         if not self.free_mean:
@@ -152,14 +150,7 @@ class GaitSpace(eqx.Module):
 
     def gait(self, params) -> Gait:
         """The valid gait of raw parameters `params` (leading axes are batch axes)."""
-        mean = self.mean_of(params)
-        a, b = params["coef"][..., 0, :], params["coef"][..., 1, :]
-        if self.harmonics == 1:
-            u = jnp.sqrt(a[..., 0] ** 2 + b[..., 0] ** 2 + 1e-300)
-        else:
-            u = self.amplitude_bound(a, b)
-        factor = (self.eps_max * mean * jnp.tanh(u) / u)[..., None]
-        return Gait(mean, factor * a, factor * b)
+        return _gait(self, params)
 
     def params_from_gait(self, gait: Gait, fraction=0.9):
         """Raw parameters that reproduce the shape of `gait` (fixed mean only), scaled so that
@@ -175,10 +166,39 @@ class GaitSpace(eqx.Module):
             raise ValueError(f"gait has {gait.harmonics} harmonics, the space {self.harmonics}")
         if not 0 < fraction < 1:
             raise ValueError(f"fraction must lie in (0, 1), got {fraction}")
-        cos = _fourier.pad_harmonics(gait.cos, self.harmonics)
-        sin = _fourier.pad_harmonics(gait.sin, self.harmonics)
-        bound = self.amplitude_bound(cos, sin)
-        rel = bound / (self.eps_max * self.mean)
-        t = fraction * rel / jnp.max(rel, axis=-1, keepdims=True)
-        beta = jnp.where(bound > 0, jnp.arctanh(t) / jnp.where(bound > 0, bound, 1.0), 0.0)
-        return {"coef": jnp.stack([cos, sin], axis=-2) * beta[..., None, None]}
+        return _params_from_gait(self, gait, jnp.asarray(fraction, jnp.float64))
+
+
+@functools.partial(jax.jit, static_argnames=("starts",))
+def _init(space: GaitSpace, key, starts, scale):
+    shape = () if starts is None else (starts,)
+    k1, k2 = jax.random.split(key)
+    n = _fourier.harmonics_range(space.harmonics, jnp)
+    coef = jax.random.normal(k1, shape + (3, 2, space.harmonics), dtype=jnp.float64) * (scale / n)
+    params = {"coef": coef}
+    if space.free_mean:
+        params["shape"] = 0.5 * jax.random.normal(k2, shape + (2,), dtype=jnp.float64)
+    return params
+
+
+@jax.jit
+def _gait(space: GaitSpace, params) -> Gait:
+    mean = space.mean_of(params)
+    a, b = params["coef"][..., 0, :], params["coef"][..., 1, :]
+    if space.harmonics == 1:
+        u = jnp.sqrt(a[..., 0] ** 2 + b[..., 0] ** 2 + 1e-300)
+    else:
+        u = space.amplitude_bound(a, b)
+    factor = (space.eps_max * mean * jnp.tanh(u) / u)[..., None]
+    return Gait(mean, factor * a, factor * b)
+
+
+@jax.jit
+def _params_from_gait(space: GaitSpace, gait: Gait, fraction):
+    cos = _fourier.pad_harmonics(gait.cos, space.harmonics)
+    sin = _fourier.pad_harmonics(gait.sin, space.harmonics)
+    bound = space.amplitude_bound(cos, sin)
+    rel = bound / (space.eps_max * space.mean)
+    t = fraction * rel / jnp.max(rel, axis=-1, keepdims=True)
+    beta = jnp.where(bound > 0, jnp.arctanh(t) / jnp.where(bound > 0, bound, 1.0), 0.0)
+    return {"coef": jnp.stack([cos, sin], axis=-2) * beta[..., None, None]}
