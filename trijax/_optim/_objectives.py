@@ -27,7 +27,8 @@ along `V_bar`) is reported alongside; it grows as `eps^2`.
 in `OBJECTIVES`, so `Problem(name)` and `trijax optimize --objective name` accept it), and
 `value(m, s)`, the normalised quantity to maximise. Optional: array fields for its numbers,
 `strokes` (its closed-form small-amplitude counterpart, for the warm start), `moves = True`
-if it needs the robot to translate. A constraint is a subclass of `Constraint` the same way.
+if it needs the robot to translate (then a constraint with `still = True`, no translation,
+contradicts it). A constraint is a subclass of `Constraint` the same way.
 """
 
 from __future__ import annotations
@@ -189,7 +190,8 @@ class Constraint(eqx.Module):
     name: ClassVar[str]
     equality: ClassVar[bool] = True
     size: ClassVar[int] = 1  # residual components
-    excludes: ClassVar[tuple[str, ...]] = ()  # names of objectives and constraints it contradicts
+    excludes: ClassVar[tuple[str, ...]] = ()  # names of constraints it contradicts
+    still: ClassVar[bool] = False  # forbids translation: contradicts objectives that move
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -221,6 +223,7 @@ class NoTranslation(Constraint):
 
     name: ClassVar[str] = "no-translation"
     size: ClassVar[int] = 2
+    still: ClassVar[bool] = True
     excludes: ClassVar[tuple[str, ...]] = ("target-radius", "min-speed")
 
     def residual(self, m, s):
@@ -345,8 +348,7 @@ class Problem(eqx.Module):
         for c in listed:
             if names.count(c.name) > 1:
                 raise ValueError(f"the constraint {c.name!r} is given twice")
-            clash = [n for n in c.excludes if n in names] + (
-                [objective.name] if c.name == "no-translation" and objective.moves else [])
+            clash = [n for n in c.excludes if n in names] + ([objective.name] if c.still and objective.moves else [])
             if clash:
                 raise ValueError(f"{c.describe()} contradicts {' and '.join(clash)}")
         self.objective = objective

@@ -426,7 +426,7 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
             run = _Run(config.solver(), config, folder, progress, stop_after, signals, callback)
             state, history, status = run.phase("main", "optimise", task, config.steps, params, key)
             history = [dict(h, phase="main") for h in history]
-            if config.evaluator != FullEvaluator.name and config.refine_steps > 0:
+            if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
                 values, violations, _ = _evaluate(full, state.params)
                 order = _ranking(values, violations, float(problem.tol))[: min(config.refine_top, config.starts)]
                 top = jax.tree_util.tree_map(lambda x: x[jnp.asarray(order)], state.params)
