@@ -18,8 +18,10 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 def test_cli_end_to_end(tmp_path, capsys):
     out = tmp_path / "run"
-    base = ["optimize", "--zero-rotation", "--harmonics", "1", "--starts", "16", "--eps-max", "0.1",
-            "--out", str(out), "--quiet"]
+    # No persistent compilation cache: the test process compiles for itself and writes
+    # nothing outside its temporary folders.
+    base = ["--no-compile-cache", "optimize", "--zero-rotation", "--harmonics", "1", "--starts", "16",
+            "--eps-max", "0.1", "--out", str(out), "--quiet"]
     common = [*base, "--seed", "2"]
     assert main([*common, "--steps", "12"]) == 0
     res = json.loads((out / "result.json").read_text())
@@ -68,7 +70,7 @@ def check_one_line(code, stderr, message):
 @pytest.mark.parametrize("args, message", BAD_OPTIONS)
 def test_cli_bad_options_one_line(tmp_path, capsys, args, message):
     try:
-        code = main(["optimize", *args, "--out", str(tmp_path / "x"), "--quiet"])
+        code = main(["--no-compile-cache", "optimize", *args, "--out", str(tmp_path / "x"), "--quiet"])
     except SystemExit as e:  # argparse's own errors
         code = e.code
     check_one_line(code, capsys.readouterr().err, message)
