@@ -1,5 +1,7 @@
 """Shared test helpers (importable from every test module: `pythonpath = ["tests"]`)."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -41,3 +43,20 @@ def check_directional_derivatives(f, args, h=1e-6, seed=2):
         fd = (f(*plus) - f(*minus)) / (2 * h)
         np.testing.assert_allclose(jnp.sum(gr * d), fd, rtol=1e-6)
         assert abs(float(jnp.sum(gr * d))) > 0
+
+
+# The batch of tests/core/test_integrate_batch.py and its configuration, shared with
+# tests/core/test_integrate.py so that the vmapped integrator compiles once.
+BATCH_PERIODS, BATCH_SAMPLES = 2, 4
+
+
+@functools.lru_cache(maxsize=None)
+def batch_gaits():
+    """Four random two-harmonic gaits of amplitudes 0.1 to 0.25, stacked."""
+    rng = np.random.default_rng(17)
+    return tj.stack_gaits([random_gait(rng, harmonics=2, amplitude=a) for a in (0.1, 0.2, 0.15, 0.25)])
+
+
+def vmapped_simulate(gaits, robot):
+    """`jax.vmap` of `tj.simulate` over `gaits` in the shared batch configuration."""
+    return jax.vmap(lambda g: tj.simulate(g, robot, BATCH_PERIODS, samples_per_period=BATCH_SAMPLES))(gaits)

@@ -8,7 +8,12 @@ import pytest
 
 import trijax as tj
 
-from helpers import MODELS, random_gait
+from helpers import BATCH_SAMPLES, MODELS, batch_gaits, random_gait, vmapped_simulate
+
+
+# Every test integrates one of a few configurations (a compiled kernel each, compiling is
+# most of the cost): PERIODS x SAMPLES directly, COMPOSED periods with compose=True.
+PERIODS, SAMPLES, COMPOSED = 4, 32, 50
 
 
 @pytest.fixture(scope="module")
@@ -16,16 +21,20 @@ def gait():
     return random_gait(np.random.default_rng(13), harmonics=2, amplitude=0.2)
 
 
+def direct(gait, robot, **kwargs):
+    return tj.simulate(gait, robot, periods=PERIODS, samples_per_period=SAMPLES, **kwargs)
+
+
 @pytest.mark.parametrize("model", MODELS)
 def test_trajectory_agrees_with_net_motion(model, gait):
     robot = tj.Robot(0.1, model)
     net = tj.net_motion(gait, robot)
-    traj = tj.simulate(gait, robot, periods=3, samples_per_period=32)
+    traj = direct(gait, robot)
     poses = np.asarray(traj.poses)
-    for n in (1, 2, 3):
+    for n in range(1, PERIODS + 1):
         expected = np.asarray(tj.power_motion(net, n))
-        assert np.abs(poses[32 * n] - expected).max() < 1e-9 * max(1.0, np.abs(expected).max())
-    np.testing.assert_allclose(np.asarray(traj.times)[[0, -1]], [0.0, 6 * np.pi], rtol=1e-15)
+        assert np.abs(poses[SAMPLES * n] - expected).max() < 1e-9 * max(1.0, np.abs(expected).max())
+    np.testing.assert_allclose(np.asarray(traj.times)[[0, -1]], [0.0, 2 * np.pi * PERIODS], rtol=1e-15)
     # Spheres sit at the prescribed sides all along.
     sp = np.asarray(traj.spheres)
     sides = np.stack([np.linalg.norm(sp[:, 0] - sp[:, 2], axis=-1), np.linalg.norm(sp[:, 1] - sp[:, 0], axis=-1),
@@ -39,8 +48,10 @@ def test_diffrax_converges_as_tolerances_tighten(gait):
     net = np.asarray(tj.net_motion(gait, robot))
     errors, steps = [], []
     for tol in (1e-5, 1e-7, 1e-9, 1e-11):
-        traj = tj.simulate(gait, robot, samples_per_period=4, rtol=tol, atol=tol * 1e-2)
-        errors.append(np.abs(np.asarray(traj.poses[-1]) - net).max())
+        # The first period of the shared configuration (the tolerances are not static): the
+        # controller is causal, so its steps and end pose are those of a one-period run.
+        traj = direct(gait, robot, rtol=tol, atol=tol * 1e-2)
+        errors.append(np.abs(np.asarray(traj.poses[SAMPLES]) - net).max())
         steps.append(int(traj.steps))
     assert all(b < a for a, b in zip(errors, errors[1:])), errors
     assert errors[-1] < 1e-3 * errors[0]
@@ -52,30 +63,34 @@ def test_diffrax_converges_as_tolerances_tighten(gait):
 
 def test_rotated_and_translated_start(gait):
     robot = tj.Robot(0.1, "oseen")
-    base = tj.simulate(gait, robot, periods=2, samples_per_period=16)
+    base = direct(gait, robot)
     h = jnp.array([2.0, -1.5, 2.4])
-    moved = tj.simulate(gait, robot, periods=2, samples_per_period=16, initial_pose=h)
+    moved = direct(gait, robot, initial_pose=h)
     np.testing.assert_allclose(moved.poses, tj.compose_motions(h, base.poses), atol=1e-9)
     c, s = np.cos(2.4), np.sin(2.4)
     np.testing.assert_allclose(np.asarray(moved.spheres),
                                np.asarray(base.spheres) @ np.array([[c, s], [-s, c]]) + np.asarray(h[:2]), atol=1e-9)
 
 
+def composed(gait, robot):
+    return tj.simulate(gait, robot, periods=COMPOSED, samples_per_period=SAMPLES, compose=True)
+
+
 def test_compose_equals_direct_integration(gait):
     robot = tj.Robot(0.1, "rpy")
-    direct = tj.simulate(gait, robot, periods=4, samples_per_period=16)
-    fast = tj.simulate(gait, robot, periods=4, samples_per_period=16, compose=True)
-    np.testing.assert_allclose(fast.poses, direct.poses, atol=1e-10)
-    np.testing.assert_allclose(fast.times, direct.times, rtol=1e-15)
+    slow = direct(gait, robot)
+    fast = composed(gait, robot)
+    first = slice(0, PERIODS * SAMPLES + 1)  # the periods integrated directly
+    np.testing.assert_allclose(fast.poses[first], slow.poses, atol=1e-10)
+    np.testing.assert_allclose(fast.times[first], slow.times, rtol=1e-15)
 
 
 def test_starting_phase_conjugates_the_period_map(gait):
     # Starting the same loop at tau = phi: G' = g(phi)^-1 G g(phi).
     robot = tj.Robot(0.1, "rpy")
-    samples = 8
-    traj = tj.simulate(gait, robot, samples_per_period=samples)
-    phi = 2 * np.pi * 3 / samples
-    g_phi = traj.poses[3]
+    traj = direct(gait, robot)
+    phi = 2 * np.pi * 3 / 8
+    g_phi = traj.poses[SAMPLES * 3 // 8]
     net = tj.net_motion(gait, robot)
     shifted = np.asarray(tj.net_motion(gait.shifted(phi), robot))
     expected = tj.compose_motions(tj.compose_motions(tj.inverse_motion(g_phi), net), g_phi)
@@ -85,8 +100,8 @@ def test_starting_phase_conjugates_the_period_map(gait):
 def test_centroid_visits_the_exact_circle_once_per_period(gait):
     robot = tj.Robot(0.1, "rpy")
     mm = tj.mean_motion(gait, robot)
-    traj = tj.simulate(gait, robot, periods=50, samples_per_period=4, compose=True)
-    starts = np.asarray(traj.centroid)[::4]
+    traj = composed(gait, robot)
+    starts = np.asarray(traj.centroid)[::SAMPLES]
     dist = np.linalg.norm(starts - np.asarray(mm.centre), axis=-1)
     np.testing.assert_allclose(dist, float(mm.radius), rtol=1e-9)
     # ... and advances by the mean rotation per period around it.
@@ -106,19 +121,22 @@ def test_gradient_through_simulate(model, gait):
     def via_quadrature(cos, radius):
         return jnp.dot(w, tj.net_motion(tj.Gait(gait.mean, cos, gait.sin), tj.Robot(radius, model)))
 
+    # One compiled program gives the value (for the finite differences) and the gradient.
+    sim = jax.jit(jax.value_and_grad(objective, argnums=(0, 1)))
+    quad = jax.jit(jax.value_and_grad(via_quadrature, argnums=(0, 1)))
     radius = jnp.asarray(0.1)
-    g_cos, g_r = jax.grad(objective, argnums=(0, 1))(gait.cos, radius)
-    q_cos, q_r = jax.grad(via_quadrature, argnums=(0, 1))(gait.cos, radius)
+    _, (g_cos, g_r) = sim(gait.cos, radius)
+    _, (q_cos, q_r) = quad(gait.cos, radius)
     np.testing.assert_allclose(g_cos, q_cos, rtol=1e-7, atol=1e-12)
     np.testing.assert_allclose(g_r, q_r, rtol=1e-7)
     h = 1e-5
     d = jnp.asarray(np.random.default_rng(1).normal(size=gait.cos.shape))
-    fd = (objective(gait.cos + h * d, radius) - objective(gait.cos - h * d, radius)) / (2 * h)
+    fd = (sim(gait.cos + h * d, radius)[0] - sim(gait.cos - h * d, radius)[0]) / (2 * h)
     np.testing.assert_allclose(jnp.sum(g_cos * d), fd, rtol=1e-6)
 
 
 def test_vmap_over_simulate():
-    gaits = tj.stack_gaits([tj.generic_gait(0.1), tj.generic_gait(0.2).relabelled()])
-    robot = tj.Robot(0.1, "rpy")
-    ends = jax.vmap(lambda g: tj.simulate(g, robot, samples_per_period=2).poses[-1])(gaits)
+    # The batch and configuration of tests/core/test_integrate_batch.py (compiled once).
+    gaits, robot = batch_gaits(), tj.Robot(0.1, "rpy")
+    ends = vmapped_simulate(gaits, robot).poses[:, BATCH_SAMPLES]  # after one period
     np.testing.assert_allclose(ends, tj.net_motion(gaits, robot), atol=1e-10)
