@@ -1,10 +1,12 @@
-"""Changing any number of an optimisation never recompiles.
+"""Changing any number of an optimisation never recompiles, nor even retraces.
 
-Every XLA compilation in the process is counted (`jax.monitoring`'s backend-compile
-event, which also fires for the small eager operations around the jitted step). A short
+Every trace of a jitted function (a jit cache miss) and every XLA compilation in the
+process is counted (`jax.monitoring`'s trace and backend-compile events, which also fire
+for the small eager operations around the jitted step; counting traces too catches a
+retrace that a persistent compilation cache would answer without compiling). A short
 optimisation runs once with base numbers; then each numeric setting is changed alone and
-the run repeated: no compilation may happen, and where the setting acts within a few steps
-the result must differ (so the number reached the computation).
+the run repeated: nothing may be traced or compiled, and where the setting acts within a
+few steps the result must differ (so the number reached the computation).
 
 The problems are those of test_optimize.py (same structure and number of starts), so the
 compilations are shared with it; only `target_omega` has a problem of its own, searched
@@ -19,18 +21,18 @@ from jax import monitoring
 
 import trijax as tj
 
-COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
+EVENTS = {"/jax/core/compile/jaxpr_trace_duration": "trace", "/jax/core/compile/backend_compile_duration": "compile"}
 STARTS = 16  # as in test_optimize.py
 
 
 @contextlib.contextmanager
 def compilations():
-    """The names of the functions XLA compiles inside the block."""
+    """`"trace: name"` / `"compile: name"` for every trace and compilation inside the block."""
     names = []
 
     def listener(event, duration, **kwargs):
-        if event == COMPILE_EVENT:
-            names.append(kwargs.get("fun_name", "?"))
+        if event in EVENTS:
+            names.append(f"{EVENTS[event]}: {kwargs.get('fun_name', '?')}")
 
     monitoring.register_event_duration_secs_listener(listener)
     try:
@@ -87,10 +89,15 @@ def run(problem="zero-rotation", optimizer="adam", **numbers):
     return np.concatenate([res.values, res.violations, res.history["feasible"], np.ravel(trace)])
 
 
-def test_the_counter_sees_compilations():
+def test_the_counter_sees_traces_and_compilations():
+    f = jax.jit(lambda x: x * 3.0 + 1.0)
     with compilations() as names:
-        jax.jit(lambda x: x * 3.0 + 1.0)(np.arange(7.0))
-    assert len(names) == 1
+        f(np.arange(7.0))
+    kinds = [n.split(":")[0] for n in names]
+    assert kinds.count("trace") == 1 and kinds.count("compile") <= 1  # no compile if a persistent cache has it
+    with compilations() as names:
+        f(np.arange(7.0) + 1.0)  # new numbers, same shape: nothing
+    assert names == []
 
 
 @pytest.fixture(scope="module")

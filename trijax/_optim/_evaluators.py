@@ -2,9 +2,10 @@
 
 An evaluator is a small `eqx.Module` whose class is the optimiser's static structure: the
 optimiser calls `evaluator(gait, robot)` inside its jitted step. The gaits of a `GaitSpace`
-are valid by construction, so evaluators skip the eager validation (`validate=False`); the
-run-time check of the per-period map stays on. **Adding one** is a
-subclass with a `name` (registered in `EVALUATORS`, accepted by
+are valid by construction, so evaluators skip the eager validation (`validate=False`), and
+the full model also its in-program check (`check=False`; the report certifies the result).
+
+**Adding one** is a subclass with a `name` (registered in `EVALUATORS`, accepted by
 `OptimizeConfig(evaluator=name)` and `--evaluator`) and a `__call__`. The built-ins:
 
 - `FullEvaluator` (`"full"`): the exact per-period map and mean power
