@@ -48,6 +48,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from .._registry import register
 from .._typing import Array, Float, Positions
 
 # The spheres joined by each side, in the order (k, l, m): k = x1 - x3, l = x2 - x1,
@@ -70,11 +71,7 @@ class HydroModel(eqx.Module):
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        name = cls.__dict__.get("name")
-        if isinstance(name, str):
-            if name in _REGISTRY and _REGISTRY[name].__qualname__ != cls.__qualname__:
-                raise ValueError(f"a hydrodynamic model named {name!r} exists already ({_REGISTRY[name]})")
-            _REGISTRY[name] = cls
+        register(_REGISTRY, cls, "a hydrodynamic model")
 
     @abc.abstractmethod
     def pair(self, r, radius) -> tuple[Array, Array]:

@@ -28,6 +28,7 @@ from typing import ClassVar
 
 import equinox as eqx
 
+from .._registry import register
 from .._core._gait import Gait
 from .._core._robot import Robot
 from .._typing import Array, Float
@@ -51,11 +52,7 @@ class Evaluator(eqx.Module):
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        name = cls.__dict__.get("name")
-        if isinstance(name, str):
-            if name in _REGISTRY and _REGISTRY[name].__qualname__ != cls.__qualname__:
-                raise ValueError(f"an evaluator named {name!r} exists already ({_REGISTRY[name]})")
-            _REGISTRY[name] = cls
+        register(_REGISTRY, cls, "an evaluator")
 
     @abc.abstractmethod
     def __call__(self, gait: Gait, robot: Robot) -> Measures:

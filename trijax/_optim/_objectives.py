@@ -42,6 +42,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from .._registry import register
 from .._core._robot import Robot
 from .._typing import Array, Float
 from ._evaluators import Measures
@@ -50,14 +51,6 @@ _OBJECTIVES: dict[str, type] = {}
 _CONSTRAINTS: dict[str, type] = {}
 OBJECTIVES = types.MappingProxyType(_OBJECTIVES)  # name -> class: exactly what Problem accepts
 CONSTRAINTS = types.MappingProxyType(_CONSTRAINTS)
-
-
-def _register(registry, cls, what):
-    name = cls.__dict__.get("name")
-    if isinstance(name, str):
-        if name in registry and registry[name].__qualname__ != cls.__qualname__:
-            raise ValueError(f"{what} named {name!r} exists already ({registry[name]})")
-        registry[name] = cls
 
 
 def _number(x, name: str, ok=lambda v: True, what="finite") -> jax.Array:
@@ -99,7 +92,7 @@ class Objective(eqx.Module):
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        _register(_OBJECTIVES, cls, "an objective")
+        register(_OBJECTIVES, cls, "an objective")
 
     @abc.abstractmethod
     def value(self, m: Measures, s: Scales):
@@ -195,7 +188,7 @@ class Constraint(eqx.Module):
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        _register(_CONSTRAINTS, cls, "a constraint")
+        register(_CONSTRAINTS, cls, "a constraint")
 
     @abc.abstractmethod
     def residual(self, m: Measures, s: Scales):

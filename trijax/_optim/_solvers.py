@@ -30,6 +30,8 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from .._registry import register
+
 _REGISTRY: dict[str, type] = {}
 OPTIMIZERS = types.MappingProxyType(_REGISTRY)  # name -> class, live
 
@@ -69,11 +71,7 @@ class Solver(eqx.Module):
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        name = cls.__dict__.get("name")
-        if isinstance(name, str):
-            if name in _REGISTRY and _REGISTRY[name].__qualname__ != cls.__qualname__:
-                raise ValueError(f"an optimizer named {name!r} exists already ({_REGISTRY[name]})")
-            _REGISTRY[name] = cls
+        register(_REGISTRY, cls, "an optimizer")
 
     @classmethod
     def from_config(cls, config) -> "Solver":
