@@ -2,9 +2,10 @@
 
 Importing trijax switches on float64 in JAX (`jax_enable_x64`); see `trijax._precision`.
 The layers, bottom up: `_core` (gait, geometry, hydrodynamic models, constraint solve,
-per-period map, trajectories, validation), `_theory` (the seed's surrogate and the
-small-amplitude theory), `_io` (run folders, progress), `_optim` (gait optimisation),
-`_scale` (sweeps), `_app` (command line, reports, figures). This file only re-exports.
+per-period map, trajectories, validation, sampling, units), `_io` (run folders, progress,
+gait files), `_theory` (the seed's surrogate and the small-amplitude theory), `_optim`
+(gait optimisation), `_scale` (sweeps), `_app` (command line, reports, figures). This file
+only re-exports.
 """
 
 from ._precision import enable_float64 as _enable_float64
