@@ -11,18 +11,18 @@ from trijax._app._cli import main
 def test_simulate_a_gait_file_and_its_own_summary(tmp_path, capsys):
     gait, robot = tj.generic_gait(0.12), tj.Robot(0.06, "oseen")
     path = tj.save_gait(tmp_path / "g.json", gait, robot)
-    assert main(["simulate", "--gait", str(path), "--out", str(tmp_path / "a"), "--no-plot"]) == 0
+    assert main(["--no-compile-cache", "simulate", "--gait", str(path), "--out", str(tmp_path / "a"), "--no-plot"]) == 0
     first = json.loads((tmp_path / "a" / "summary.json").read_text())
     # The file's robot is used (no --model/--radius given), and the numbers are the map's.
     assert first["robot"]["model"] == "oseen" and first["robot"]["radius"] == 0.06
     np.testing.assert_allclose(first["net_motion"], np.asarray(tj.net_motion(gait, robot)), rtol=1e-12)
     # The summary is itself a gait file: simulating it again gives the same motion.
-    assert main(["simulate", "--gait", str(tmp_path / "a" / "summary.json"), "--out", str(tmp_path / "b"),
+    assert main(["--no-compile-cache", "simulate", "--gait", str(tmp_path / "a" / "summary.json"), "--out", str(tmp_path / "b"),
                  "--no-plot"]) == 0
     second = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert second["net_motion"] == first["net_motion"]
     # An explicit robot overrides the file's; --eps rescales the file's gait.
-    assert main(["simulate", "--gait", str(path), "--model", "rpy", "--eps", "0.06", "--out", str(tmp_path / "c"),
+    assert main(["--no-compile-cache", "simulate", "--gait", str(path), "--model", "rpy", "--eps", "0.06", "--out", str(tmp_path / "c"),
                  "--no-plot"]) == 0
     third = json.loads((tmp_path / "c" / "summary.json").read_text())
     assert third["robot"]["model"] == "rpy" and abs(third["eps"] - 0.06) < 1e-12
@@ -31,13 +31,13 @@ def test_simulate_a_gait_file_and_its_own_summary(tmp_path, capsys):
 
 
 def test_straight_swimmer_summary_has_no_infinite_centre(tmp_path, capsys):
-    assert main(["simulate", "--gait", "isosceles", "--out", str(tmp_path), "--no-plot"]) == 0
+    assert main(["--no-compile-cache", "simulate", "--gait", "isosceles", "--out", str(tmp_path), "--no-plot"]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["circle_centre"] is None and summary["radius_of_circle"] is None
     assert "none (straight)" in capsys.readouterr().out
 
 
 def test_bad_gait_argument_is_one_line(tmp_path, capsys):
-    assert main(["simulate", "--gait", str(tmp_path / "missing.json"), "--out", str(tmp_path)]) == 2
+    assert main(["--no-compile-cache", "simulate", "--gait", str(tmp_path / "missing.json"), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "neither a seed gait" in err[0]
