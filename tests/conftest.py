@@ -1,4 +1,9 @@
-"""Test set-up: float64 before anything else, shared fixtures."""
+"""Test set-up: float64 before anything else, one compilation cache for the session, shared
+fixtures."""
+
+import os
+import shutil
+import tempfile
 
 import jax
 
@@ -6,6 +11,27 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np
 import pytest
+
+# JAX's persistent compilation cache in a folder of this session (or the one the caller
+# names in JAX_COMPILATION_CACHE_DIR): a program compiled once is not compiled again, also
+# when traced anew from another function (a fresh `jax.jit(lambda ...)`) or in a subprocess
+# this session starts (the CLI, the sharded run), which inherit the settings through the
+# environment. Every program is kept, however small or quick to compile.
+_OWN_CACHE = not os.environ.get("JAX_COMPILATION_CACHE_DIR")
+CACHE_DIR = os.environ.get("JAX_COMPILATION_CACHE_DIR") or tempfile.mkdtemp(prefix="trijax-tests-xla-")
+os.environ.update(
+    JAX_COMPILATION_CACHE_DIR=CACHE_DIR,
+    JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+    JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="-1",
+)
+jax.config.update("jax_compilation_cache_dir", CACHE_DIR)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+
+
+def pytest_unconfigure(config):
+    if _OWN_CACHE:
+        shutil.rmtree(CACHE_DIR, ignore_errors=True)
 
 
 @pytest.fixture
