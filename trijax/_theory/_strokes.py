@@ -71,12 +71,13 @@ def optimal_stroke(mean, robot: Robot, objective: str = "speed", amplitude: floa
     if mean.shape != (3,):
         raise ValueError(f"mean must be the three mean sides, got shape {mean.shape}")
     d = None if direction is None else jnp.asarray(direction, jnp.float64)
-    return _optimal_stroke(mean, robot, jnp.asarray(amplitude, jnp.float64), d, objective)
+    # The connection (the costly part to compile) is one kernel for every objective.
+    conn = connection(mean, robot)
+    return _optimal_stroke(conn, mean, robot, jnp.asarray(amplitude, jnp.float64), d, objective)
 
 
 @functools.partial(jax.jit, static_argnames=("objective",))
-def _optimal_stroke(mean, robot, amplitude, direction, objective):
-    conn = connection(mean, robot)
+def _optimal_stroke(conn, mean, robot, amplitude, direction, objective):
     chol = jnp.linalg.cholesky(conn.G)
     inv = jnp.linalg.inv(chol)
     m = _axial(jnp.einsum("ab,xbc,dc->xad", inv, conn.F, inv))  # (twist, 3)
