@@ -10,6 +10,15 @@ import trijax as tj
 
 MODELS = tj.MODELS
 
+# Single test gaits of up to this many harmonics are padded to it with zeros (the same gait,
+# `Gait.with_harmonics`): one compiled per-period kernel per model then serves them all.
+HARMONICS = 3
+
+
+def padded(gait):
+    """`gait` with its harmonics padded to `HARMONICS` (unchanged if it has more)."""
+    return gait.with_harmonics(max(HARMONICS, gait.harmonics))
+
 
 def random_gait(rng, harmonics=2, amplitude=0.15, mean=(1.0, 1.0, 1.0), radius=0.1, margin=0.05):
     """A random valid gait with peak relative side amplitude `amplitude` (rejection sampling)."""
@@ -35,7 +44,7 @@ def rel(a, b):
 def check_directional_derivatives(f, args, h=1e-6, seed=2):
     """`jax.grad` of `f` along random directions against central differences."""
     rng = np.random.default_rng(seed)
-    grads = jax.grad(f, argnums=tuple(range(len(args))))(*args)
+    grads = jax.jit(jax.grad(f, argnums=tuple(range(len(args)))))(*args)  # one program: compiles faster than eager
     for i, (arg, gr) in enumerate(zip(args, grads)):
         d = jnp.asarray(rng.normal(size=np.shape(arg)))
         plus, minus = list(args), list(args)

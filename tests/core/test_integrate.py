@@ -8,7 +8,7 @@ import pytest
 
 import trijax as tj
 
-from helpers import BATCH_SAMPLES, MODELS, batch_gaits, random_gait, vmapped_simulate
+from helpers import BATCH_SAMPLES, HARMONICS, MODELS, batch_gaits, random_gait, vmapped_simulate
 
 
 # Every test integrates one of a few configurations (a compiled kernel each, compiling is
@@ -18,7 +18,7 @@ PERIODS, SAMPLES, COMPOSED = 4, 32, 50
 
 @pytest.fixture(scope="module")
 def gait():
-    return random_gait(np.random.default_rng(13), harmonics=2, amplitude=0.2)
+    return random_gait(np.random.default_rng(13), harmonics=2, amplitude=0.2).with_harmonics(HARMONICS)
 
 
 def direct(gait, robot, **kwargs):

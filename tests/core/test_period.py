@@ -1,5 +1,7 @@
 """The per-period map: symmetries, the scallop theorem, convergence, batching, gradients."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -8,7 +10,7 @@ import pytest
 import trijax as tj
 from trijax._core._period import _evaluate
 
-from helpers import MODELS, random_gait
+from helpers import HARMONICS, MODELS, random_gait
 
 ROBOT_RADIUS = 0.1
 
@@ -20,7 +22,7 @@ def robot(model):
 @pytest.fixture(scope="module")
 def gaits():
     rng = np.random.default_rng(7)
-    return [random_gait(rng, harmonics=h, amplitude=a) for h, a in ((1, 0.2), (2, 0.15), (3, 0.25))]
+    return [random_gait(rng, harmonics=h, amplitude=a).with_harmonics(HARMONICS) for h, a in ((1, 0.2), (2, 0.15), (3, 0.25))]
 
 
 def rot(a):
@@ -59,10 +61,10 @@ def test_scallop_theorem(model, rng):
         direction = rng.normal(size=3)
         scale = 0.2 / (np.abs(direction).max() * (np.abs(f_cos).sum() + np.abs(f_sin).sum()))
         g = tj.Gait(np.ones(3), scale * np.outer(direction, f_cos), scale * np.outer(direction, f_sin))
-        net = np.asarray(tj.net_motion(g, robot(model)))
+        net = np.asarray(tj.net_motion(g.with_harmonics(HARMONICS), robot(model)))
         assert np.abs(net).max() < 1e-12, net
     # A non-reciprocal gait of the same size does move.
-    g = tj.Gait(np.ones(3), 0.1 * np.eye(3)[:, :1], 0.1 * np.eye(3)[:, 1:2])
+    g = tj.Gait(np.ones(3), 0.1 * np.eye(3)[:, :1], 0.1 * np.eye(3)[:, 1:2]).with_harmonics(HARMONICS)
     assert np.abs(np.asarray(tj.net_motion(g, robot(model)))).max() > 1e-5
 
 
@@ -87,9 +89,17 @@ def test_stokes_rotates_without_translating(gaits):
 def test_spectral_convergence(gaits):
     g = gaits[2]
     r = robot("rpy")
-    ref = np.asarray(tj.net_motion(g, r, nodes=512))
+
+    # One entry point (one compiled kernel per node count): `net_motion_and_error`'s net is
+    # `net_motion`'s.
+    @functools.cache
+    def net_and_error(n):
+        net, est = tj.net_motion_and_error(g, r, nodes=n)
+        return np.asarray(net), np.asarray(est)
+
+    ref = net_and_error(512)[0]
     nodes = np.array([16, 24, 32, 40, 48])
-    err = np.array([np.abs(np.asarray(tj.net_motion(g, r, nodes=int(n))) - ref).max() for n in nodes])
+    err = np.array([np.abs(net_and_error(int(n))[0] - ref).max() for n in nodes])
     # Geometric decay: log(error) is linear in N and falls by orders of magnitude.
     slope, intercept = np.polyfit(nodes, np.log(err), 1)
     assert slope < -0.3, (err, slope)
@@ -98,9 +108,9 @@ def test_spectral_convergence(gaits):
     assert np.abs(np.asarray(tj.net_motion(g, r, nodes=128)) - ref).max() < 1e-14
     # The built-in estimate |net(N) - net(N/2)| bounds the error of the N/2-node result.
     for n in (32, 48, 64):
-        _, est = tj.net_motion_and_error(g, r, nodes=n)
-        coarse = np.asarray(tj.net_motion(g, r, nodes=n // 2))
-        assert np.all(np.abs(coarse - ref) <= np.asarray(est) * 1.01 + 1e-17)
+        est = net_and_error(n)[1]
+        coarse = net_and_error(n // 2)[0]
+        assert np.all(np.abs(coarse - ref) <= est * 1.01 + 1e-17)
 
 
 def test_default_nodes_reach_1e9_at_8_harmonics_and_40_percent():
@@ -117,17 +127,19 @@ def test_default_nodes_reach_1e9_at_8_harmonics_and_40_percent():
 def test_batched_gait_equals_vmap_equals_loop():
     rng = np.random.default_rng(11)
     n = 1000
-    c = rng.normal(size=(n, 3, 2)) * 0.03
-    s = rng.normal(size=(n, 3, 2)) * 0.03
+    pad = [(0, 0), (0, 0), (0, HARMONICS - 2)]  # two harmonics, padded (helpers.HARMONICS)
+    c = np.pad(rng.normal(size=(n, 3, 2)) * 0.03, pad)
+    s = np.pad(rng.normal(size=(n, 3, 2)) * 0.03, pad)
     batch = tj.Gait(np.ones((n, 3)), c, s)
     r = robot("rpy")
     direct = np.asarray(tj.net_motion(batch, r))
     vm = np.asarray(jax.vmap(tj.net_motion, in_axes=(0, None))(batch, r))
-    loop = np.array([np.asarray(tj.net_motion(tj.Gait(np.ones(3), c[i], s[i]), r)) for i in range(n)])
+    # (The batch was validated above; validating each gait again would change no number.)
+    loop = np.array([np.asarray(tj.net_motion(tj.Gait(np.ones(3), c[i], s[i]), r, validate=False)) for i in range(n)])
     np.testing.assert_allclose(direct, loop, rtol=1e-12, atol=1e-18)
     np.testing.assert_allclose(vm, loop, rtol=1e-12, atol=1e-18)
     # Leading batch axes of any rank.
-    two = tj.Gait(np.ones((10, 100, 3)), c.reshape(10, 100, 3, 2), s.reshape(10, 100, 3, 2))
+    two = tj.Gait(np.ones((10, 100, 3)), c.reshape(10, 100, 3, HARMONICS), s.reshape(10, 100, 3, HARMONICS))
     np.testing.assert_allclose(np.asarray(tj.net_motion(two, r)).reshape(n, 3), loop, rtol=1e-12, atol=1e-18)
 
 
@@ -155,7 +167,7 @@ def test_gradients_against_finite_differences(model, gaits):
         return jnp.dot(weights, tj.net_motion(tj.Gait(mean, cos, sin), tj.Robot(radius, model)))
 
     args = (g.mean, g.cos, g.sin, jnp.asarray(ROBOT_RADIUS))
-    grads = jax.grad(objective, argnums=(0, 1, 2, 3))(*args)
+    grads = jax.jit(jax.grad(objective, argnums=(0, 1, 2, 3)))(*args)  # one program: compiles faster
     rng = np.random.default_rng(5)
     h = 1e-5
     for i, (arg, grad) in enumerate(zip(args, grads)):

@@ -38,7 +38,7 @@ SHARDED = textwrap.dedent(
     placed, count = tj.shard_gaits(gaits)
     net = tj.net_motion(placed, robot)
     summary = tj.period_summary(placed, robot)
-    grad = jax.grad(lambda c: jnp.sum(tj.net_motion(tj.Gait(ten.mean, c, ten.sin), robot)[:, 0]))(ten.cos)
+    grad = jax.jit(jax.grad(lambda c: jnp.sum(tj.net_motion(tj.Gait(ten.mean, c, ten.sin), robot)[:, 0])))(ten.cos)
     swept = tj.sweep(tj.summary_fields("net", "mean_power"), ten, robot, sys.argv[3], chunk=4,
                      progress=False)
     np.savez(sys.argv[2], net10=np.asarray(tj.net_motion(ten, robot)), net12=np.asarray(net),
@@ -62,13 +62,29 @@ def test_sharded_equals_unsharded_and_is_split(tmp_path):
     np.savez(tmp_path / "gaits.npz", mean=gaits.mean, cos=gaits.cos, sin=gaits.sin)
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4",
                JAX_PLATFORMS="cpu", PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    run = subprocess.run(
+    proc = subprocess.Popen(
         [sys.executable, "-c", SHARDED, str(tmp_path / "gaits.npz"), str(tmp_path / "out.npz"),
          str(tmp_path / "sweep")],
-        env=env, capture_output=True, text=True, timeout=300,
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
-    assert run.returncode == 0, run.stderr[-3000:]
-    info = json.loads(run.stdout.strip().splitlines()[-1])
+    try:
+        # The unsharded reference (this process has one device), computed while the sharded
+        # run compiles on the other core.
+        assert len(jax.devices()) == 1
+        robot = tj.Robot(0.1, "rpy")
+        ten = jax.tree_util.tree_map(lambda x: x[:10], gaits)
+        net = np.asarray(tj.net_motion(gaits, robot))
+        summary = tj.period_summary(gaits, robot)
+        power = np.asarray(summary.mean_power)
+        error = np.asarray(summary.error)[:10]  # per gait: the error estimate of `ten`
+        grad = jax.jit(jax.grad(lambda c: jnp.sum(tj.net_motion(tj.Gait(ten.mean, c, ten.sin), robot)[:, 0])))(ten.cos)
+        stdout, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, stderr[-3000:]
+    info = json.loads(stdout.strip().splitlines()[-1])
     out = np.load(tmp_path / "out.npz")
     # The work is split: 4 devices, 3 gaits each, for the input and the result.
     assert info["devices"] == 4 and info["count"] == 12
@@ -77,19 +93,13 @@ def test_sharded_equals_unsharded_and_is_split(tmp_path):
     assert len(set(info["output_devices"])) == 4
     assert info["spec"] == info["summary_spec"] == str(jax.sharding.PartitionSpec("gaits"))
     assert info["jaxpr_has_shard_map"]
-    # ... and gives the unsharded numbers (this process has one device).
-    assert len(jax.devices()) == 1
-    robot = tj.Robot(0.1, "rpy")
-    ten = jax.tree_util.tree_map(lambda x: x[:10], gaits)
-    net = np.asarray(tj.net_motion(gaits, robot))
+    # ... and gives the unsharded numbers.
     np.testing.assert_allclose(out["net12"], net, rtol=1e-13, atol=1e-16)
     np.testing.assert_allclose(out["net10"], net[:10], rtol=1e-13, atol=1e-16)
     np.testing.assert_allclose(out["sweep_net"], net[:10], rtol=1e-13, atol=1e-16)
-    power = np.asarray(tj.period_summary(gaits, robot).mean_power)
     np.testing.assert_allclose(out["power"], power, rtol=1e-13)
     np.testing.assert_allclose(out["sweep_power"], power[:10], rtol=1e-13)
-    np.testing.assert_allclose(out["error"], np.asarray(tj.net_motion_and_error(ten, robot)[1]), rtol=1e-9, atol=1e-16)
-    grad = jax.grad(lambda c: jnp.sum(tj.net_motion(tj.Gait(ten.mean, c, ten.sin), robot)[:, 0]))(ten.cos)
+    np.testing.assert_allclose(out["error"], error, rtol=1e-9, atol=1e-16)
     np.testing.assert_allclose(out["grad"], grad, rtol=1e-12, atol=1e-16)
 
 

@@ -15,8 +15,8 @@ def test_cos_sin_matches_libm_and_its_derivative():
     c, s = jax.jit(cos_sin)(x)
     np.testing.assert_allclose(c, np.cos(x), rtol=0, atol=2.3e-16)
     np.testing.assert_allclose(s, np.sin(x), rtol=0, atol=2.3e-16)
-    grad = jax.vmap(jax.grad(lambda t: 2.0 * cos_sin(t)[0] + 3.0 * cos_sin(t)[1]))(jnp.asarray(x))
+    grad = jax.jit(jax.vmap(jax.grad(lambda t: 2.0 * cos_sin(t)[0] + 3.0 * cos_sin(t)[1])))(jnp.asarray(x))
     np.testing.assert_allclose(grad, -2.0 * np.sin(x) + 3.0 * np.cos(x), rtol=0, atol=1e-15)
-    jvp = jax.jvp(cos_sin, (jnp.asarray(x),), (jnp.ones_like(x),))[1]
+    jvp = jax.jit(lambda t: jax.jvp(cos_sin, (t,), (jnp.ones_like(t),))[1])(jnp.asarray(x))
     np.testing.assert_allclose(jvp[0], -np.sin(x), rtol=0, atol=2.3e-16)
     assert np.isnan(np.asarray(cos_sin(jnp.array([np.nan, np.inf])))).all()

@@ -6,11 +6,11 @@ import pytest
 
 import trijax as tj
 
-from helpers import MODELS, check_directional_derivatives, rel
+from helpers import MODELS, check_directional_derivatives, padded, rel
 
 
 def seed_vs_sim(gait, radius):
-    robot = tj.Robot(radius, "oseen-linear")
+    gait, robot = padded(gait), tj.Robot(radius, "oseen-linear")
     return tj.paper_surrogate(gait, robot), tj.period_summary(gait, robot)
 
 
@@ -47,7 +47,7 @@ def test_seed_surrogate_converges_in_eps():
 
 
 def test_printed_signs_of_B_and_D_are_wrong():
-    gait = tj.generic_gait(1e-3)
+    gait = padded(tj.generic_gait(1e-3))
     robot = tj.Robot(1e-4, "oseen-linear")
     sim = tj.period_summary(gait, robot)
     fixed = tj.paper_surrogate(gait, robot)
@@ -79,7 +79,7 @@ def test_seed_eqn_X_3_in_medians_gives_the_corrected_B():
 
 def test_isosceles_special_case():
     eps = 1e-3
-    g = tj.isosceles_gait(eps)
+    g = padded(tj.isosceles_gait(eps))
     sp = tj.paper_surrogate(g, tj.Robot(0.01, "oseen-linear"))
     w = np.asarray(tj.averages(g))
     assert sp.B == 0 and sp.D == 0
@@ -100,14 +100,14 @@ def test_isosceles_special_case():
 
 
 def test_fixed_angle_special_case():
-    g = tj.fixed_angle_gait(0.01)
+    g = padded(tj.fixed_angle_gait(0.01))
     sp = tj.paper_surrogate(g, tj.Robot(0.01, "oseen-linear"))
     w = np.asarray(tj.averages(g))
     assert abs(sp.A) < 1e-18 and abs(sp.D) < 1e-18
     np.testing.assert_allclose(sp.B, 1.5 * w[1, 0], rtol=1e-14)  # 3 <l~ k~_tau> / 2
     # Motion along m_bar = x3 - x2, which in the body frame points along -y.
     for exact in (False, True):
-        sim = tj.period_summary(tj.fixed_angle_gait(0.01, exact=exact), tj.Robot(0.005, "oseen-linear"))
+        sim = tj.period_summary(padded(tj.fixed_angle_gait(0.01, exact=exact)), tj.Robot(0.005, "oseen-linear"))
         v = np.asarray(sim.velocity_mean_axes)
         assert v[1] < 0 and abs(v[0]) < 0.02 * abs(v[1])
         assert abs(float(sim.mean.omega)) < 0.02 * np.hypot(*v) / 0.005 * 0.01
@@ -115,7 +115,7 @@ def test_fixed_angle_special_case():
 
 def test_travelling_wave_rotates_at_order_eps2():
     for eps in (0.02, 0.01):
-        g = tj.travelling_wave_gait(eps)
+        g = padded(tj.travelling_wave_gait(eps))
         sp = tj.paper_surrogate(g, tj.Robot(0.01, "oseen-linear"))
         assert abs(sp.A) < 1e-18 and abs(sp.B) < 1e-18
         np.testing.assert_allclose(sp.D, eps**2, rtol=1e-12)
@@ -127,7 +127,7 @@ def test_travelling_wave_rotates_at_order_eps2():
 
 def test_relabelling_invariance_of_the_surrogate():
     rng = np.random.default_rng(4)
-    g = tj.Gait(np.ones(3), 0.01 * rng.normal(size=(3, 2)), 0.01 * rng.normal(size=(3, 2)))
+    g = padded(tj.Gait(np.ones(3), 0.01 * rng.normal(size=(3, 2)), 0.01 * rng.normal(size=(3, 2))))
     r = tj.Robot(0.05)
     a = tj.paper_surrogate(g, r)
     b = tj.paper_surrogate(g.relabelled(), r)

@@ -6,7 +6,7 @@ import pytest
 
 import trijax as tj
 
-from helpers import MODELS, check_directional_derivatives, rel
+from helpers import MODELS, check_directional_derivatives, padded, rel
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -18,7 +18,7 @@ def test_generalised_theory_error_is_third_order(model):
         eps = np.array([0.02, 0.01, 0.005])
         ev, eo = [], []
         for e in eps:
-            g = tj.Gait(mean, e * c / h, e * s / h)
+            g = padded(tj.Gait(mean, e * c / h, e * s / h))
             robot = tj.Robot(0.1, model)
             sim = tj.period_summary(g, robot)
             th = tj.small_amplitude(g, robot)
@@ -49,7 +49,7 @@ def test_generalised_theory_reduces_to_the_seed():
 
 
 def test_small_amplitude_power_matches_simulation():
-    g = tj.Gait([1.0, 1.1, 0.95], 1e-3 * np.eye(3)[:, :2], 1e-3 * np.roll(np.eye(3), 1, 0)[:, :2])
+    g = padded(tj.Gait([1.0, 1.1, 0.95], 1e-3 * np.eye(3)[:, :2], 1e-3 * np.roll(np.eye(3), 1, 0)[:, :2]))
     for model in MODELS:
         robot = tj.Robot(0.1, model)
         np.testing.assert_allclose(tj.small_amplitude(g, robot).mean_power,

@@ -6,12 +6,14 @@ import pytest
 
 import trijax as tj
 
+from helpers import padded
+
 
 @pytest.mark.parametrize("mean", [(1.0, 1.0, 1.0), (1.0, 1.25, 0.9)])
 def test_optimal_stroke_beats_10000_random_gaits(mean):
     robot = tj.Robot(0.1, "rpy")
     opt = tj.optimal_stroke(mean, robot, "speed", amplitude=5e-3)
-    sim_opt = tj.period_summary(opt.gait, robot)
+    sim_opt = tj.period_summary(padded(opt.gait), robot)
     np.testing.assert_allclose(sim_opt.speed_per_power, opt.value, rtol=5e-3)
     rng = np.random.default_rng(1)
     n, h = 10_000, 3
@@ -19,7 +21,9 @@ def test_optimal_stroke_beats_10000_random_gaits(mean):
     raw = tj.Gait(np.broadcast_to(mean, (n, 3)), c, s)
     # Same mean power as the optimum (the theory's power is exact at this amplitude to 1e-3).
     # The raw gaits only feed the quadratic form of the power: not gaits to validate.
-    scale = np.sqrt(float(opt.mean_power) / np.asarray(tj.small_amplitude(raw, robot, validate=False).mean_power))
+    # (One connection for the common mean shape, as the theory would compute for each gait.)
+    conn = tj.connection(jnp.asarray(mean), robot)
+    scale = np.sqrt(float(opt.mean_power) / np.asarray(tj.small_amplitude(raw, robot, conn, validate=False).mean_power))
     gaits = tj.Gait(raw.mean, c * scale[:, None, None], s * scale[:, None, None])
     sim = tj.period_summary(gaits, robot)
     np.testing.assert_allclose(sim.mean_power, float(sim_opt.mean_power), rtol=2e-2)
@@ -38,7 +42,7 @@ def test_optimal_rotation_and_zero_rotation_strokes():
     assert float(jnp.linalg.norm(pure.twist[:2])) < 1e-12 * abs(float(pure.twist[2]))
     # Simulated at amplitude 0.005 they realise the predicted ratios.
     for o in (speed, zero):
-        np.testing.assert_allclose(tj.period_summary(o.gait, robot).speed_per_power, o.value, rtol=5e-3)
+        np.testing.assert_allclose(tj.period_summary(padded(o.gait), robot).speed_per_power, o.value, rtol=5e-3)
     for o in (rot, pure):
-        ps = tj.period_summary(o.gait, robot)
+        ps = tj.period_summary(padded(o.gait), robot)
         np.testing.assert_allclose(abs(ps.mean.omega) / ps.mean_power, o.value, rtol=5e-3)
