@@ -66,7 +66,7 @@ def main(argv=None):
     # order every swimming direction is equally good (a degenerate ring, so the library's
     # default pick is arbitrary); take the mirror-symmetric member swimming along the body
     # x-axis, the best of the ring at finite amplitude (landscape.py).
-    st = tj.optimal_stroke(np.ones(3), C.robot(delta, "rpy"), "speed", amplitude=eps, direction=(1.0, 0.0))
+    st = tj.optimal_stroke(np.ones(3), C.robot(delta, "rpy"), "speed", amplitude=eps, direction=0.0)
     gaits["closed-form optimum (small amplitude, rpy)"] = st.gait
     for path in args.gait_json:
         name, g = C.gait_from_json(path)

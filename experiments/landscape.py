@@ -229,7 +229,7 @@ def main(argv=None):
     # (Quick: one compiled variant of optimal_stroke; the zero-rotation one is checked in full runs.)
     # (Quick: one compiled variant of optimal_stroke, the direction-0 member, which
     # dimensional_estimate.py uses too.)
-    pick = dict(direction=(1.0, 0.0)) if args.quick else {}
+    pick = dict(direction=0.0) if args.quick else {}
     for obj in ("speed",) if args.quick else ("speed", "speed-zero-rotation"):
         st = tj.optimal_stroke(np.ones(3), robot, obj, amplitude=eps, **pick)
         q = params_of(st.gait)
@@ -242,7 +242,7 @@ def main(argv=None):
     # Degeneracy: at leading order every swimming direction (in the body frame) is equally good
     # (3-fold symmetry); mirror and time reversal make 60 degrees a full period of directions.
     dirs = np.radians([]) if args.quick else np.radians(np.arange(0.0, 61.0, 5.0))
-    ring = [tj.optimal_stroke(np.ones(3), robot, "speed", amplitude=eps, direction=(np.cos(a), np.sin(a)))
+    ring = [tj.optimal_stroke(np.ones(3), robot, "speed", amplitude=eps, direction=a)
             for a in dirs]
     ring_values = np.array([float(s.value) for s in ring])
     ring_summ = simulate_gaits([s.gait for s in ring]) if ring else []

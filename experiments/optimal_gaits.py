@@ -55,8 +55,8 @@ def matched_ellipse(key, mean, robot, eps, m):
     kind = C.PROBLEMS[key][2]
     if kind == "pure-rotation":
         return tj.optimal_stroke(mean, robot, kind, amplitude=eps)
-    d = np.array([m["vx_mean_axes"], m["vy_mean_axes"]])
-    return tj.optimal_stroke(mean, robot, kind, amplitude=eps, direction=d / np.linalg.norm(d))
+    angle = np.arctan2(m["vy_mean_axes"], m["vx_mean_axes"])
+    return tj.optimal_stroke(mean, robot, kind, amplitude=eps, direction=angle)
 
 
 def loop_in_plane(gait, ellipse, tau):

@@ -46,3 +46,19 @@ def test_optimal_rotation_and_zero_rotation_strokes():
     for o in (rot, pure):
         ps = tj.period_summary(padded(o.gait), robot)
         np.testing.assert_allclose(abs(ps.mean.omega) / ps.mean_power, o.value, rtol=5e-3)
+
+
+def test_direction_is_a_body_frame_angle_as_in_the_optimiser():
+    """`direction` is the angle (radians, counter-clockwise from the body x-axis) of
+    `Problem("speed-along", direction=...)`: on the equilateral ring every angle is optimal,
+    so the returned stroke swims along exactly that angle at the ring's efficiency."""
+    robot = tj.Robot(0.1, "rpy")
+    best = tj.optimal_stroke((1.0, 1.0, 1.0), robot, "speed")
+    for angle in (0.3, 2.0, -1.2):
+        st = tj.optimal_stroke((1.0, 1.0, 1.0), robot, "speed", direction=angle)
+        np.testing.assert_allclose(np.arctan2(st.twist[1], st.twist[0]), angle, atol=1e-9)
+        np.testing.assert_allclose(st.value, best.value, rtol=1e-9)
+    with pytest.raises(ValueError, match="angle in radians"):
+        tj.optimal_stroke((1.0, 1.0, 1.0), robot, "speed", direction=(1.0, 0.0))
+    with pytest.raises(ValueError, match="finite"):
+        tj.optimal_stroke((1.0, 1.0, 1.0), robot, "speed", direction=float("nan"))

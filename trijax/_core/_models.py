@@ -149,6 +149,8 @@ class OseenLinear(HydroModel):
         return g, g
 
 
+# The built-in aliases (those of CONVENTIONS.md, what the command line offers); every
+# registered alias, user subclasses included, is `registered_models()`.
 MODELS = ("stokes", "oseen-linear", "oseen", "rpy")
 
 

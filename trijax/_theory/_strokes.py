@@ -56,9 +56,11 @@ def optimal_stroke(mean, robot: Robot, objective: str = "speed", amplitude: floa
     solving a small eigenproblem:
 
     - `"speed"`: maximise `|(m_x . u, m_y . u)|`: top singular vector of `[m_x m_y]`
-      (or, with `direction = (e_x, e_y)` in body axes, `u ~ e_x m_x + e_y m_y`; when the top
-      singular value is double, as for the equilateral triangle, every direction is optimal
-      and the one along the body x-axis is returned);
+      (or, with `direction` an angle in radians counter-clockwise from the body x-axis, the
+      convention of `Problem("speed-along", direction=...)` and `--direction`, and
+      `e = (cos direction, sin direction)`, `u ~ e_x m_x + e_y m_y`; when the top singular
+      value is double, as for the equilateral triangle, every direction is optimal and the
+      one along the body x-axis is returned);
     - `"speed-zero-rotation"`: the same restricted to `u _|_ m_Omega`;
     - `"rotation"`: `u ~ m_Omega`;
     - `"pure-rotation"`: `u ~ m_x x m_y` (no translation).
@@ -70,7 +72,16 @@ def optimal_stroke(mean, robot: Robot, objective: str = "speed", amplitude: floa
     mean = jnp.asarray(mean, jnp.float64)
     if mean.shape != (3,):
         raise ValueError(f"mean must be the three mean sides, got shape {mean.shape}")
-    d = None if direction is None else jnp.asarray(direction, jnp.float64)
+    if direction is None:
+        d = None
+    else:
+        d = jnp.asarray(direction, jnp.float64)
+        if d.shape != ():
+            raise ValueError("direction is an angle in radians (body frame, counter-clockwise from "
+                             f"the body x-axis), a scalar; got shape {d.shape}")
+        if not bool(jnp.isfinite(d)):
+            raise ValueError(f"direction must be finite, got {float(d)}")
+        d = jnp.stack([jnp.cos(d), jnp.sin(d)])
     # The connection (the costly part to compile) is one kernel for every objective.
     conn = connection(mean, robot)
     return _optimal_stroke(conn, mean, robot, jnp.asarray(amplitude, jnp.float64), d, objective)
