@@ -16,7 +16,9 @@ import pytest
 # names in JAX_COMPILATION_CACHE_DIR): a program compiled once is not compiled again, also
 # when traced anew from another function (a fresh `jax.jit(lambda ...)`) or in a subprocess
 # this session starts (the CLI, the sharded run), which inherit the settings through the
-# environment. Every program is kept, however small or quick to compile.
+# environment. The pytest-xdist workers are such subprocesses: started after this module
+# ran in the controller, they share its folder, so a program one worker compiled is read,
+# not compiled, by the others. Every program is kept, however small or quick to compile.
 _OWN_CACHE = not os.environ.get("JAX_COMPILATION_CACHE_DIR")
 CACHE_DIR = os.environ.get("JAX_COMPILATION_CACHE_DIR") or tempfile.mkdtemp(prefix="trijax-tests-xla-")
 os.environ.update(
