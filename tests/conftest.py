@@ -39,3 +39,22 @@ def pytest_unconfigure(config):
 @pytest.fixture
 def rng():
     return np.random.default_rng(20121002)
+
+
+# The files that take longest go first, so that with one file per xdist worker no worker is
+# left with a long file at the end while the others idle. (Order only: every test runs.)
+_LONG_FIRST = (
+    "test_experiments.py", "core/test_integrate.py", "core/test_period.py", "app/test_cli.py",
+    "optim/test_compiles.py", "optim/test_optimize.py", "test_project.py", "core/test_sharding.py",
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    def rank(item):
+        path = item.nodeid.split("::")[0]
+        for i, name in enumerate(_LONG_FIRST):
+            if path.endswith(name):
+                return i
+        return len(_LONG_FIRST)
+
+    items[:] = sorted(items, key=rank)  # stable: the order within a file is kept
