@@ -161,6 +161,7 @@ def solve_components(sides, rates, robot):
     return _solve_mobility(shape, tuple(rates))
 
 
+@jax.jit  # one program per shape for eager callers; inlined under an outer jit
 def solve_shape(sides: Sides, rates: Sides, robot) -> Solution:
     """Force- and torque-free solution of `robot` at shape `sides` changing at `rates` (any
     batch shape).
@@ -179,6 +180,7 @@ def solve_shape(sides: Sides, rates: Sides, robot) -> Solution:
     )
 
 
+@jax.jit  # one program per shape for eager callers; inlined under an outer jit
 def body_twist(sides: Sides, rates: Sides, robot) -> Twist:
     """Only the twist `(V_x, V_y, Omega)`, shape `(..., 3)`."""
     s = tuple(sides[..., i] for i in range(3))
@@ -186,6 +188,7 @@ def body_twist(sides: Sides, rates: Sides, robot) -> Twist:
     return jnp.stack(solve_components(s, q, robot)[0], axis=-1)
 
 
+@jax.jit  # one program per shape for eager callers; inlined under an outer jit
 def local_connection(sides: Sides, robot) -> Float[Array, "... 3 3"]:
     """The local connection `A(q)`, `xi = A(q) q_dot` (column `j`: unit rate of side `j`)."""
     batch = sides.shape[:-1]
@@ -194,6 +197,7 @@ def local_connection(sides: Sides, robot) -> Float[Array, "... 3 3"]:
     return jnp.swapaxes(twist, -1, -2)
 
 
+@jax.jit  # one program per shape for eager callers; inlined under an outer jit
 def dissipation_metric(sides: Sides, robot) -> Float[Array, "... 3 3"]:
     """The metric `G(q)` of shape space, power `P = q_dot^T G(q) q_dot` (seed units).
 
