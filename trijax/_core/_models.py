@@ -45,6 +45,7 @@ import abc
 from typing import ClassVar
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -189,6 +190,7 @@ def interaction_matrix(positions: Positions, radius, model: HydroModel) -> Float
     return out
 
 
+@jax.jit  # one program per shape for eager callers
 def mobility_matrix(positions: Positions, robot) -> Float[Array, "... 6 6"]:
     """Planar 6x6 mobility `v = M f` of `robot`'s spheres at `positions` (`f = -F`, the forces
     the spheres exert on the fluid)."""
@@ -196,6 +198,7 @@ def mobility_matrix(positions: Positions, robot) -> Float[Array, "... 6 6"]:
     return jnp.linalg.inv(m) if robot.model.resistance else m
 
 
+@jax.jit  # one program per shape for eager callers
 def resistance_matrix(positions: Positions, robot) -> Float[Array, "... 6 6"]:
     """Planar 6x6 resistance `F = -R v` (fluid forces on the spheres) of `robot`'s spheres."""
     m = interaction_matrix(positions, robot.radius, robot.model)
