@@ -67,3 +67,43 @@ class Progress:
     def _draw(self, end: str) -> None:
         self.stream.write(("\r" if self.tty else "") + self.line() + ("   " if self.tty else "") + end)
         self.stream.flush()
+
+
+class Phases:
+    """Timing lines of a job's phases on stderr: `[  12.3 s] optimise: 300 steps ... 9.8 s`.
+
+    `start(name, what)` announces a phase (on a terminal the line is completed in place when
+    the phase ends; elsewhere it is printed whole at the end, so a log holds one line per
+    phase); `stop(detail)` prints its time. `seconds` maps each phase name to its total time
+    (phases met twice add up), for reports and benchmarks. Disabled, it prints nothing but
+    still times."""
+
+    def __init__(self, enabled: bool = True, stream=None, t0: float | None = None):
+        self.enabled = enabled
+        self.stream = sys.stderr if stream is None else stream
+        self.t0 = time.perf_counter() if t0 is None else t0
+        self.seconds: dict[str, float] = {}
+        self._open = None
+
+    def start(self, name: str, what: str) -> None:
+        if self._open is not None:
+            self.stop()
+        self._open = (name, what, time.perf_counter())
+
+    def stop(self, detail: str = "") -> float:
+        if self._open is None:
+            return 0.0
+        name, what, t = self._open
+        self._open = None
+        now = time.perf_counter()
+        dt = now - t
+        self.seconds[name] = self.seconds.get(name, 0.0) + dt
+        if self.enabled:
+            self.stream.write(f"[{t - self.t0:7.1f} s] {name}: {what}{(', ' + detail) if detail else ''}"
+                              f" ... {dt:.1f} s\n")
+            self.stream.flush()
+        return dt
+
+    def add(self, name: str, seconds: float) -> None:
+        """Account `seconds` to phase `name` without a line (a phase timed elsewhere)."""
+        self.seconds[name] = self.seconds.get(name, 0.0) + seconds

@@ -47,7 +47,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._core._gait import Gait
-from .._io._progress import Progress
+from .._io._progress import Phases, Progress
 from .._io._runfolder import RunFolder
 from ._evaluators import EVALUATORS, FullEvaluator, Measures, make_evaluator
 from ._objectives import Problem, Scales
@@ -56,10 +56,64 @@ from ._space import GaitSpace
 from ._task import Task
 
 
+_INT_MAX = 2**31 - 1  # step counters and integer settings are int32 leaves of the compiled step
+
+
+def _integer(lo, hi=_INT_MAX):
+    def ok(v):
+        return isinstance(v, (int, np.integer)) and not isinstance(v, bool) and lo <= v <= hi
+    return ok, f"an integer in [{lo}, {hi}]"
+
+
+def _real(lo, hi, lo_open=True):
+    def ok(v):
+        return (isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+                and math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi)
+    return ok, f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
+
+
+def _name_in(table):
+    return (lambda v: isinstance(v, str) and v in table), f"one of {tuple(table)}"
+
+
+def _nodes_rule():
+    from .._core._period import check_nodes
+
+    def ok(v):
+        if v is None:
+            return True
+        try:
+            check_nodes(v, 1)
+        except ValueError:
+            return False
+        return v <= 1 << 20
+    return ok, "None or a multiple of 4 in [8, 1048576] (the per-period map's rule)"
+
+
+# The rule of every setting, checked at construction (and by the command line, whose flags
+# are these fields): `name -> (ok(value), what it must be)`.
+FIELD_RULES = {
+    "starts": _integer(1), "steps": _integer(1), "optimizer": _name_in(OPTIMIZERS),
+    # Raw parameters are O(1): a step of 100 already throws every start to the saturated
+    # edge of the amplitude box.
+    "learning_rate": _real(0.0, 100.0), "evaluator": _name_in(EVALUATORS),
+    "refine_steps": _integer(0), "refine_top": _integer(1), "seed": _integer(0, 2**63 - 1),
+    "init_scale": _real(0.0, 1e3), "warm_start": ((lambda v: isinstance(v, (bool, np.bool_))), "true or false"),
+    "gtol": _real(0.0, 1e3), "ftol": _real(0.0, 1.0), "patience": _integer(1), "al_every": _integer(1),
+    "mu0": _real(0.0, 1e12), "mu_growth": _real(1.0, 1e3, lo_open=False), "mu_max": _real(0.0, 1e300),
+    "checkpoint_every": _integer(1), "nodes": _nodes_rule(),
+}
+
+
 @dataclasses.dataclass(frozen=True)
 class OptimizeConfig:
     """Optimiser settings (see the module docstring). `optimizer` names a rule in
-    `OPTIMIZERS`, `evaluator` one in `EVALUATORS`; `nodes` applies to the full model."""
+    `OPTIMIZERS`, `evaluator` one in `EVALUATORS`; `nodes` applies to the full model.
+
+    Every field is checked at construction (`FIELD_RULES`: type and range; `mu_max >= mu0`;
+    a surrogate evaluator with `refine_steps > 0` refines `refine_top >= 1` starts), so a bad
+    number fails here with a message naming it, not later in the run. These fields and their
+    defaults are also the command line's (`trijax optimize --help`)."""
 
     starts: int = 256
     steps: int = 300
@@ -82,22 +136,13 @@ class OptimizeConfig:
     nodes: int | None = None
 
     def __post_init__(self):
-        if self.optimizer not in OPTIMIZERS:
-            raise ValueError(f"unknown optimizer {self.optimizer!r}; choose one of {tuple(OPTIMIZERS)}")
-        if self.evaluator not in EVALUATORS:
-            raise ValueError(f"unknown evaluator {self.evaluator!r}; choose one of {tuple(EVALUATORS)}")
-        for name in ("starts", "steps", "al_every", "patience", "checkpoint_every"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        for name in ("refine_steps", "refine_top", "seed"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 0:
-                raise ValueError(f"{name} must be a non-negative integer, got {v!r}")
-        for name in ("learning_rate", "init_scale", "gtol", "ftol", "mu0", "mu_growth", "mu_max"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be positive and finite, got {v!r}")
+        for f in dataclasses.fields(self):
+            ok, what = FIELD_RULES[f.name]
+            v = getattr(self, f.name)
+            if not ok(v):
+                raise ValueError(f"{f.name} must be {what}, got {v!r}")
+        if self.mu_max < self.mu0:
+            raise ValueError(f"mu_max must be at least mu0 = {self.mu0:g}, got {self.mu_max!r}")
 
     def solver(self) -> Solver:
         return OPTIMIZERS[self.optimizer].from_config(self)
@@ -152,6 +197,7 @@ class OptimizeResult(eqx.Module):
     status: str
     steps: int
     scales: Scales
+    phases: dict  # seconds per phase (`Phases`): setup, optimise-compile, optimise, polish, ...
 
 
 # ----------------------------------------------------------------------------------------
@@ -232,7 +278,7 @@ def _iterate(state: State, task: Task, solver: Solver, steps, project, keep):
         return dataclasses.replace(state, params=params), jnp.zeros_like(loss)
 
     new, gnorm = jax.lax.cond(project, projection, step, None) if n else step(None)
-    return new, {"loss": loss, "value": value, "violation": viol, "gnorm": gnorm}
+    return new, {"loss": loss, "value": value, "violation": viol, "gnorm": gnorm, "measures": m}
 
 
 _STEP, _PROJECT = np.bool_(False), np.bool_(True)
@@ -262,9 +308,37 @@ def _history_entry(step, info, tol):
     }
 
 
-def _status_text(entry):
-    return (f"best {entry['best_value']:+.5g}, violation {entry['best_violation']:.1e}, "
-            f"feasible {entry['feasible']}/{entry['starts']}, done {entry['done']}")
+class _Display:
+    """The progress line's numbers in the user's units: the objective's normalised value
+    times `ratio`, the ratio of the objective evaluated with the display scales to the
+    normalised one (objectives are a measure over a scale, so the ratio is a constant;
+    display scales of 1 give the seed's units, those of a `Units` give SI)."""
+
+    def __init__(self, problem: Problem, scales: Scales, units=None):
+        self.label = problem.objective.describe()
+        if units is None:
+            shown, self.unit = Scales(*(jnp.ones((), jnp.float64) for _ in range(3))), "seed units"
+        else:
+            shown = Scales(speed=jnp.asarray(1.0 / units.speed_m_per_s(1.0)), omega=jnp.asarray(1.0 / units.omega),
+                           power=jnp.asarray(1.0 / units.power_w(1.0)))
+            self.unit = "SI"
+        probe = Measures(velocity=jnp.asarray([0.6, 0.8]), omega=jnp.asarray(0.7), speed=jnp.asarray(1.0),
+                         power=jnp.asarray(1.3))
+        norm = float(problem.objective.value(probe, scales))
+        self.ratio = float(problem.objective.value(probe, shown)) / norm if norm else float("nan")
+        self.best = -np.inf  # best feasible normalised value so far
+
+    def value(self, normalised: float) -> str:
+        if not np.isfinite(self.ratio):
+            return f"{normalised:+.6g} (normalised)"
+        return f"{normalised * self.ratio:+.6g} ({self.unit})"
+
+    def status(self, entry) -> str:
+        if entry["feasible"]:
+            self.best = max(self.best, entry["best_value"])
+        head = (f"best so far {self.label} {self.value(self.best)}" if np.isfinite(self.best)
+                else f"no feasible start yet (least violation {entry['best_violation']:.1e})")
+        return f"{head}; now feasible {entry['feasible']}/{entry['starts']}, converged {entry['done']}"
 
 
 class _Signals:
@@ -300,6 +374,8 @@ class _Run:
     stop_after: int | None
     signals: _Signals
     callback: object
+    phases: Phases
+    units: object = None
 
     def fresh_state(self, params, task: Task, key) -> State:
         b = params["coef"].shape[0]
@@ -321,7 +397,8 @@ class _Run:
 
     def phase(self, name: str, label: str, task: Task, steps: int, params, key):
         """Run (or resume) phase `name` for `steps` steps; `(state, history, status)` with
-        the final parameters polished."""
+        the final parameters polished. The first step is timed apart: it compiles the step
+        (or loads it from JAX's persistent cache)."""
         checkpoint = f"checkpoint-{name}.eqx"
         path = self.folder.file(checkpoint) if self.folder else None
         state = self.fresh_state(params, task, key)
@@ -334,7 +411,13 @@ class _Run:
             if self.folder:
                 self.folder.save_tree(checkpoint, state, {"phase": name, "history": history})
 
-        bar = Progress(label, steps, unit="steps", enabled=self.progress, start=int(state.step))
+        display = _Display(task.problem, task.scales, self.units)
+        for h in history:  # a resumed run's best so far
+            display.status(h)
+        clock = self.phases
+        if int(state.step) < steps and not bool(jnp.all(state.done)):
+            clock.start(f"{label}-compile", f"compiling the {label} step (the first step; JAX's cache may hold it)")
+        bar = None
         steps_arr = jnp.asarray(steps, jnp.float64)
         constrained = task.problem.n_eq + task.problem.n_ineq > 0
         taken = 0
@@ -348,53 +431,95 @@ class _Run:
             entry = _history_entry(at, info, float(task.problem.tol))
             entry["done"] = int(jnp.sum(state.done))
             history.append(entry)
-            bar.update(at, _status_text(entry))
+            if bar is None:
+                clock.stop()
+                clock.start(label, f"steps {at + 1}-{steps} of {task.problem.describe()}, "
+                                   f"{params['coef'].shape[0]} starts")
+                bar = Progress(label, steps, unit="steps", enabled=self.progress, start=at)
+            bar.update(at, display.status(entry))
             if self.callback is not None:
                 self.callback(label, at, state)
             if self.signals.caught is not None or (self.stop_after is not None and at >= self.stop_after):
                 save()
                 bar.close()
+                clock.stop(f"interrupted at step {at}")
                 raise Interrupted(path, at)
             if at % self.config.checkpoint_every == 0:
                 save()
-        if history:
-            bar.close(_status_text(history[-1]))
+        if bar is not None:
+            bar.close(display.status(history[-1]))
+            clock.stop(f"{taken} taken in all, {int(jnp.sum(state.done))} starts converged")
         if taken or (self.folder and not self.folder.exists(checkpoint)):
             save()
         status = "converged" if bool(jnp.all(state.done)) else "max_steps"
         # Deterministic in the checkpointed state, so a resumed run polishes identically.
         polished = state
         if constrained:
+            clock.start("polish", f"{POLISH} projections onto the constraints")
             none = jnp.zeros_like(state.done)
             for _ in range(POLISH):
                 polished, _ = _iterate(polished, task, self.solver, steps_arr, _PROJECT, none)
+            jax.block_until_ready(polished.params)
+            clock.stop()
         return polished, history, status
 
 
-def _initial_params(task: Task, config: OptimizeConfig, key):
+def _init_coef(space: GaitSpace, init: Gait):
+    """Raw coefficients that give `init`'s oscillation exactly in `space` (about the space's
+    mean), or, where it leaves the amplitude box, the same shape at 98% of the box."""
+    if not isinstance(init, Gait) or init.batch_shape:
+        raise ValueError("init must be one trijax.Gait (no batch axes)")
+    if space.free_mean:
+        raise ValueError("init (a warm start) needs a fixed mean: the free-mean space has no exact preimage")
+    if init.harmonics > space.harmonics:
+        raise ValueError(f"the init gait has {init.harmonics} harmonics, the space only {space.harmonics}")
+    cos = _pad(init.cos, space.harmonics)
+    sin = _pad(init.sin, space.harmonics)
+    rel = float(jnp.max(space.amplitude_bound(cos, sin) / (space.eps_max * space.mean)))
+    if not rel > 0:
+        raise ValueError("the init gait has no oscillation (all its coefficients are zero)")
+    return space.params_from_gait(init, fraction=min(rel, 0.98))["coef"]
+
+
+def _pad(x, harmonics):
+    from .._core._fourier import pad_harmonics
+
+    return pad_harmonics(jnp.asarray(x, jnp.float64), harmonics)
+
+
+def _initial_params(task: Task, config: OptimizeConfig, key, init=None):
+    """Random starts; start 0 is `init` when given, the next the closed-form small-amplitude
+    optimum where the problem has one (module docstring)."""
     space = task.space
     params = space.init(key, config.starts, scale=config.init_scale)
+    rows = [] if init is None else [_init_coef(space, init)]
     kind = task.problem.stroke()
     if config.warm_start and kind is not None and not space.free_mean:
         from .._theory._strokes import optimal_stroke
 
         stroke = optimal_stroke(space.mean, task.robot, kind, amplitude=0.5 * space.eps_max)
-        warm = space.params_from_gait(stroke.gait, fraction=0.9)["coef"]
-        params = dict(params, coef=params["coef"].at[0].set(warm))
-    return params
+        rows.append(space.params_from_gait(stroke.gait, fraction=0.9)["coef"])
+    coef = params["coef"]
+    for i, row in enumerate(rows[: config.starts]):
+        coef = coef.at[i].set(row)
+    return dict(params, coef=coef)
 
 
-def _run_options(space: GaitSpace, problem: Problem, config: OptimizeConfig) -> dict:
+def _run_options(space: GaitSpace, problem: Problem, config: OptimizeConfig, init=None) -> dict:
     """What a run folder of `optimize` records and must match to be resumed."""
     robot = space.robot
-    return {"space": space.options(),
-            "robot": {"radius": float(robot.radius), "model": robot.model.name},
-            "problem": problem.options(), "optimizer": config.options()}
+    options = {"space": space.options(),
+               "robot": {"radius": float(robot.radius), "model": robot.model.name},
+               "problem": problem.options(), "optimizer": config.options()}
+    if init is not None:
+        options["init"] = {k: np.asarray(getattr(init, k)).tolist() for k in ("mean", "cos", "sin")}
+    return options
 
 
 def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = OptimizeConfig(), *,
              checkpoint_dir: str | None = None, resume: bool = False, progress: bool = False,
-             stop_after: int | None = None, callback=None) -> OptimizeResult:
+             stop_after: int | None = None, callback=None, init: Gait | None = None, units=None,
+             phases: Phases | None = None) -> OptimizeResult:
     """Optimise `problem` over `space` (module docstring); the robot is `space.robot`.
 
     - `checkpoint_dir`: the run folder (`manifest.json`, `checkpoint-main.eqx`,
@@ -404,6 +529,13 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
       current phase, as a signal would; for tests and time-sliced runs.
     - `callback(phase, step, state)`: called on the host after every step (e.g. to inspect
       `space.gait(state.params)`).
+    - `init`: a warm start (e.g. `tj.load_gait("result.json").gait`): start 0 is this gait's
+      oscillation about the space's mean (exactly, if it lies within `eps_max`; else the
+      same shape at 98% of the bound), padded to the space's harmonics.
+    - `progress`: a progress line and one timing line per phase on stderr (compiling,
+      optimising, polishing, evaluating); `units` (a `tj.Units`) shows the objective in SI
+      instead of the seed's units; `phases` (a `Phases`) collects the timings (also in
+      `result.phases`).
     """
     if not isinstance(space, GaitSpace) or not isinstance(problem, Problem):
         raise ValueError("optimize(space, problem, config) needs a GaitSpace (which holds the robot) and a Problem")
@@ -413,30 +545,44 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
     if evaluator.needs_equilateral and (space.free_mean or np.ptp(np.asarray(space.mean)) > 0):
         raise ValueError(f"the {config.evaluator} evaluator needs an equilateral fixed mean triangle")
     task = Task(space, problem, evaluator)
-    full = task.with_evaluator(FullEvaluator(config.nodes))
+    full = task if isinstance(evaluator, FullEvaluator) else task.with_evaluator(FullEvaluator(config.nodes))
+    clock = Phases(enabled=progress) if phases is None else phases
+    clock.start("setup", "starts" + (" with the warm start" if init is not None or problem.stroke() else ""))
     key = jax.random.PRNGKey(config.seed)
     key, sub = jax.random.split(key)
-    params = _initial_params(task, config, sub)
-    folder = RunFolder(checkpoint_dir, "optimize", _run_options(space, problem, config), claims=("checkpoint-",)) \
-        if checkpoint_dir else None
+    params = _initial_params(task, config, sub, init)
+    jax.block_until_ready(params)
+    clock.stop()
+    folder = RunFolder(checkpoint_dir, "optimize", _run_options(space, problem, config, init),
+                       claims=("checkpoint-",)) if checkpoint_dir else None
     with _Signals() as signals:
         if folder:
             folder.open(resume)
         try:
-            run = _Run(config.solver(), config, folder, progress, stop_after, signals, callback)
+            run = _Run(config.solver(), config, folder, progress, stop_after, signals, callback, clock, units)
             state, history, status = run.phase("main", "optimise", task, config.steps, params, key)
+            state_task = task if isinstance(evaluator, FullEvaluator) else None
             history = [dict(h, phase="main") for h in history]
             if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
                 values, violations, _ = _evaluate(full, state.params)
                 order = _ranking(values, violations, float(problem.tol))[: min(config.refine_top, config.starts)]
                 top = jax.tree_util.tree_map(lambda x: x[jnp.asarray(order)], state.params)
                 state, refined, status = run.phase("refine", "refine", full, config.refine_steps, top, key)
+                state_task = full
                 history += [dict(h, phase="refine") for h in refined]
         finally:
             if folder:
                 folder.close()
-    values, violations, measures = _evaluate(full, state.params)
+    clock.start("evaluate", "every final start on the full model")
+    if state_task is full:  # the last phase ran on the full model: its compiled step evaluates
+        values, violations, measures = _evaluate_by_step(run.solver, full, state)
+    else:
+        values, violations, measures = _evaluate(full, state.params)
     best = int(_ranking(values, violations, float(problem.tol))[0])
+    feasible = violations <= float(problem.tol)
+    display = _Display(problem, task.scales, units)
+    clock.stop(f"feasible {int(feasible.sum())}/{values.size}, best {display.label} "
+               f"{display.value(float(values[best]))}" + ("" if feasible[best] else " (infeasible)"))
     gaits = space.gait(state.params)
     pick = lambda x: x[best]  # noqa: E731
     return OptimizeResult(
@@ -452,6 +598,7 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
         status=status,
         steps=int(state.step),
         scales=task.scales,
+        phases=dict(clock.seconds),
     )
 
 
@@ -461,6 +608,15 @@ def _evaluate(task: Task, params):
     m = task.measures(params)
     value, viol = task.score(m)
     return np.asarray(value), np.asarray(viol), m
+
+
+def _evaluate_by_step(solver: Solver, task: Task, state: State):
+    """`_evaluate` by the compiled step itself (no second program to compile): a step with
+    every start frozen leaves the parameters as they are and reports the measures there."""
+    frozen = jnp.ones_like(state.done)
+    _, info = _iterate(dataclasses.replace(state, done=frozen), task, solver, jnp.asarray(1.0, jnp.float64), _PROJECT,
+                       frozen)
+    return np.asarray(info["value"]), np.asarray(info["violation"]), info["measures"]
 
 
 def _ranking(values, violations, tol):
