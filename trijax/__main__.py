@@ -1,11 +1,7 @@
 """`python -m trijax ...`: the command line (`trijax._app._cli`)."""
 
-import time
+import sys
 
-STARTED = time.perf_counter()  # before the imports: the phase lines count the import too
-
-import sys  # noqa: E402
-
-from ._app._cli import main  # noqa: E402
+from ._app._cli import main
 
 sys.exit(main())

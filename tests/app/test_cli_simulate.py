@@ -41,3 +41,26 @@ def test_bad_gait_argument_is_one_line(tmp_path, capsys):
     assert main(["--no-compile-cache", "simulate", "--gait", str(tmp_path / "missing.json"), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "neither a seed gait" in err[0]
+
+
+def test_units_give_si_values(tmp_path, capsys):
+    """`--units 10um,30Hz`: the sphere radius fixes L = R / (R/L), the frequency omega =
+    2 pi f; speeds, rates and power convert by L omega, omega, 6 pi eta R L^2 omega^2
+    (water at 20 C), computed here from the definitions."""
+    import math
+
+    gait, robot = tj.generic_gait(0.12), tj.Robot(0.06, "oseen")  # the first test's: compiled already
+    path = tj.save_gait(tmp_path / "g.json", gait, robot)
+    assert main(["--no-compile-cache", "simulate", "--gait", str(path), "--units", "10um,30Hz", "--out", str(tmp_path),
+                 "--no-plot"]) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    length, omega, eta = 10e-6 / 0.06, 2 * math.pi * 30.0, 1.0016e-3
+    phys = s["physical"]
+    assert abs(phys["units"]["length_m"] / length - 1) < 1e-12
+    assert abs(phys["speed_m_per_s"] / (s["speed"] * length * omega) - 1) < 1e-12
+    assert abs(phys["omega_rad_per_s"] / (s["omega"] * omega) - 1) < 1e-12
+    assert abs(phys["mean_power_w"] / (s["mean_power"] * 6 * math.pi * eta * 10e-6 * length**2 * omega**2) - 1) < 1e-12
+    vx, vy = s["mean_velocity_body"]
+    assert abs(s["swimming_direction_body_rad"] - math.atan2(vy, vx)) < 1e-15
+    out = capsys.readouterr().out
+    assert "um/s" in out and "rad/s" in out and " W" in out

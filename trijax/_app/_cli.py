@@ -624,7 +624,10 @@ def _optimize_cmd(args, parser):
     robot = _make_robot(args, fallback=init_robot)
     problem = _build_problem(args)
     space = _build_space(args, robot)
-    config = OptimizeConfig(**{f.name: getattr(args, f.name) for f in dc.fields(OptimizeConfig)})
+    try:
+        config = OptimizeConfig(**{f.name: getattr(args, f.name) for f in dc.fields(OptimizeConfig)})
+    except ValueError as e:  # its messages start with the field's name
+        raise ValueError(f"{_flag(str(e).split()[0])}: {e}") from None
     if make_evaluator(config.evaluator).needs_equilateral and (args.free_mean or max(args.mean) != min(args.mean)):
         raise ValueError(f"--evaluator {config.evaluator} needs an equilateral fixed --mean (no --free-mean)")
     if init_gait is not None:
@@ -643,8 +646,6 @@ def _optimize_cmd(args, parser):
     print(f"trijax optimize: {problem.describe()}; model {robot.model.name}, R = {float(robot.radius):.4g} L, "
           f"eps_max = {args.eps_max:g}, H = {args.harmonics}, {config.starts} starts"
           + (f", from {args.init}" if args.init else "") + f" -> {args.out}", file=sys.stderr)
-    if clock_import():
-        clock.add("import", clock_import())
     t0 = time.time()
     try:
         result = optimize(space, problem, config, checkpoint_dir=args.out, resume=args.resume,
@@ -723,25 +724,11 @@ def _enable_compile_cache() -> None:
 _STARTED = None
 
 
-def _is_entry_point() -> bool:
-    return getattr(sys.modules.get("__main__"), "__spec__", None) is not None and \
-        sys.modules["__main__"].__spec__.name == "trijax.__main__"
-
-
-def clock_import() -> float:
-    """Seconds from the interpreter's start to now, when known (`python -m trijax`)."""
-    import time
-
-    start = getattr(sys.modules.get("__main__"), "STARTED", None) if _is_entry_point() else None
-    return 0.0 if start is None else time.perf_counter() - start
-
-
 def main(argv=None) -> int:
     import time
 
     global _STARTED
-    _STARTED = (getattr(sys.modules.get("__main__"), "STARTED", None) if _is_entry_point() else None) \
-        or time.perf_counter()
+    _STARTED = time.perf_counter()
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
