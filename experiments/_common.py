@@ -74,8 +74,8 @@ def parse(p: argparse.ArgumentParser, name: str, argv=None) -> argparse.Namespac
     args = p.parse_args(argv)
     args.out = Path(args.out) if args.out is not None else HERE / "out" / name
     args.out.mkdir(parents=True, exist_ok=True)
-    # Quick runs are for tests: the same figures at screen resolution.
-    plt.rcParams["savefig.dpi"] = 72 if args.quick else 200
+    # Quick runs use small grids, not small figures: legible at column width (150 dpi).
+    plt.rcParams["savefig.dpi"] = 150 if args.quick else 200
     args.name = name
     args.started = time.perf_counter()
     return args

@@ -96,7 +96,7 @@ def plot_sides(gait, ax=None, samples: int = 400):
     sides = np.asarray(gait.sides(tau))
     for i, name in enumerate("klm"):
         ax.plot(tau, sides[:, i], label=name)
-    ax.set_xlabel(r"fast time $\tau$")
+    ax.set_xlabel(r"fast time $\tau = \omega t$ (rad; one period $2\pi$)")
     ax.set_ylabel("side length / L")
     ax.set_xlim(0, 2 * np.pi)
     ax.legend(fontsize=8)
@@ -114,9 +114,10 @@ def plot_shape_loop(gait, ax=None, samples: int = 400):
         ax.plot(dev[:, i], dev[:, j], style, label=f"({'klm'[i]}, {'klm'[j]})")
         ax.plot(dev[0, i], dev[0, j], "ko", ms=3)
     ax.set_aspect("equal")
-    ax.set_xlabel("side deviation / L")
-    ax.set_ylabel("side deviation / L")
-    ax.legend(fontsize=8)
+    ax.set_xlabel("first side's deviation / L")
+    ax.set_ylabel("second side's deviation / L")
+    # Outside the axes: a closed loop has no empty corner to be sure of.
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), title="(first, second)", title_fontsize=7)
     return ax
 
 

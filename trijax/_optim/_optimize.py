@@ -21,8 +21,15 @@ steps. Eight projections then polish every start. With a surrogate evaluator the
 `refine_top` best starts are refined on the full model for `refine_steps` steps. The result
 is the best feasible start on the full model, with the spread over all starts.
 
-**Warm start.** Where the problem has a closed-form small-amplitude counterpart
-(`Problem.stroke`), start 0 is `trijax.optimal_stroke` at half of `eps_max`.
+**Warm start.** `init=gait` makes start 0 that gait (a previous result, `tj.load_gait`).
+Where the problem has a closed-form small-amplitude counterpart (`Problem.stroke`), the
+next start is `trijax.optimal_stroke` at half of `eps_max`.
+
+**Progress.** With `progress=True` every phase prints one timing line (`Phases`: setup,
+the first step, which compiles, the steps, the polish, the final evaluation) and a progress
+line shows the best objective so far among feasible starts, in the seed's units (SI with
+`units=`). The final evaluation reuses the compiled step (every start frozen), so the
+result costs no second program.
 
 **Checkpoints.** `checkpoint_dir` is a run folder (`trijax._io._runfolder`): its manifest
 records the run's options (everything but `steps` and `checkpoint_every`, so a run can be
