@@ -87,13 +87,14 @@ def plot_centroid_path(traj, ax=None, circle=None, title=None):
     return ax
 
 
-def plot_sides(gait, ax=None, samples: int = 400):
-    """The three sides over one period."""
+def plot_sides(gait, ax=None, samples: int = 400, sides=None):
+    """The three sides over one period (`sides`: `gait.sides` at `samples` equispaced times
+    over `[0, 2 pi]`, if already computed)."""
     plt = _plt()
     if ax is None:
         _, ax = plt.subplots(figsize=(5.0, 3.2))
-    tau = np.linspace(0, 2 * np.pi, samples)
-    sides = np.asarray(gait.sides(tau))
+    sides = np.asarray(gait.sides(np.linspace(0, 2 * np.pi, samples)) if sides is None else sides)
+    tau = np.linspace(0, 2 * np.pi, len(sides))
     for i, name in enumerate("klm"):
         ax.plot(tau, sides[:, i], label=name)
     ax.set_xlabel(r"fast time $\tau = \omega t$ (rad; one period $2\pi$)")
@@ -103,13 +104,14 @@ def plot_sides(gait, ax=None, samples: int = 400):
     return ax
 
 
-def plot_shape_loop(gait, ax=None, samples: int = 400):
-    """The gait's loop in shape space (k, l, m) - mean, projected on three planes."""
+def plot_shape_loop(gait, ax=None, samples: int = 400, sides=None):
+    """The gait's loop in shape space (k, l, m) - mean, projected on three planes (`sides`
+    as for `plot_sides`)."""
     plt = _plt()
     if ax is None:
         _, ax = plt.subplots(figsize=(5.0, 4.0))
-    tau = np.linspace(0, 2 * np.pi, samples)
-    dev = np.asarray(gait.sides(tau)) - np.asarray(gait.mean)
+    sides = gait.sides(np.linspace(0, 2 * np.pi, samples)) if sides is None else sides
+    dev = np.asarray(sides) - np.asarray(gait.mean)
     for (i, j), style in zip(((0, 1), (1, 2), (2, 0)), ("-", "--", ":")):
         ax.plot(dev[:, i], dev[:, j], style, label=f"({'klm'[i]}, {'klm'[j]})")
         ax.plot(dev[0, i], dev[0, j], "ko", ms=3)
@@ -121,10 +123,12 @@ def plot_shape_loop(gait, ax=None, samples: int = 400):
     return ax
 
 
-def save(fig, path_stem):
-    """Save a figure as PNG and PDF; returns the paths."""
+def save(fig, path_stem, tight: bool = True):
+    """Save a figure as PNG (150 dpi) and PDF; returns the paths. `tight=False` for figures
+    with constrained layout, which fits them already (cropping again lays the text out a
+    second time, the costly part of saving)."""
     paths = [f"{path_stem}.png", f"{path_stem}.pdf"]
     for p in paths:
-        fig.savefig(p, dpi=150, bbox_inches="tight")
+        fig.savefig(p, dpi=150, bbox_inches="tight" if tight else None)
     _plt().close(fig)
     return paths

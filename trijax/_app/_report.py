@@ -6,16 +6,38 @@ import csv
 import io
 import os
 
+import jax
 import numpy as np
 
 from .._io._runfolder import atomic_write, atomic_write_json, software_versions
+
+
+# The report's few array computations, each one jitted program (persistently cached by the
+# CLI) instead of dozens of eagerly dispatched primitives, each compiled on its own.
+@jax.jit
+def _sides(gait, tau):
+    return gait.sides(tau)
+
+
+@jax.jit
+def _body_at_start(gait):
+    from .._core._geometry import body_positions
+
+    return body_positions(gait.sides(jax.numpy.zeros(1))[0])
+
+
+@jax.jit
+def _towing_drag(sides, robot, velocity):
+    from .._optim._objectives import towing_drag
+
+    return towing_drag(sides, robot, velocity)
 
 
 def margins(gait, space, samples: int = 8192) -> dict:
     """Smallest margins of the three constraints over the period (sampled finely; the gait is
     also certified by `trijax.validate`)."""
     tau = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
-    sides = np.asarray(gait.sides(tau))
+    sides = np.asarray(_sides(gait, tau))
     mean = np.asarray(gait.mean)
     dev = np.abs(sides - mean).max(axis=0)
     perim = mean.sum()
@@ -83,7 +105,6 @@ def write_report(out, result, space, problem, config, options, wall, plots=True,
     from .._core._period import period_summary
     from .._core._validate import validate
     from .._io._progress import Phases
-    from .._optim._objectives import towing_drag
     from .._theory._strokes import optimal_stroke
     from ._cli import _direction, _si_rows
 
@@ -95,7 +116,7 @@ def write_report(out, result, space, problem, config, options, wall, plots=True,
     summ = period_summary(gait, robot, validate=False)  # certified just above: once is enough
     mm = summ.mean
     speed, power = float(mm.speed), float(summ.mean_power)
-    drag = float(towing_drag(gait.mean, robot, mm.velocity)) if speed > 0 else float("nan")
+    drag = float(_towing_drag(gait.mean, robot, mm.velocity)) if speed > 0 else float("nan")
     feasible_values = result.values[result.violations <= tol]
     kind = problem.stroke()
     oracle = None
@@ -195,15 +216,13 @@ def stroboscopic(gait, net, periods: int):
     namespace (`times`, `centroid`, `theta`, `spheres`) for the plotting functions."""
     import types
 
-    from .._core._geometry import body_positions
-
     g = np.asarray(net, float)
     poses = np.zeros((periods + 1, 3))
     for k in range(periods):  # g_{k+1} = g_k o g, in the starting frame
         x, y, th = poses[k]
         c, s = np.cos(th), np.sin(th)
         poses[k + 1] = (x + c * g[0] - s * g[1], y + s * g[0] + c * g[1], th + g[2])
-    rho = np.asarray(body_positions(np.asarray(gait.sides(np.zeros(1)))[0]))  # (3, 2), body frame at tau = 0
+    rho = np.asarray(_body_at_start(gait))  # (3, 2), body frame at tau = 0
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (K+1, 2, 2)
     spheres = poses[:, None, :2] + np.einsum("kij,nj->kni", rot, rho)
@@ -216,14 +235,16 @@ def _figures(out, result, gait, robot, mm, space, problem):
     from .._optim._optimize import _Display
 
     plt = _plot._plt()
+    tau = np.linspace(0, 2 * np.pi, 400)
+    sides = np.asarray(_sides(gait, tau))
     fig, ax = plt.subplots(figsize=(3.4, 2.4), layout="constrained")
-    _plot.plot_sides(gait, ax=ax)
+    _plot.plot_sides(gait, ax=ax, sides=sides)
     ax.set_title("sides over one period", fontsize=9)
-    _plot.save(fig, os.path.join(out, "sides"))
-    fig, ax = plt.subplots(figsize=(3.4, 3.0), layout="constrained")
-    _plot.plot_shape_loop(gait, ax=ax)
+    _plot.save(fig, os.path.join(out, "sides"), tight=False)
+    fig, ax = plt.subplots(figsize=(4.2, 3.0), layout="constrained")
+    _plot.plot_shape_loop(gait, ax=ax, sides=sides)
     ax.set_title("loop in shape space", fontsize=9)
-    _plot.save(fig, os.path.join(out, "shape_loop"))
+    _plot.save(fig, os.path.join(out, "shape_loop"), tight=False)
     # Enough periods to show the motion: a quarter turn, at least 20, at most 400; the
     # poses at the period ends are exact (the per-period map composed), so this costs no
     # integration.
@@ -240,7 +261,7 @@ def _figures(out, result, gait, robot, mm, space, problem):
                           title=f"{periods} periods (poses at the period ends)")
     if zoom:
         _plot.plot_centroid_path(traj, ax=axes[0, 1], circle=circle, title=f"centroid (zoom: {extent:.2g} L across)")
-    _plot.save(fig, os.path.join(out, "trajectory"))
+    _plot.save(fig, os.path.join(out, "trajectory"), tight=False)
     hist = result.history
     if hist:
         display = _Display(problem, result.scales)
@@ -258,8 +279,8 @@ def _figures(out, result, gait, robot, mm, space, problem):
         axes[1].semilogy(x, np.maximum(hist["best_violation"], 1e-18))
         axes[1].axhline(float(problem.tol), color="0.5", ls="--", lw=0.8)
         axes[1].annotate("tolerance", (1.0, float(problem.tol)), xycoords=("axes fraction", "data"),
-                         xytext=(-2, 2), textcoords="offset points", ha="right", va="bottom", fontsize=7, color="0.4")
+                         xytext=(-3, -2), textcoords="offset points", ha="right", va="top", fontsize=7, color="0.4")
         axes[1].set_ylabel("violation of the best\nstart (normalised)")
-        axes[1].set_xlabel("optimisation step (main phase, then refine)")
-        _plot.save(fig, os.path.join(out, "convergence"))
+        axes[1].set_xlabel("step (main phase, then refine)")
+        _plot.save(fig, os.path.join(out, "convergence"), tight=False)
 
