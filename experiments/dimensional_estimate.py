@@ -145,10 +145,13 @@ def main(argv=None):
     ax.set_xscale("log")
     ax.set_yticks(np.arange(len(labels)))
     rot = {r["gait"]: not r["straight"] and abs(r["Omega_rad_per_s"]) > 1e-3 for r in real}
-    ax.set_yticklabels([g.replace(" (small amplitude, rpy)", "\n(small-amplitude, rpy)") + (" *" if rot[g] else "")
-                        for g in labels], fontsize=6)
+    ax.set_yticklabels([g.replace(" (small amplitude, rpy)", "\n(small-amplitude, rpy)").replace(": ", ":\n")
+                        + (" *" if rot[g] else "") for g in labels], fontsize=6)
+    # A log axis starts at the smallest bar otherwise, and the bars look like slivers.
+    smallest = min(r["body_lengths_per_s"] for r in real if r["body_lengths_per_s"] > 0)
+    ax.set_xlim(left=smallest / 10)
     ax.invert_yaxis()
-    ax.set_xlabel(r"speed $|\bar V|$ (body lengths $L$ per second); * circles, $|\Omega| > 10^{-3}$/s")
+    ax.set_xlabel("speed $|\\bar V|$ (body lengths $L$ per second)\n* circles, $|\\Omega| > 10^{-3}$/s")
     ax.set_title(f"$\\varepsilon$ = {eps:g}, $\\delta$ = {delta:g}, $\\omega$ = {omega:g}/s", fontsize=7)
     ax.legend(fontsize=5.5, loc="upper center", bbox_to_anchor=(0.4, -0.22), ncol=2, frameon=False)
     files += C.save_figure(fig, args.out, "speeds", tight=True)

@@ -297,7 +297,8 @@ def main(argv=None):
             ax.plot(q0[0], q0[1], "o", mfc="none", mec="w", ms=6, label="closed-form optimum, symmetric member")
         ax.set_ylabel(r"amplitude ratio $r_3$ (side $m$)")
         ax.set_aspect("equal")
-    axes[0].legend(fontsize=5.5, loc="lower left")
+    # Below the figure: inside, any corner of the plane holds data.
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", fontsize=5.5, ncol=2)
     axes[0].set_title(f"phases fixed at $\\varphi_2$ = {deg(best['phi2']):.0f}, $\\varphi_3$ = "
                       f"{deg(best['phi3']):.0f} deg; black: $\\bar\\Omega = 0$", fontsize=6.5)
     axes[1].set_xlabel(r"amplitude ratio $r_2$ (side $l$)")

@@ -298,7 +298,7 @@ def figures(args, rows, comp, gaits, eps_list, harmonics, keys, compare, robot, 
         if harmonics >= 3:
             ax.plot([r["eps_max"] for r in sel], [r["power_share_h3"] for r in sel], "o:", ms=2, color=COLOURS[key])
     ax.set_xlabel(r"peak relative amplitude $\varepsilon_{max}$")
-    ax.set_ylabel("share of mean power\nin harmonics 2-3 (solid), 3 (dotted)")
+    ax.set_ylabel("share of mean power in\nharmonics 2-3 (solid), 3 (dots)")
     ax.set_xlim(0, max(eps_arr) * 1.05)
     ax.set_ylim(bottom=0)
     ax.legend(fontsize=5.5, frameon=False)
@@ -333,7 +333,8 @@ def figures(args, rows, comp, gaits, eps_list, harmonics, keys, compare, robot, 
         ax.set_xlabel(r"$\tilde q \cdot e_1 / (\varepsilon_{max} L)$", fontsize=7)
     for ax in axes[:, 0]:
         ax.set_ylabel(r"$\tilde q \cdot e_2 / (\varepsilon_{max} L)$", fontsize=7)
-    axes.flat[0].legend(fontsize=5.5, loc="lower left", frameon=False)
+    fig.legend(*axes.flat[0].get_legend_handles_labels(), fontsize=5.5, loc="outside lower center", ncol=2,
+               frameon=False)  # below: a loop leaves no free corner
     fig.suptitle(f"{C.PROBLEMS[key][3]}: loop of $\\tilde q = (k, l, m) - L$\non the plane of the "
                  "closed-form ellipse", fontsize=7)
     files += C.save_figure(fig, args.out, "shape_loops")
@@ -349,7 +350,8 @@ def figures(args, rows, comp, gaits, eps_list, harmonics, keys, compare, robot, 
         ax.set_ylim(-1.08, 1.08)
         ax.set_ylabel(r"$\tilde q/(\varepsilon_{max} L)$", fontsize=7)
         ax.set_title(C.PROBLEMS[key][3], fontsize=6.5)
-    axes[0, 0].legend(fontsize=5.5, ncol=3, loc="upper right", frameon=False)
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=5.5, ncol=3, loc="outside lower center",
+               frameon=False)  # below: the sides fill the axes
     axes[-1, 0].set_xlabel(r"time $\tau / 2\pi$ (periods)")
     fig.suptitle(f"optimised gaits at $\\varepsilon_{{max}}$ = {eps:g}, H = {harmonics}", fontsize=7)
     files += C.save_figure(fig, args.out, "sides")

@@ -125,7 +125,7 @@ def main(argv=None):
                 if r == len(models) - 1:
                     ax.set_xlabel(r"amplitude $\varepsilon$")
         cb = fig.colorbar(im, ax=axes, orientation="horizontal", fraction=0.04, pad=0.02, aspect=40)
-        cb.set_label(f"relative error vs full simulation ({g} gait); white line: 5%", fontsize=7)
+        cb.set_label(f"relative error vs full simulation\n({g} gait); white line: 5%", fontsize=7)
         files += C.save_figure(fig, args.out, f"validity_{g}")
 
     rows = []
