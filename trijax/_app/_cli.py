@@ -400,8 +400,8 @@ _PROBLEM_FLAGS = [
 ]
 _SPACE_FLAGS = [
     ("eps_max", _amplitude, "side amplitude bound, fraction of each mean side"),
-    ("harmonics", _interval(1, 1000, lo_open=False, kind=int), "harmonics of the gait (default: --init's, else 2)"),
-    ("mean", _mean_type, "mean sides k,l,m (default: --init's, else 1,1,1)"),
+    ("harmonics", _interval(1, 1000, lo_open=False, kind=int), "harmonics of the gait"),
+    ("mean", _mean_type, "mean sides k,l,m"),
     ("free_mean", None, "also optimise the mean shape (perimeter fixed)"),
     ("gap", _interval(0.0, 1e3, lo_open=False), "minimum gap between spheres (L)"),
     ("margin", _interval(0.0, 1.0, lo_open=False, hi_open=True), "triangle margin, fraction of the perimeter"),
@@ -447,7 +447,9 @@ def _optimize_args(opt):
             opt.add_argument(_flag(name), dest=name, action="store_true", default=None, help=text)
         else:
             opt.add_argument(_flag(name), dest=name, type=kind, default=None,
-                             help=text + ("" if name in ("mean", "harmonics") else f" (default {d[name]:g})"))
+                             help=text + (f" (default: --init's, else {','.join(f'{m:g}' for m in d[name])})"
+                                          if name == "mean" else f" (default: --init's, else {d[name]})"
+                                          if name == "harmonics" else f" (default {d[name]:g})"))
     choices = {"optimizer": OPTIMIZERS, "evaluator": EVALUATORS}
     for f in dataclasses.fields(OptimizeConfig):
         text = _CONFIG_HELP.get(f.name, f.name.replace("_", " "))
