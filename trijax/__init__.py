@@ -105,3 +105,26 @@ from ._scale._sweep import (
     summary_fields as summary_fields,
     sweep as sweep,
 )
+from ._noise._mobility import (
+    centre_of_mobility as centre_of_mobility,
+    rigid_mobility as rigid_mobility,
+    thermal_energy as thermal_energy,
+)
+from ._noise._map import (
+    PeriodNoise as PeriodNoise,
+    Walk as Walk,
+    abp_diffusivity as abp_diffusivity,
+    abp_msd as abp_msd,
+    period_noise as period_noise,
+    random_walk as random_walk,
+)
+from ._noise._brownian import BrownianTrajectory as BrownianTrajectory, brownian_trajectories as brownian_trajectories
+from ._noise._observables import (
+    ThermalSI as ThermalSI,
+    effective_diffusivity as effective_diffusivity,
+    in_si as in_si,
+    msd as msd,
+    orientation_correlation as orientation_correlation,
+    peclet as peclet,
+    time_averaged_msd as time_averaged_msd,
+)

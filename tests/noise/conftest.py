@@ -1,0 +1,65 @@
+"""Shared ensembles of the thermal-noise tests: one batch of three gaits, one per-period
+map, one random walk and one resolved-SDE kernel for every test (compiled once)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import trijax as tj
+from helpers import padded
+
+ROBOT = tj.Robot(0.1, "rpy")
+PASSIVE_MEAN = np.array([1.0, 1.25, 0.85])  # non-equilateral: its centre of mobility is off the centroid
+KT_WALK = 4e-4  # D_r ~ 4e-4: many periods per rotational decorrelation (the map is valid)
+WALK = dict(periods=2000, robots=1000, save_every=20)
+SDE = dict(periods=20, realisations=1000, steps_per_period=32)  # one period of the walk's saves
+
+
+def gaits():
+    """Passive rigid triangle (zero amplitude), straight swimmer (isosceles), circling swimmer
+    (isosceles plus a small travelling wave: Omega comparable to D_r at KT_WALK)."""
+    iso = tj.isosceles_gait(0.3)
+    passive = tj.Gait(PASSIVE_MEAN, np.zeros((3, 1)))
+    return tj.stack_gaits([padded(passive), padded(iso), padded(iso + tj.travelling_wave_gait(0.01))])
+
+
+def stroke_average_mobility(gs, robot=ROBOT, samples=64):
+    """`<M_b>` over the stroke from the rigid mobility at `samples` times (independent of the
+    per-period quadrature)."""
+    tau = np.linspace(0, 2 * np.pi, samples, endpoint=False)
+    return np.asarray(tj.rigid_mobility(gs.sides(tau), robot)).mean(axis=-3)
+
+
+@pytest.fixture(scope="session")
+def noise_gaits():
+    return gaits()
+
+
+@pytest.fixture(scope="session")
+def walk(noise_gaits):
+    noise = tj.period_noise(noise_gaits, ROBOT, KT_WALK)
+    return noise, tj.random_walk(noise, jax.random.key(7), **WALK)
+
+
+@pytest.fixture(scope="session")
+def sde(noise_gaits):
+    """`run(kT, extra=None, key=0)`: resolved trajectories of the three gaits (the passive one
+    followed at sphere 1, started with its centroid at the origin), cached."""
+    from trijax._core._geometry import body_positions
+
+    rho1 = np.asarray(body_positions(jnp.asarray(PASSIVE_MEAN)))[0]
+    point = np.zeros((3, 2))
+    point[0] = rho1
+    pose0 = np.zeros((3, 3))
+    pose0[0, :2] = rho1
+    done = {}
+
+    def run(kT, extra=None, key=0):
+        if (kT, extra, key) not in done:
+            done[kT, extra, key] = tj.brownian_trajectories(
+                noise_gaits, ROBOT, kT, jax.random.key(key), point=point, initial_pose=pose0, _extra_drift=extra, **SDE)
+        return done[kT, extra, key]
+
+    run.rho1 = rho1
+    return run

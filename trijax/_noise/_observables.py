@@ -1,0 +1,99 @@
+"""Observables of Brownian ensembles: mean-square displacement, orientation correlation,
+effective diffusivity with its error bar, Peclet number, and their SI values.
+
+Inputs are ensembles of poses `(..., R, T, 3)` sampled at times `times` `(T,)` (from
+`brownian_trajectories` or `random_walk`); `R` independent robots, so the standard error of
+an average over robots is the sample standard deviation over `sqrt(R)` (error bars
+below), whatever the correlations along each trajectory.
+
+- `msd`: `<|X(t) - X(0)|^2>` over robots.
+- `time_averaged_msd`: for equally spaced samples, the average over robots and over every
+  time origin of `|X(t0 + lag) - X(t0)|^2`. The motion is invariant under rigid motions of
+  the lab, so increments are stationary and this estimates the same MSD with more data.
+- `effective_diffusivity`: `MSD(lag) / (4 lag)` at a long lag (`>> 1/D_r`), with the
+  standard error over robots: the long-time diffusivity `D_eff = lim MSD / 4t`, which
+  does not depend on the body point followed (two points differ by a bounded distance).
+- `orientation_correlation`: `<exp(i (theta(t) - theta(0)))>`, which is
+  `exp(-D_r t + i Omega t)` for rotational diffusion `D_r` about a mean rate `Omega`.
+- `peclet`: `Pe = V L / D` (lengths in `L`, so `Pe = V / D` in the robot's units).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from .._core._units import Units
+
+
+def _positions(poses):
+    return poses[..., :2]
+
+
+def msd(poses):
+    """`(mean, standard error)` over robots of `|X(t) - X(0)|^2`, shape `(..., T)` each."""
+    x = _positions(jnp.asarray(poses))
+    d2 = jnp.sum((x - x[..., :1, :]) ** 2, axis=-1)  # (..., R, T)
+    n = d2.shape[-2]
+    return jnp.mean(d2, axis=-2), jnp.std(d2, axis=-2, ddof=1) / np.sqrt(n)
+
+
+def time_averaged_msd(poses, lags):
+    """`(mean, standard error)` of `|X(t0 + lag) - X(t0)|^2`, averaged over all origins `t0`
+    of each robot, then over robots (error bar from the spread over robots); `lags` in
+    samples (integers `>= 1`). Shapes `(..., len(lags))`."""
+    x = _positions(jnp.asarray(poses))
+    means, errors = [], []
+    for lag in lags:
+        lag = int(lag)
+        if not 1 <= lag < x.shape[-2]:
+            raise ValueError(f"lag {lag} out of range 1..{x.shape[-2] - 1}")
+        d2 = jnp.mean(jnp.sum((x[..., lag:, :] - x[..., :-lag, :]) ** 2, axis=-1), axis=-1)  # (..., R)
+        means.append(jnp.mean(d2, axis=-1))
+        errors.append(jnp.std(d2, axis=-1, ddof=1) / np.sqrt(d2.shape[-1]))
+    return jnp.stack(means, axis=-1), jnp.stack(errors, axis=-1)
+
+
+def effective_diffusivity(poses, times, lag: int):
+    """`(D_eff, standard error)`: `MSD(lag) / (4 lag)` from `time_averaged_msd` at `lag`
+    samples (choose `lag dt >> 1/D_r`)."""
+    m, e = time_averaged_msd(poses, [lag])
+    dt = float(times[1] - times[0])
+    return m[..., 0] / (4.0 * lag * dt), e[..., 0] / (4.0 * lag * dt)
+
+
+def orientation_correlation(poses):
+    """`(mean, standard error)` over robots of `exp(i (theta(t) - theta(0)))` (complex mean;
+    the error of its real and imaginary parts combined)."""
+    th = jnp.asarray(poses)[..., 2]
+    z = jnp.exp(1j * (th - th[..., :1]))
+    n = z.shape[-2]
+    return jnp.mean(z, axis=-2), jnp.sqrt(jnp.var(z.real, axis=-2, ddof=1) + jnp.var(z.imag, axis=-2, ddof=1)) / np.sqrt(n)
+
+
+def peclet(speed, diffusivity, length=1.0):
+    """`Pe = V L / D`: directed against diffusive transport over one body size."""
+    return speed * length / diffusivity
+
+
+class ThermalSI(eqx.Module):
+    """SI values of a gait's thermal motion (`in_si`)."""
+
+    speed: float  # m/s
+    diffusivity: float  # translational D, m^2/s
+    rotational_diffusivity: float  # D_r, 1/s
+    effective_diffusivity: float  # D_eff, m^2/s
+    peclet: float  # V L / D
+
+
+def in_si(units: Units, speed, diffusivity, rotational_diffusivity, effective) -> ThermalSI:
+    """Convert robot-unit values (`L omega`, `L^2 omega`, `omega`) with `units`."""
+    scale = units.length**2 * units.omega
+    return ThermalSI(
+        speed=float(units.speed_m_per_s(speed)),
+        diffusivity=float(diffusivity) * scale,
+        rotational_diffusivity=float(units.rate_rad_per_s(rotational_diffusivity)),
+        effective_diffusivity=float(effective) * scale,
+        peclet=float(peclet(speed, diffusivity)),
+    )
