@@ -28,12 +28,20 @@ def stroke_average_mobility(gs, robot=ROBOT, samples=64):
     """`<M_b>` over the stroke from the rigid mobility at `samples` times (independent of the
     per-period quadrature)."""
     tau = np.linspace(0, 2 * np.pi, samples, endpoint=False)
-    return np.asarray(tj.rigid_mobility(gs.sides(tau), robot)).mean(axis=-3)
+    return np.asarray(jax.jit(tj.rigid_mobility)(gs.sides(tau), robot)).mean(axis=-3)
 
 
 @pytest.fixture(scope="session")
 def noise_gaits():
     return gaits()
+
+
+@pytest.fixture(scope="session")
+def reference(noise_gaits):
+    """Independent reference values per gait: stroke-averaged mobility `(3, 3, 3)` (for the
+    passive gait its constant mobility), and speed and rotation rate of the mean motion."""
+    mm = tj.mean_motion(noise_gaits, ROBOT)
+    return dict(mobility=stroke_average_mobility(noise_gaits), speed=np.asarray(mm.speed), omega=np.asarray(mm.omega))
 
 
 @pytest.fixture(scope="session")
