@@ -13,7 +13,9 @@ ROBOT = tj.Robot(0.1, "rpy")
 PASSIVE_MEAN = np.array([1.0, 1.25, 0.85])  # non-equilateral: its centre of mobility is off the centroid
 KT_WALK = 4e-4  # D_r ~ 4e-4: many periods per rotational decorrelation (the map is valid)
 WALK = dict(periods=2000, robots=1000, save_every=20)
-SDE = dict(periods=20, realisations=1000, steps_per_period=32)  # one period of the walk's saves
+# 20 periods: one save of the walk; Brownian increments drawn per step ("grid": the tree
+# costs log2(640) draws per increment, ten times the run time here).
+SDE = dict(periods=20, realisations=1000, steps_per_period=32, brownian="grid")
 
 
 def gaits():

@@ -26,8 +26,9 @@ exact by the ordinary chain rule. The equilibrium density is uniform in `(X, Y, 
 (the Haar measure; the Fixman metric `det K^T K` depends on the shape only).
 
 **Numerics.** Fixed steps (`StepTo`, periods split into `steps_per_period`), the Brownian
-motion a `diffrax.VirtualBrownianTree` of shape `(3, gaits, realisations)` drawn from `key`
-(the same key gives the same paths, whatever is saved). `calculus="stratonovich"`
+motion of shape `(3, gaits, realisations)` drawn from `key` (the same key gives the same
+paths, whatever is saved): a `diffrax.VirtualBrownianTree` (`brownian="tree"`, independent
+of the steps) or one draw per step (`"grid"`, cheaper). `calculus="stratonovich"`
 (default): Heun's method on the body form; `"ito"`: Euler-Maruyama with the divergence
 drift. Both are weak order one; both are differentiable pathwise (`jax.grad` of a function
 of the poses through diffrax's `RecursiveCheckpointAdjoint`, or `jax.jvp` with
@@ -55,6 +56,7 @@ from .._typing import Array, Float
 from ._mobility import cholesky3, rigid_mobility_components, shift_components
 
 CALCULI = ("stratonovich", "ito")
+BROWNIAN = ("tree", "grid")
 
 
 class BrownianTrajectory(eqx.Module):
@@ -85,6 +87,31 @@ def _body(tau, args):
     scale = jnp.sqrt(2.0 * kT)
     b = [[scale * x for x in row] for row in cholesky3(mob)]
     return (vx, vy, om), b, (kT * mob[0][2], kT * mob[1][2])
+
+
+class _GridBrownian(diffrax.AbstractPath):
+    """Brownian increments on a fixed grid of step `dt`: the increment of step `k` is
+    `sqrt(dt) N(0, 1)` drawn from `fold_in(key, k)`, a pure function of the key and the
+    step, so recomputing it (checkpointed reverse mode) gives the same path. Only whole
+    steps can be evaluated (the solver's fixed steps)."""
+
+    key: Array
+    dt: float
+    end: float
+    shape: tuple = eqx.field(static=True)
+
+    @property
+    def t0(self):
+        return 0.0
+
+    @property
+    def t1(self):
+        return self.end
+
+    def evaluate(self, t0, t1=None, left=True, use_levy=False):
+        k = jnp.round(t0 / self.dt).astype(jnp.int32)
+        z = jax.random.normal(jax.random.fold_in(self.key, k), self.shape, jnp.float64)
+        return jnp.sqrt(t1 - t0) * z
 
 
 class _PoseTerm(diffrax.AbstractTerm):
@@ -120,16 +147,17 @@ class _PoseTerm(diffrax.AbstractTerm):
 
 
 @functools.partial(
-    jax.jit, static_argnames=("periods", "realisations", "steps", "samples", "calculus", "adjoint")
+    jax.jit, static_argnames=("periods", "realisations", "steps", "samples", "calculus", "brownian", "adjoint")
 )
-def _solve(gait, robot, kT, key, point, pose0, extra, periods, realisations, steps, samples, calculus, adjoint):
+def _solve(gait, robot, kT, key, point, pose0, extra, periods, realisations, steps, samples, calculus, brownian, adjoint):
     n = gait.mean.shape[0]
     t1 = PERIOD * periods
     grid = jnp.linspace(0.0, t1, periods * steps + 1)
-    bm = diffrax.VirtualBrownianTree(
-        0.0, t1, tol=0.5 * PERIOD / steps,
-        shape=jax.ShapeDtypeStruct((3, n, realisations), jnp.float64), key=key,
-    )
+    shape = jax.ShapeDtypeStruct((3, n, realisations), jnp.float64)
+    if brownian == "tree":
+        bm = diffrax.VirtualBrownianTree(0.0, t1, tol=0.5 * PERIOD / steps, shape=shape, key=key)
+    else:
+        bm = _GridBrownian(key, PERIOD / steps, t1, shape.shape)
     terms = _PoseTerm(bm, calculus, extra)
     solver = diffrax.Heun() if calculus == "stratonovich" else diffrax.Euler()
     y0 = tuple(jnp.broadcast_to(pose0[:, None, i], (n, realisations)) for i in range(3))
@@ -156,6 +184,7 @@ def brownian_trajectories(
     point=None,
     initial_pose=(0.0, 0.0, 0.0),
     calculus: str = "stratonovich",
+    brownian: str = "tree",
     adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint(),
     validate: bool = True,
     _extra_drift=None,
@@ -171,12 +200,19 @@ def brownian_trajectories(
     - `calculus`: `"stratonovich"` (Heun, body form) or `"ito"` (Euler-Maruyama with the
       divergence drift); the same process.
     - `initial_pose`: `(3,)` or one per gait.
+    - `brownian`: `"tree"` (default), a `diffrax.VirtualBrownianTree`: the Brownian path is
+      a function of the key alone, the same for every step size (convergence studies);
+      each increment costs `log2(duration / step)` draws. `"grid"`: one draw per step from
+      `fold_in(key, step)`, reproducible from the key for the same steps only; cheaper
+      for long runs. Both are differentiable pathwise.
     Returns poses `(..., R, T, 3)` with the gaits' batch axes first."""
     require_float64()
     if not isinstance(gait, Gait) or not isinstance(robot, Robot):
         raise ValueError("brownian_trajectories(gait, robot, kT, key) needs a trijax.Gait and a trijax.Robot")
     if calculus not in CALCULI:
         raise ValueError(f"calculus must be one of {CALCULI}, got {calculus!r}")
+    if brownian not in BROWNIAN:
+        raise ValueError(f"brownian must be one of {BROWNIAN}, got {brownian!r}")
     for name, v in (("periods", periods), ("realisations", realisations), ("steps_per_period", steps_per_period),
                     ("samples_per_period", samples_per_period)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
@@ -207,5 +243,5 @@ def brownian_trajectories(
     # `_extra_drift` overrides its factor (tests: left out or counted twice, both wrong).
     extra = jnp.float64((1.0 if calculus == "ito" else 0.0) if _extra_drift is None else _extra_drift)
     ts, poses = _solve(flat, robot, kT, key, point, pose0, extra, int(periods), int(realisations),
-                       int(steps_per_period), int(samples_per_period), calculus, adjoint)
+                       int(steps_per_period), int(samples_per_period), calculus, brownian, adjoint)
     return BrownianTrajectory(times=ts, poses=poses.reshape(batch + poses.shape[1:]))
