@@ -218,3 +218,24 @@ def test_non_equilateral(run):
     opt = {r["shape"]: r for r in C.read_table(out / "optimised.csv")}
     assert opt["equilateral"]["efficiency_over_closed_form"] == pytest.approx(1.0, abs=0.1)
     assert opt["isosceles 30"]["amplitude"] <= 0.1 * (1 + 1e-9)
+
+
+def test_thermal_noise(run):
+    out, s = run("thermal_noise")
+    h = s["headline"]
+    rows = C.read_table(out / "size_sweep.csv")
+    for name, c in h["crossovers"].items():
+        r = [x for x in rows if x["gait"] == name]
+        pe = np.array([x["Peclet"] for x in r])
+        size = np.array([x["L_um"] for x in r])
+        # Pe = V L / D with kT/(6 pi eta R L^2 omega) ~ L^-3 and V, M_b scale-free: Pe ~ L^3.
+        np.testing.assert_allclose(pe / size**3, pe[0] / size[0] ** 3, rtol=1e-9)
+        assert size[0] < c["L_Pe1_um"] < size[-1]
+        assert c["rotation_variance_at_Pe1"] < 0.05  # the map is valid at the crossover
+    # Map ensembles agree with the active Brownian particle at the same lag.
+    assert h["max_abs_z_map_vs_abp"] < 4
+    # A passive triangle never beats a swimmer at reaching by much (statistics of 200 robots).
+    reach = {(r["gait"], r["L_um"]): r for r in C.read_table(out / "reach.csv")}
+    for (g, L), r in reach.items():
+        passive = reach["passive (no stroke)", L]
+        assert r["fraction"] >= passive["fraction"] - 4 * max(r["se"], passive["se"], 0.01)
