@@ -20,7 +20,8 @@ and `D_eff = 2 D` (active transport as large as the passive one). Ensembles of t
 per-period map (`tj.random_walk`) check `D_eff` (time-averaged MSD at a lag with
 `D_r t ~ 3`, error bars one standard error over robots) where the map is valid
 (rotational variance per period `Sigma_thth < 0.2`), and give the fraction of robots that
-get `REACH_L` body lengths away from the start within `REACH_S` seconds. The full run also
+get `REACH_L = 2` body lengths away from the start within `REACH_S = 240` seconds (poses
+every 5 periods, 2 in quick runs). The full run also
 checks the map against the resolved SDE (`tj.brownian_trajectories`) at the optimal
 stroke's crossover size.
 """
@@ -40,7 +41,7 @@ NAME = "thermal_noise"
 OMEGA = 30.0
 EPS = 0.2
 DELTA = 0.1
-REACH_L, REACH_S = 2.0, 60.0  # body lengths, seconds
+REACH_L, REACH_S = 2.0, 240.0  # body lengths, seconds
 
 
 OPT = "optimal stroke (max V/<P>)"
@@ -128,11 +129,12 @@ def main(argv=None):
     idx = np.array([names.index(n) for n in active])
     noise = _scaled(noise1, sim_kt, idx)
     key = jax.random.key(args.seed)
-    reach_periods = int(math.ceil(REACH_S * OMEGA / (2 * math.pi)))
+    every = 2 if quick else 5  # reaching is detected on poses every `every` periods
+    reach_periods = every * int(math.ceil(REACH_S * OMEGA / (2 * math.pi) / every))
     reach_noise = _scaled(noise1, sim_kt, np.arange(len(names)))
-    rw = tj.random_walk(reach_noise, jax.random.fold_in(key, 1), reach_periods, robots)
+    rw = tj.random_walk(reach_noise, jax.random.fold_in(key, 1), reach_periods, robots, save_every=every)
     if quick:  # one ensemble for both (the lags below are then clipped to half the run)
-        walk, save = tj.Walk(times=rw.times, poses=rw.poses[idx]), 1
+        walk, save = tj.Walk(times=rw.times, poses=rw.poses[idx]), every
     else:
         save = 20
         walk = tj.random_walk(noise, key, 3000, robots, save_every=save)
@@ -194,7 +196,8 @@ def main(argv=None):
         ax.axvspan(sizes[0] * 1e6, invalid.max() * 1e6, color="0.9", zorder=0, label=r"map invalid ($\Sigma_{\theta\theta}>0.2$)")
     ax.set_xlabel(r"robot size $L$ [$\mu$m]")
     ax.set_ylabel(r"Peclet number $V L / D$")
-    ax.set_title(rf"RPY, $\delta$ = {DELTA}, $\varepsilon$ = {EPS}, $\omega$ = {OMEGA:g}/s, water 20 C")
+    ax.set_title(rf"RPY, $\delta$ = {DELTA}, $\varepsilon$ = {EPS}, $\omega$ = {OMEGA:g}/s, water 20 C"
+                 "\n(the three gaits' lines overlap: speeds within 3.5%)", fontsize=6.5)
     ax.legend(loc="upper left")
     files += C.save_figure(fig, args.out, "peclet")
 
@@ -205,12 +208,15 @@ def main(argv=None):
         if pts:
             ax.errorbar([r["L_um"] for r in pts], [r["D_eff_sim_m2_per_s"] * 1e12 for r in pts],
                         yerr=[r["D_eff_sim_se_m2_per_s"] * 1e12 for r in pts], fmt="o", ms=2.5, color=line.get_color())
+            ax.plot([r["L_um"] for r in pts], [r["D_eff_abp_at_lag"] * (r["L_um"] * 1e-6) ** 2 * OMEGA * 1e12 for r in pts],
+                    "x", ms=4, color=line.get_color())
     for n in cross:
         ax.axvline(cross[n]["L_Deff2D_um"], color="0.5", lw=0.5, ls=":")
     ax.set_xlabel(r"robot size $L$ [$\mu$m]")
     ax.set_ylabel(r"$D_\mathrm{eff}$ [$\mu$m$^2$/s]")
-    ax.set_title("lines: ABP of the per-period map; dots: map ensembles (finite lag)")
-    ax.legend(loc="lower left")
+    ax.set_title("lines: long-time ABP; dots: map ensembles at a finite lag,\n"
+                 "x: ABP MSD/4t at that lag; dotted: D_eff = 2D", fontsize=6.5)
+    ax.legend(loc="upper left")
     files += C.save_figure(fig, args.out, "effective_diffusivity")
 
     fig, ax = C.figure(2.6)
