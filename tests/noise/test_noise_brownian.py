@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from conftest import KT_WALK, ROBOT, SDE
+from noise_common import KT_WALK, ROBOT, SDE
 
 
 def _passive_mean_theory(run, reference, kT, t):

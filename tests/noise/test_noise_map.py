@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from conftest import KT_WALK, ROBOT, WALK
+from noise_common import KT_WALK, ROBOT, WALK
 from trijax._noise._mobility import shift_mobility
 
 
