@@ -17,9 +17,20 @@ def test_log_lines_at_each_tenth_and_at_the_end():
         bar.update(k, f"best {k}")
     bar.close()
     lines = out.getvalue().splitlines()
-    assert len(lines) == 11  # 5, 10, ..., 50, then the closing line
+    assert len(lines) == 10  # 5, 10, ..., 50; closing at the state just printed adds nothing
     assert lines[0].startswith("optimise [##....") and " 5/50 steps, " in lines[0] and lines[0].endswith("best 5")
     assert "[" + "#" * 24 + "]" in lines[-1] and "50/50 steps" in lines[-1] and "steps/s" in lines[-1]
+    bar.close("done: converged")  # a new final status is printed
+    last = out.getvalue().splitlines()
+    assert len(last) == 11 and last[-1].endswith("done: converged")
+    # Stopped between two tenths, the closing line gives where it stopped.
+    out = io.StringIO()
+    bar = Progress("optimise", 50, unit="steps", stream=out)
+    for k in range(1, 8):
+        bar.update(k)
+    bar.close()
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 2 and "7/50 steps" in lines[-1]
 
 
 def test_terminal_rewrites_one_line():

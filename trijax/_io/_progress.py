@@ -27,6 +27,7 @@ class Progress:
         self.next_mark = self._mark_after(self.start)
         self.done = int(start)
         self.status = ""
+        self._last = None  # (done, status) of the last line drawn
 
     def _mark_after(self, done):
         tenth = self.total / 10.0
@@ -50,8 +51,8 @@ class Progress:
         """The final line (always printed when enabled, ending the terminal line)."""
         if status is not None:
             self.status = status
-        if self.enabled:
-            self._draw(end="\n")
+        if self.enabled and (self.tty or (self.done, self.status) != self._last):
+            self._draw(end="\n")  # a log does not get the last line twice
 
     def line(self) -> str:
         filled = int(self.WIDTH * min(self.done, self.total) / self.total)
@@ -65,6 +66,7 @@ class Progress:
         return text + (f", {self.status}" if self.status else "")
 
     def _draw(self, end: str) -> None:
+        self._last = (self.done, self.status)
         self.stream.write(("\r" if self.tty else "") + self.line() + ("   " if self.tty else "") + end)
         self.stream.flush()
 
