@@ -27,6 +27,7 @@ from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over
 from ._solve import solve_components
 from ._trig import cos_sin
 from .._typing import Array, Float
+from ._guard import checked_zero, diagnose, mode_for, raise_invalid
 from ._validate import is_traced, validate as validate_gait
 
 
@@ -117,22 +118,23 @@ def _integrate_batch(gait, robot, pose0, rtol, atol, *, periods, samples, solver
 
 @functools.partial(
     jax.jit,
-    static_argnames=("periods", "samples", "solver", "max_steps", "adjoint", "compose", "chunk", "check"),
+    static_argnames=("periods", "samples", "solver", "max_steps", "adjoint", "compose", "chunk", "mode", "single"),
 )
-def _integrate(gait, robot, pose0, rtol, atol, chunk, check, **static):
+def _integrate(gait, robot, pose0, rtol, atol, chunk, mode, single=False, **static):
     batch = gait.batch_shape
     flat_gait, flat_pose = flatten_batch((gait, pose0), len(batch))
-    bad = _invalid_at_nodes(flat_gait, robot)  # (B,)
-    if check:
+    diag = diagnose_nodes(flat_gait, robot)  # (B,)
+    bad = diag.bad
+    if mode == "raise":
         # The solve depends on the checked scalar, so an invalid gait stops the program
-        # before the integration, not after max_steps steps.
-        token = eqx.error_if(jnp.zeros((), flat_pose.dtype), jnp.any(bad), _INVALID)
-        flat_pose = flat_pose + token
-    else:
-        # Invalid rows integrate a rigid stand-in (no stroke) and come out as NaN.
-        stand_in = jnp.maximum(1.0, 10.0 * robot.radius)
-        keep = lambda x, y: jnp.where(bad.reshape((-1,) + (1,) * (x.ndim - 1)), y, x)  # noqa: E731
-        flat_gait = Gait(keep(flat_gait.mean, stand_in), keep(flat_gait.cos, 0.0), keep(flat_gait.sin, 0.0))
+        # before the integration, not after max_steps steps. The diagnosis in the caller's
+        # batch shape, so that the message names the caller's row.
+        shown = jax.tree_util.tree_map(lambda x: x.reshape(() if single else batch), diag)
+        flat_pose = flat_pose + checked_zero(shown, robot.radius, _nodes(gait), "simulate")
+    # Invalid rows integrate a rigid stand-in (no stroke) and come out as NaN.
+    stand_in = jnp.maximum(1.0, 10.0 * robot.radius)
+    keep = lambda x, y: jnp.where(bad.reshape((-1,) + (1,) * (x.ndim - 1)), y, x)  # noqa: E731
+    flat_gait = Gait(keep(flat_gait.mean, stand_in), keep(flat_gait.cos, 0.0), keep(flat_gait.sin, 0.0))
 
     def chunked(gp):
         # Equal chunks of at most `chunk` gaits (padded with copies of the last gait), each
@@ -149,8 +151,8 @@ def _integrate(gait, robot, pose0, rtol, atol, chunk, check, **static):
     periods, samples = static["periods"], static["samples"]
     ts = jnp.linspace(0.0, PERIOD * periods, samples * periods + 1)
     sides = gait.sides(ts).reshape((-1,) + ts.shape + (3,))  # (B, T, 3), the gaits as given
-    if not check:
-        poses = jnp.where(bad[:, None, None], jnp.nan, poses)
+    # NaN in every output of an invalid gait's row (under mode "raise" it never returns).
+    poses, sides = (jnp.where(bad.reshape((-1,) + (1,) * (x.ndim - 1)), jnp.nan, x) for x in (poses, sides))
     unflat = lambda x: x.reshape(batch + x.shape[1:])  # noqa: E731
     return Trajectory(
         times=jnp.broadcast_to(ts, batch + ts.shape),
@@ -162,29 +164,27 @@ def _integrate(gait, robot, pose0, rtol, atol, chunk, check, **static):
     )
 
 
-_INVALID = (
-    "trijax: invalid gait for simulate (degenerate triangle, overlapping spheres or non-finite "
-    "coefficients at a quadrature node); call trijax.validate(gait, robot) for details"
-)
+def _nodes(gaits: Gait) -> int:
+    from ._period import default_nodes  # local: the per-period map imports this layer's siblings
+
+    return default_nodes(gaits.harmonics)
 
 
-def _invalid_at_nodes(gaits: Gait, robot: Robot):
-    """Per gait of a flat batch: True where the sides at the per-period map's default nodes
-    are not a valid, non-overlapping triangle, or a coefficient is not finite (the run-time
-    check of `net_motion`)."""
-    from ._geometry import heron16
-    from ._period import default_nodes
-
-    sides, _ = _fourier.at_nodes(gaits.mean, gaits.cos, gaits.sin, default_nodes(gaits.harmonics))
-    stacked = jnp.stack(sides, axis=-1)  # (B, N, 3)
-    bad = jnp.any(heron16(stacked) <= 0.0, axis=-1) | jnp.any(stacked < 2.0 * robot.radius, axis=(-2, -1))
-    return bad | ~jnp.all(jnp.isfinite(stacked), axis=(-2, -1))
+def diagnose_nodes(gaits: Gait, robot: Robot):
+    """The run-time `Diagnosis` of gaits at the per-period map's default nodes (the check of
+    `net_motion`, without the solve): sides finite, at least `2R`, a triangle."""
+    sides, _ = _fourier.at_nodes(gaits.mean, gaits.cos, gaits.sin, _nodes(gaits))
+    return diagnose(gaits.mean, gaits.cos, gaits.sin, sides, robot.radius)
 
 
-def _prepare(gaits, robot, periods, samples_per_period, rtol, atol, chunk, initial_pose, validate):
+_diagnose_jit = jax.jit(diagnose_nodes)
+
+
+def _prepare(gaits, robot, periods, samples_per_period, rtol, atol, chunk, initial_pose, validate, max_steps):
     """Check the options and the gaits; the initial poses broadcast to `batch + (3,)`."""
     require_float64()
-    _check_options(rtol, atol, periods=periods, samples_per_period=samples_per_period, chunk=chunk)
+    _check_options(rtol, atol, periods=periods, samples_per_period=samples_per_period, chunk=chunk,
+                   max_steps=max_steps)
     batch = gaits.batch_shape
     pose0 = as_float64(initial_pose, "initial_pose")
     if pose0.shape == (3,):
@@ -251,7 +251,24 @@ def simulate_batch(
         raise ValueError("simulate_batch(gaits, robot, ...) needs a trijax.Gait and a trijax.Robot")
     if not gaits.batch_shape:
         raise ValueError("simulate_batch takes a batch of gaits (leading batch axes); use simulate for one")
-    pose0 = _prepare(gaits, robot, periods, samples_per_period, rtol, atol, chunk, initial_pose, validate)
+    return _simulate(gaits, robot, periods, samples_per_period, rtol, atol, solver, max_steps, adjoint, compose,
+                     initial_pose, chunk, validate, check, single=False)
+
+
+def _simulate(gaits, robot, periods, samples_per_period, rtol, atol, solver, max_steps, adjoint, compose,
+              initial_pose, chunk, validate, check, single):
+    """`simulate_batch`'s one path; `single`: a batch of one standing for one gait (its
+    messages say "gait", not "gait[0]")."""
+    if not isinstance(solver, diffrax.AbstractSolver):
+        raise ValueError(f"solver must be a diffrax solver (e.g. diffrax.Dopri8()), got {solver!r}")
+    if not isinstance(adjoint, diffrax.AbstractAdjoint):
+        raise ValueError(f"adjoint must be a diffrax adjoint, got {adjoint!r}")
+    pose0 = _prepare(gaits, robot, periods, samples_per_period, rtol, atol, chunk, initial_pose, validate,
+                     max_steps)
+    mode = mode_for(check, gaits, robot, pose0)
+    if mode == "flag":  # eagerly: refuse an invalid gait before integrating anything
+        raise_invalid(local_part(gaits), robot, jax.tree_util.tree_map(local_part, _diagnose_jit(gaits, robot)),
+                      _nodes(gaits), label=(lambda i: "gait") if single else None)
     return _integrate(
         gaits,
         robot,
@@ -265,7 +282,8 @@ def simulate_batch(
         adjoint=adjoint,
         compose=bool(compose),
         chunk=int(chunk),
-        check=bool(check),
+        mode="nan" if mode == "flag" else mode,
+        single=bool(single),
     )
 
 
@@ -297,12 +315,8 @@ def simulate(
     if validate and not is_traced(gait, robot):
         validate_gait(gait, robot)  # here, so that messages name the gait, not a batch of one
     one = jax.tree_util.tree_map(lambda x: x[None], gait)
-    traj = simulate_batch(
-        one, robot, periods, samples_per_period=samples_per_period, rtol=rtol, atol=atol, solver=solver,
-        max_steps=max_steps, adjoint=adjoint, compose=compose,
-        initial_pose=_one_pose(initial_pose),
-        chunk=1, validate=False, check=check,
-    )
+    traj = _simulate(one, robot, periods, samples_per_period, rtol, atol, solver, max_steps, adjoint, compose,
+                     _one_pose(initial_pose), 1, False, check, single=True)
     return jax.tree_util.tree_map(lambda x: x[0], traj)
 
 

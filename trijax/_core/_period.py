@@ -30,7 +30,6 @@ import numpy as np
 
 from . import _fourier
 from ._gait import Gait
-from ._geometry import heron16
 from ._robot import Robot
 from ._se2 import MeanMotion, mean_motion_from_net
 from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over_devices, pad_rows
@@ -38,6 +37,7 @@ from ._solve import solve_components
 from ._trig import cos_sin
 from .._precision import require_float64
 from .._typing import Array, Float, Motion
+from ._guard import diagnose, guard, mode_for, raise_invalid
 from ._validate import is_traced, validate as validate_gait
 
 
@@ -140,47 +140,26 @@ class PeriodSummary(eqx.Module):
         return self.mean.speed / self.mean_power
 
 
-_INVALID = (
-    "trijax: invalid gait (degenerate triangle, overlapping spheres or non-finite "
-    "coefficients at a quadrature node); call trijax.validate(gait, robot) for details"
-)
-
-
-def _node_violation(sides, robot: Robot):
-    """True where the sides at the nodes (a 3-tuple) are not a valid, non-overlapping triangle."""
-    sides = jnp.stack(sides, axis=-1)
-    return jnp.any(heron16(sides) <= 0.0) | jnp.any(sides < 2.0 * robot.radius)
-
-
-def _one_period(gait: Gait, robot: Robot, nodes: int, mode: str):
-    """The per-period quantities of one gait: `(net, mean_power, mean_angle, error)`, and
-    whether the gait is invalid at a node.
-
-    Every output is guarded. `mode="raise"`: an invalid gait raises at run time (a host
-    callback, for traced callers); `"nan"`: NaN in every output of an invalid gait;
-    `"flag"`: NaN, and the caller raises on the host (no callback, so the compiled kernel
-    can be kept in JAX's persistent cache)."""
+def _one_period(gait: Gait, robot: Robot, nodes: int):
+    """The per-period quantities of one gait, `(net, mean_power, mean_angle, error)`, and
+    its run-time `Diagnosis` (`_guard`: the sides at the nodes and a finite result)."""
     sides, rates = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, nodes)
     twist, _, power, _ = solve_components(sides, rates, robot)
     net, angle = _motion_and_mean_angle(*twist)
     coarse = motion_from_twist(*(x[..., ::2] for x in twist))
     out = (net, jnp.mean(power, axis=-1), angle, jnp.abs(net - coarse))
-    bad = _node_violation(sides, robot) | ~jnp.all(jnp.isfinite(net))
-    if mode == "raise":
-        # One checked scalar that every output depends on: the check cannot be dropped
-        # with an unused output, and a single-valued callback also works under shard_map.
-        token = eqx.error_if(jnp.zeros((), net.dtype), bad, _INVALID)
-        return jax.tree_util.tree_map(lambda x: x + token, out), bad
-    return jax.tree_util.tree_map(lambda x: jnp.where(bad, jnp.nan, x), out), bad
+    return out, diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=(net,))
 
 
 def _summary(gait: Gait, robot: Robot, nodes: int, mode: str):
-    """The one per-period kernel: the full `PeriodSummary` of a (batched) gait and the
-    per-gait invalidity flags. Callers that need only some fields select them inside their
-    `jit`, and XLA drops the rest."""
-    (net, power, angle, error), bad = _over_batch(lambda g: _one_period(g, robot, nodes, mode), gait)
+    """The one per-period kernel: the full `PeriodSummary` of a (batched) gait, every
+    output guarded (`_guard.guard`: `mode` `"raise"`, `"nan"` or `"flag"`), and the
+    per-gait `Diagnosis`. Callers that need only some fields select them inside their
+    `jit`, and XLA drops the rest; the guard's checked scalar stays in every field."""
+    (net, power, angle, error), diag = _over_batch(lambda g: _one_period(g, robot, nodes), gait)
+    net, power, angle, error = guard((net, power, angle, error), diag, mode, robot.radius, nodes)
     summary = PeriodSummary(net=net, mean_power=power, mean_angle=angle, error=error, mean=mean_motion_from_net(net))
-    return summary, bad
+    return summary, diag
 
 
 CHUNK = 256
@@ -237,35 +216,18 @@ def _mean(s: PeriodSummary):
 
 @functools.partial(jax.jit, static_argnames=("nodes", "mode", "select"))
 def _evaluate(gait: Gait, robot: Robot, nodes: int, mode: str, select):
-    summary, bad = _summary(gait, robot, nodes, mode)
-    return select(summary), bad
+    summary, diag = _summary(gait, robot, nodes, mode)
+    return select(summary), diag
 
 
 def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select):
     """The public entry points' one path: validation, the kernel, the run-time guard."""
     nodes = _prepare(gait, robot, nodes, validate)
-    if not check:
-        return _evaluate(gait, robot, nodes, "nan", select)[0]
-    if is_traced(gait, robot):
-        return _evaluate(gait, robot, nodes, "raise", select)[0]
-    out, bad = _evaluate(gait, robot, nodes, "flag", select)
-    bad = np.asarray(local_part(bad)).reshape(-1)
-    if bad.any():
-        _raise_invalid(gait, robot, int(np.argmax(bad)))
+    mode = mode_for(check, gait, robot)
+    out, diag = _evaluate(gait, robot, nodes, mode, select)
+    if mode == "flag":
+        raise_invalid(local_part(gait), robot, jax.tree_util.tree_map(local_part, diag), nodes)
     return out
-
-
-def _raise_invalid(gait: Gait, robot: Robot, index: int):
-    """A `ValueError` for the gait at flat batch `index`, invalid at a node: the certified
-    validation's message where it finds the problem, else the node check's."""
-    batch = gait.batch_shape
-    row = jax.tree_util.tree_map(lambda x: np.asarray(x).reshape((-1,) + x.shape[len(batch):])[index], gait)
-    where = "gait" if not batch else "gait[" + ", ".join(str(int(i)) for i in np.unravel_index(index, batch)) + "]"
-    try:
-        validate_gait(Gait(row.mean, row.cos, row.sin), robot)
-    except ValueError as e:
-        raise ValueError(f"{where}: {str(e).split(': ', 1)[1]}") from None
-    raise ValueError(f"{where}: " + _INVALID.split(": ", 1)[1])
 
 
 def _prepare(gait: Gait, robot: Robot, nodes, validate: bool) -> int:

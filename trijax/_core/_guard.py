@@ -1,0 +1,192 @@
+"""Run-time guards: every output of an invalid gait raises, or is NaN, also under `jit`.
+
+`trijax.validate` certifies a gait over its whole period on the host; traced values cannot
+be validated that way. Every public kernel therefore also checks, inside the program, the
+sides at its quadrature nodes: finite coefficients, no side below the contact distance
+`2R`, every triangle inequality `s_j + s_k - s_i > 0`, and (where the kernel has one) a
+finite result. The check is a `Diagnosis` per gait (what failed, which side, at which
+node, by how much), and `guard` applies it to the kernel's outputs in one of three modes:
+
+- `"nan"`: NaN in every output of an invalid gait's row; the other rows untouched;
+- `"flag"`: the same, and the caller raises on the host (no callback in the program, so
+  the compiled kernel can be kept in JAX's persistent cache);
+- `"raise"`: the same, plus one checked scalar added to every output: a host callback
+  that raises when a gait is invalid, with a message naming its row, side and time. An
+  unused output cannot drop the check, since every output depends on that scalar. Under
+  `jit`/`vmap`/`grad` the caller catches it as `jax.errors.JaxRuntimeError`.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from equinox.internal import unvmap_any
+
+from ._gait import Gait
+from ._validate import is_traced, validate as validate_gait
+
+SIDES = ("k (spheres 1-3)", "l (spheres 1-2)", "m (spheres 2-3)")
+
+OK, NON_FINITE, OVERLAP, TRIANGLE, RESULT = 0, 1, 2, 3, 4
+
+
+class InvalidGaitError(ValueError):
+    """An invalid gait found by a run-time guard (a `ValueError`; under `jit` it reaches
+    the caller inside a `jax.errors.JaxRuntimeError`)."""
+
+
+class Diagnosis(eqx.Module):
+    """Per gait: `code` (0 valid, 1 non-finite coefficient, 2 overlap, 3 not a triangle,
+    4 non-finite result), the `side` (0 k, 1 l, 2 m) and `node` of the worst violation,
+    and its `value` (the side's length, or `s_j + s_k - s_i`)."""
+
+    code: jax.Array
+    side: jax.Array
+    node: jax.Array
+    value: jax.Array
+
+    @property
+    def bad(self):
+        return self.code != OK
+
+
+def diagnose(mean, cos, sin, sides, radius, result=None) -> Diagnosis:
+    """The `Diagnosis` of gaits (`mean` `(..., 3)`, `cos`/`sin` `(..., 3, H)`) from their
+    `sides` at `N` nodes (a 3-tuple of `(..., N)` arrays); `result`: arrays of the kernel's
+    result that must be finite (the last axes of each are reduced)."""
+    stacked = jnp.stack(sides, axis=-1)  # (..., N, 3)
+    batch = stacked.shape[:-2]
+    finite = (jnp.all(jnp.isfinite(mean), axis=-1) & jnp.all(jnp.isfinite(cos), axis=(-2, -1))
+              & jnp.all(jnp.isfinite(sin), axis=(-2, -1)))
+    finite = finite & jnp.all(jnp.isfinite(stacked), axis=(-2, -1))
+    safe = jnp.where(jnp.isfinite(stacked), stacked, 0.0)
+
+    def worst(x):  # (..., N, 3) -> value, node, side of the minimum
+        flat = x.reshape(batch + (-1,))
+        at = jnp.argmin(flat, axis=-1)
+        return jnp.take_along_axis(flat, at[..., None], axis=-1)[..., 0], at // 3, at % 3
+
+    gap, gap_node, gap_side = worst(safe - 2.0 * radius)
+    tri, tri_node, tri_side = worst(jnp.sum(safe, axis=-1, keepdims=True) - 2.0 * safe)
+    ok_result = jnp.ones(batch, bool)
+    for r in result or ():
+        ok_result = ok_result & jnp.all(jnp.isfinite(r).reshape(batch + (-1,)), axis=-1)
+    overlap, triangle = gap < 0.0, tri <= 0.0
+    code = jnp.where(~finite, NON_FINITE,
+                     jnp.where(overlap, OVERLAP, jnp.where(triangle, TRIANGLE, jnp.where(ok_result, OK, RESULT))))
+    side = jnp.where(overlap, gap_side, tri_side)
+    node = jnp.where(overlap, gap_node, tri_node)
+    value = jnp.where(overlap, gap + 2.0 * radius, tri)
+    return Diagnosis(code.astype(jnp.int32), side.astype(jnp.int32), node.astype(jnp.int32), value)
+
+
+def message(code, side, node, value, index, shape, radius, nodes: int) -> str:
+    """The one-line description of the invalid gait at flat `index` of a batch `shape`."""
+    where = "gait" if not shape else "gait[" + ", ".join(str(int(i)) for i in np.unravel_index(index, shape)) + "]"
+    tau = 2.0 * np.pi * int(node) / nodes
+    at = f"at tau = {tau:.4f} (quadrature node {int(node)} of {nodes})"
+    name = SIDES[int(side)]
+    if code == NON_FINITE:
+        text = "non-finite value in the gait's coefficients"
+    elif code == OVERLAP:
+        text = f"spheres overlap: side {name} reaches {float(value):.6g} < 2R = {2 * float(radius):.6g} {at}"
+    elif code == TRIANGLE:
+        others = [SIDES[o].split()[0] for o in range(3) if o != int(side)]
+        text = (f"not a valid triangle: {others[0]} + {others[1]} - {name.split()[0]} reaches "
+                f"{float(value):.6g} <= 0 {at}")
+    else:
+        text = ("the hydrodynamic solve gives a non-finite result (the model's matrix is singular or "
+                "indefinite for this shape?); call trijax.validate(gait, robot) for details")
+    return f"{where}: {text}"
+
+
+def first_invalid(diag: Diagnosis):
+    """`(flat index, code, side, node, value)` of the first invalid gait (host arrays), or `None`."""
+    code = np.asarray(diag.code)
+    flat = code.reshape(-1)
+    if not (flat != OK).any():
+        return None
+    i = int(np.argmax(flat != OK))
+    pick = lambda x: np.asarray(x).reshape(-1)[i]  # noqa: E731
+    return i, int(flat[i]), int(pick(diag.side)), int(pick(diag.node)), float(pick(diag.value))
+
+
+def _raise_if_invalid(nodes, what, code, side, node, value, radius):
+    found = first_invalid(Diagnosis(code, side, node, value))
+    if found is not None:
+        i, c, s, n, v = found
+        raise InvalidGaitError(f"trijax: invalid gait{' for ' + what if what else ''}: "
+                               + message(c, s, n, v, i, np.shape(code), np.max(radius), nodes))
+    return np.zeros((), np.float64) if np.ndim(code) == 0 else np.zeros(np.shape(code), np.float64)
+
+
+def checked_zero(diag: Diagnosis, radius, nodes: int, what: str):
+    """A zero scalar that raises on the host when a gait of `diag` is invalid."""
+    diag = jax.lax.stop_gradient(diag)
+    radius = jax.lax.stop_gradient(jnp.asarray(radius, jnp.float64))
+
+    def check():
+        struct = jax.ShapeDtypeStruct(diag.code.shape, jnp.float64)
+        fn = lambda *a: _raise_if_invalid(nodes, what, *a)  # noqa: E731
+        out = jax.pure_callback(fn, struct, diag.code, diag.side, diag.node, diag.value,
+                                jnp.broadcast_to(radius, diag.code.shape), vmap_method="broadcast_all")
+        return jnp.sum(out)
+
+    # The callback runs only when some gait is invalid (under `vmap`: in any lane).
+    return jax.lax.cond(unvmap_any(jnp.any(diag.bad)), check, lambda: jnp.zeros((), jnp.float64))
+
+
+def guard(out, diag: Diagnosis, mode: str, radius, nodes: int, what: str = ""):
+    """`out` (a pytree whose leaves have the batch shape of `diag` in front) with every
+    leaf of an invalid gait's row NaN; with `mode="raise"`, also the checked scalar added
+    to every leaf (module docstring)."""
+    bad = diag.bad
+
+    def mask(x):
+        if not jnp.issubdtype(jnp.result_type(x), jnp.inexact):
+            return x
+        b = bad.reshape(bad.shape + (1,) * (jnp.ndim(x) - bad.ndim))
+        return jnp.where(b, jnp.nan, x)
+
+    out = jax.tree_util.tree_map(mask, out)
+    if mode == "raise":
+        token = checked_zero(diag, radius, nodes, what)
+        out = jax.tree_util.tree_map(
+            lambda x: x + token.astype(x.dtype) if jnp.issubdtype(jnp.result_type(x), jnp.inexact) else x, out)
+    elif mode not in ("nan", "flag"):
+        raise ValueError(f"unknown guard mode {mode!r}")
+    return out
+
+
+def mode_for(check: bool, *trees) -> str:
+    """The guard's mode for a public entry point: `"nan"` with `check=False`; else
+    `"raise"` for traced inputs (the error must surface inside the caller's program) and
+    `"flag"` for concrete ones (the host raises, naming the side and time)."""
+    if not check:
+        return "nan"
+    return "raise" if is_traced(*trees) else "flag"
+
+
+def raise_invalid(gait: Gait, robot, diag, nodes: int, offset: int = 0, label=None):
+    """On the host, after a `"flag"` kernel: nothing if every gait of `diag` is valid, else
+    an `InvalidGaitError` (a `ValueError`) for the first invalid one, with the certified
+    validation's message (side and time) where it finds the problem, else the node
+    check's. `offset`/`label`: the row's index in a larger batch (a sweep's chunk)."""
+    found = first_invalid(diag)
+    if found is None:
+        return
+    index, code, side, node, value = found
+    batch = gait.batch_shape
+    where = label(offset + index) if label else (
+        "gait" if not batch else "gait[" + ", ".join(str(int(i)) for i in np.unravel_index(index, batch)) + "]")
+    row = jax.tree_util.tree_map(lambda x: np.asarray(x).reshape((-1,) + x.shape[len(batch):])[index], gait)
+    try:
+        validate_gait(Gait(row.mean, row.cos, row.sin), robot)
+    except ValueError as e:
+        raise InvalidGaitError(f"{where}: {str(e).split(': ', 1)[1]}") from None
+    text = message(code, side, node, value, 0, (), robot.radius, nodes)
+    raise InvalidGaitError(f"{where}: {text.split(': ', 1)[1]}")
+
+
