@@ -190,3 +190,36 @@ def raise_invalid(gait: Gait, robot, diag, nodes: int, offset: int = 0, label=No
     raise InvalidGaitError(f"{where}: {text.split(': ', 1)[1]}")
 
 
+
+
+def _default_nodes(harmonics: int) -> int:
+    from ._period import default_nodes  # local: the per-period map imports this module
+
+    return default_nodes(harmonics)
+
+
+def guard_at_nodes(out, gait: Gait, robot, mode: str, what: str = "", result=()):
+    """`guard` for a kernel without nodes of its own (the surrogates): the `Diagnosis` of
+    the sides at the per-period map's default nodes and finite `result` arrays (batch axes
+    first). Returns the guarded `out`, and with `mode="flag"` also the `Diagnosis`."""
+    from . import _fourier
+
+    nodes = _default_nodes(gait.harmonics)
+    sides, _ = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, nodes)
+    batch = gait.batch_shape
+    diag = diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius,
+                    result=[jnp.reshape(x, batch + (-1,)) for x in result])
+    out = guard(out, diag, mode, robot.radius, nodes, what)
+    return (out, diag) if mode == "flag" else out
+
+
+def guarded(kernel, gait: Gait, robot, check: bool, **kwargs):
+    """Run `kernel(gait, robot, mode=..., **kwargs)` (a kernel ending in `guard_at_nodes`)
+    in the mode `mode_for(check, ...)` gives; after a `"flag"` kernel, raise on the host
+    for an invalid gait."""
+    mode = mode_for(check, gait, robot)
+    out = kernel(gait, robot, mode=mode, **kwargs)
+    if mode == "flag":
+        out, diag = out
+        raise_invalid(gait, robot, diag, _default_nodes(gait.harmonics))
+    return out

@@ -2,8 +2,8 @@
 
 An evaluator is a small `eqx.Module` whose class is the optimiser's static structure: the
 optimiser calls `evaluator(gait, robot)` inside its jitted step. The gaits of a `GaitSpace`
-are valid by construction, so evaluators skip the eager validation (`validate=False`), and
-the full model also its in-program check (`check=False`; the report certifies the result).
+are valid by construction, so evaluators skip the eager validation (`validate=False`) and
+the in-program check (`check=False`; the report certifies the result).
 
 **Adding one** is a subclass with a `name` (registered in `EVALUATORS`, accepted by
 `OptimizeConfig(evaluator=name)` and `--evaluator`) and a `__call__`. The built-ins:
@@ -65,6 +65,12 @@ class FullEvaluator(Evaluator):
     name: ClassVar[str] = "full"
     nodes: int | None = eqx.field(static=True, default=None)
 
+    def __check_init__(self):
+        from .._core._period import check_nodes
+
+        if self.nodes is not None:
+            check_nodes(self.nodes, 1)  # the per-period map's one rule (multiple of 4, >= 8)
+
     def __call__(self, gait, robot):
         from .._core._period import period_summary
 
@@ -83,7 +89,7 @@ class TheoryEvaluator(Evaluator):
     def __call__(self, gait, robot):
         from .._theory._small_amplitude import small_amplitude
 
-        t = small_amplitude(gait, robot, validate=False)
+        t = small_amplitude(gait, robot, validate=False, check=False)
         return Measures(velocity=t.velocity, omega=t.omega, speed=t.speed, power=t.mean_power)
 
 
@@ -97,8 +103,8 @@ class SeedEvaluator(Evaluator):
         from .._theory._seed import paper_surrogate
         from .._theory._small_amplitude import small_amplitude
 
-        p = paper_surrogate(gait, robot, validate=False)
-        power = small_amplitude(gait, robot, validate=False).mean_power
+        p = paper_surrogate(gait, robot, validate=False, check=False)
+        power = small_amplitude(gait, robot, validate=False, check=False).mean_power
         return Measures(velocity=p.velocity, omega=p.omega, speed=p.speed, power=power)
 
 

@@ -50,6 +50,7 @@ import numpy as np
 
 from .._core._gait import Gait
 from .._core._robot import Robot
+from .._core._guard import guard_at_nodes, guarded
 from .._core._validate import is_traced, validate as validate_gait
 from .._precision import require_float64
 from .._typing import Array, Float
@@ -83,7 +84,8 @@ def _require_equilateral(gait: Gait):
         )
 
 
-def paper_surrogate(gait: Gait, robot: Robot, *, as_printed: bool = False, validate: bool = True) -> SeedSurrogate:
+def paper_surrogate(gait: Gait, robot: Robot, *, as_printed: bool = False, validate: bool = True,
+                    check: bool = True) -> SeedSurrogate:
     """The seed's `A`, `B`, `D` and its predicted mean velocity, `Omega`, speed and circle
     radius for `gait` (equilateral mean triangle only: a `ValueError` otherwise, when called
     eagerly), under trijax's conventions.
@@ -91,7 +93,9 @@ def paper_surrogate(gait: Gait, robot: Robot, *, as_printed: bool = False, valid
     Pure, jittable, vmappable and differentiable; costs a few flops per gait. With
     `as_printed=True` the signs of `B` and `D` are those printed in the text (wrong: see the
     module docstring), for comparison. `validate`: called eagerly, the gait is certified over
-    its period first, as for `trijax.net_motion`.
+    its period first, as for `trijax.net_motion`. `check`: the sides at the per-period
+    map's nodes are checked at run time, as for `trijax.net_motion` (an invalid gait
+    raises, also under `jit`/`vmap`/`grad`; `check=False`: NaN in every field of its row).
     """
     if not isinstance(gait, Gait) or not isinstance(robot, Robot):
         raise ValueError("paper_surrogate(gait, robot) needs a trijax.Gait and a trijax.Robot")
@@ -99,11 +103,11 @@ def paper_surrogate(gait: Gait, robot: Robot, *, as_printed: bool = False, valid
     _require_equilateral(gait)
     if validate and not is_traced(gait, robot):
         validate_gait(gait, robot)
-    return _paper_surrogate(gait, robot, as_printed)
+    return guarded(_paper_surrogate, gait, robot, check, as_printed=bool(as_printed))
 
 
-@functools.partial(jax.jit, static_argnames=("as_printed",))
-def _paper_surrogate(gait: Gait, robot: Robot, as_printed: bool) -> SeedSurrogate:
+@functools.partial(jax.jit, static_argnames=("as_printed", "mode"))
+def _paper_surrogate(gait: Gait, robot: Robot, as_printed: bool, mode: str) -> SeedSurrogate:
     length = gait.length_scale
     w = averages(gait) / (length**2)[..., None, None]
     w_kl, w_lm, w_mk = w[..., 0, 1], w[..., 1, 2], w[..., 2, 0]
@@ -115,7 +119,7 @@ def _paper_surrogate(gait: Gait, robot: Robot, as_printed: bool) -> SeedSurrogat
     delta = robot.delta(gait)
     scale = delta * length / 9.0
     speed = scale * jnp.hypot(a, b)
-    return SeedSurrogate(
+    out = SeedSurrogate(
         A=a,
         B=b,
         D=d,
@@ -124,5 +128,6 @@ def _paper_surrogate(gait: Gait, robot: Robot, as_printed: bool) -> SeedSurrogat
         speed=speed,
         radius=speed / jnp.abs(d),
     )
+    return guard_at_nodes(out, gait, robot, mode, "paper_surrogate", result=(a, b, d))
 
 

@@ -14,6 +14,8 @@ dissipation metric `G(q_bar)`, `<P> = sum_n n^2 (c_n^T G c_n + s_n^T G s_n) / 2`
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -23,6 +25,7 @@ from .._core._gait import Gait
 from .._core._robot import Robot
 from .._core._se2 import exp as se2_exp
 from .._core._solve import dissipation_metric, local_connection
+from .._core._guard import guard_at_nodes, guarded
 from .._core._validate import is_traced, validate as validate_gait
 from .._precision import require_float64
 from .._typing import Array, Float
@@ -85,21 +88,25 @@ class SmallAmplitude(eqx.Module):
 
 
 def small_amplitude(gait: Gait, robot: Robot, conn: Connection | None = None, *,
-                    validate: bool = True) -> SmallAmplitude:
+                    validate: bool = True, check: bool = True) -> SmallAmplitude:
     """The generalised small-amplitude theory for `gait` (module docstring). `conn` may be
     passed to reuse a precomputed `connection(gait.mean, robot)` across many gaits.
     `validate`: called eagerly, the gait is certified over its period first, as for
-    `trijax.net_motion`."""
+    `trijax.net_motion`. `check`: the sides at the per-period map's nodes (and a finite
+    result) are checked at run time, as for `trijax.net_motion` (an invalid gait raises,
+    also under `jit`/`vmap`/`grad`; `check=False`: NaN in every field of its row)."""
     if not isinstance(gait, Gait) or not isinstance(robot, Robot):
         raise ValueError("small_amplitude(gait, robot) needs a trijax.Gait and a trijax.Robot")
+    if conn is not None and not isinstance(conn, Connection):
+        raise ValueError(f"conn must be a trijax.Connection (from trijax.connection), got {type(conn).__name__}")
     require_float64()
     if validate and not is_traced(gait, robot):
         validate_gait(gait, robot)
-    return _small_amplitude(gait, robot, connection(gait.mean, robot) if conn is None else conn)
+    return guarded(_small_amplitude, gait, robot, check, conn=connection(gait.mean, robot) if conn is None else conn)
 
 
-@jax.jit
-def _small_amplitude(gait: Gait, robot: Robot, conn: Connection) -> SmallAmplitude:
+@functools.partial(jax.jit, static_argnames=("mode",))
+def _small_amplitude(gait: Gait, robot: Robot, mode: str, conn: Connection) -> SmallAmplitude:
     w = averages(gait)
     twist = 0.5 * jnp.einsum("...xji,...ji->...x", conn.F, w)
     n2 = jnp.arange(1, gait.harmonics + 1, dtype=jnp.float64) ** 2
@@ -108,7 +115,7 @@ def _small_amplitude(gait: Gait, robot: Robot, conn: Connection) -> SmallAmplitu
         + jnp.einsum("n,...in,...ij,...jn->...", n2, gait.sin, conn.G, gait.sin)
     )
     speed = jnp.hypot(twist[..., 0], twist[..., 1])
-    return SmallAmplitude(
+    out = SmallAmplitude(
         twist=twist,
         velocity=twist[..., :2],
         omega=twist[..., 2],
@@ -117,5 +124,6 @@ def _small_amplitude(gait: Gait, robot: Robot, conn: Connection) -> SmallAmplitu
         mean_power=power,
         net=se2_exp(2.0 * jnp.pi * twist),
     )
+    return guard_at_nodes(out, gait, robot, mode, "small_amplitude", result=(twist, power))
 
 

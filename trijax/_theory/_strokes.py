@@ -116,7 +116,7 @@ def _optimal_stroke(conn, mean, robot, amplitude, direction, objective):
     s = jnp.linalg.solve(chol.T, sw)
     scale = amplitude / jnp.max(jnp.hypot(c, s) / mean)
     gait = Gait(mean, (scale * c)[:, None], (scale * s)[:, None])
-    pred = small_amplitude(gait, robot, conn, validate=False)
+    pred = small_amplitude(gait, robot, conn, validate=False, check=False)
     value = (jnp.abs(pred.omega) if objective in ("rotation", "pure-rotation") else pred.speed) / pred.mean_power
     return OptimalStroke(gait=gait, value=value, twist=pred.twist, mean_power=pred.mean_power, objective=objective)
 
