@@ -1,5 +1,6 @@
 """Run folders: manifest (refuse or resume), lock, atomic writes, checkpoints."""
 
+import hashlib
 import json
 import os
 import socket
@@ -138,8 +139,8 @@ def test_checkpoints_round_trip_and_refuse_what_does_not_match(tmp_path):
         assert a.dtype == b.dtype
         np.testing.assert_array_equal(a, b)
     with open(tmp_path / "r" / "checkpoint-main.eqx", "rb") as fh:
-        header = json.loads(fh.readline())
-    assert header["format"] == "trijax-checkpoint" and "treedef" not in header and "jax" in header["versions"]
+        first, header = json.loads(fh.readline()), json.loads(fh.readline())
+    assert first["format"] == "trijax-checkpoint" and "treedef" not in header and "jax" in header["versions"]
     with folder(tmp_path / "r").open(resume=True) as f:
         wrong = dict(like, done=jnp.zeros(3, bool))
         with pytest.raises(ValueError, match="does not match the state of this run"):
@@ -153,9 +154,10 @@ def test_checkpoints_round_trip_and_refuse_what_does_not_match(tmp_path):
             f.load_tree("checkpoint-main.eqx", like)
     # Another format version, and a truncated file.
     data = (tmp_path / "r" / "checkpoint-main.eqx").read_bytes()
-    line, rest = data.split(b"\n", 1)
-    header = json.loads(line)
-    (tmp_path / "r" / "checkpoint-main.eqx").write_bytes(json.dumps(dict(header, version=0)).encode() + b"\n" + rest)
+    first, line, rest = data.split(b"\n", 2)
+    body = json.dumps(dict(json.loads(line), version=0)).encode() + b"\n" + rest  # as another trijax wrote it
+    first = json.dumps(dict(json.loads(first), sha256=hashlib.sha256(body).hexdigest())).encode()
+    (tmp_path / "r" / "checkpoint-main.eqx").write_bytes(first + b"\n" + body)
     with folder(tmp_path / "r").open(resume=True) as f:
         with pytest.raises(ValueError, match="format version 0"):
             f.load_tree("checkpoint-main.eqx", like)

@@ -19,22 +19,33 @@ same rules:
   a `RunFolderBusy` (a `ValueError`) naming the holder. A lock left by a process that no
   longer exists on this host is taken over; one from another host is never judged stale
   (its pid means nothing here): delete it by hand once that run is gone.
-- **Checkpoints.** `save_tree`/`load_tree` store a pytree as one file: a one-line JSON
-  header (format, version, the folder's fingerprint, software versions, caller's extras)
-  followed by the leaves in equinox's serialisation (`eqx.tree_serialise_leaves`), read
-  back into the structure of a `like` tree. Compatibility is the format version and the
-  options fingerprint; equinox checks each leaf's type, shape and dtype against `like`.
+- **Checkpoints.** `save_tree`/`load_tree` store a pytree as one file: a first line
+  `{"format", "sha256"}` (the digest of everything after it), a JSON header line (version,
+  the folder's fingerprint, software versions, caller's extras), then the leaves in
+  equinox's serialisation (`eqx.tree_serialise_leaves`), read back into the structure of a
+  `like` tree. Any damage (a flipped byte, a truncated file) fails the digest and is
+  refused with a `ValueError` naming the file, never a decoder's error; another format
+  version or another run's options are refused; other software versions than the ones
+  that wrote it give a `VersionMismatchWarning` (the run resumes, but bit-for-bit equality
+  with an uninterrupted run is then not promised). Equinox checks each leaf's type, shape
+  and dtype against `like`.
+- **Logs.** `append_lines` appends JSON lines to a log (a run's history) and returns its
+  new length in bytes; a checkpoint records that length, and `read_lines(name, size)`
+  cuts the log back to it on resume, so lines of steps after the checkpoint (recomputed
+  on resume) are not kept twice, and a history is never rewritten whole.
 """
 
 from __future__ import annotations
 
 import datetime
 import hashlib
+import io
 import json
 import os
 import platform
 import socket
 import tempfile
+import warnings
 from collections.abc import Callable, Iterable
 
 import equinox as eqx
@@ -49,6 +60,10 @@ VERSION = 1  # of the manifest and checkpoint layout; bump when either changes
 
 class RunFolderBusy(ValueError):
     """The run folder is held by another writer (see `RunFolder`)."""
+
+
+class VersionMismatchWarning(UserWarning):
+    """A checkpoint written by other software versions than the running ones."""
 
 
 def software_versions() -> dict:
@@ -82,14 +97,31 @@ def _plain(x):
     raise TypeError(f"run options must be JSON values, got {type(x).__name__}")
 
 
+def _umask() -> int:
+    """The process's umask (read without changing it where `/proc` tells it)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: str | os.PathLike, write: Callable, prefix: str = ".tmp-") -> None:
     """`write(file)` into a temporary binary file next to `path`, synced, then moved into
-    place with `os.replace`: readers see the old file or the new one, never a part."""
+    place with `os.replace`: readers see the old file or the new one, never a part. The
+    file's mode follows the umask, as for any file the user creates (`tempfile` would make
+    it 0600)."""
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=os.path.basename(path), dir=folder)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as f:
             write(f)
             f.flush()
@@ -151,6 +183,8 @@ class RunFolder:
         self.claims = tuple(claims)
         self.resumed = False
         self._locked = False
+        self._created_manifest = False
+        self._created_folder = False
 
     # -- files ---------------------------------------------------------------------------
     def file(self, name: str) -> str:
@@ -181,6 +215,7 @@ class RunFolder:
             self.write_json(MANIFEST, {"format": FORMAT, "version": VERSION, "kind": self.kind,
                                        "fingerprint": self.fingerprint, "options": self.options,
                                        "created": _now(), "versions": software_versions()})
+            self._created_manifest = True
             return
         if old.get("fingerprint") != self.fingerprint or old.get("options") != self.options:
             differ = differences(old.get("options", {}), self.options) or ["fingerprint"]
@@ -231,7 +266,15 @@ class RunFolder:
 
     def open(self, resume: bool) -> "RunFolder":
         """Create the folder if needed, take the lock, then check (or write) the manifest."""
-        os.makedirs(self.path, exist_ok=True)
+        if os.path.exists(self.path) and not os.path.isdir(self.path):
+            raise ValueError(f"{self.kind} folder {self.path} is a file, not a folder")
+        self._created_folder = not os.path.exists(self.path)
+        try:
+            os.makedirs(self.path, exist_ok=True)
+        except OSError as e:
+            raise ValueError(f"cannot create the {self.kind} folder {self.path} ({e.strerror or e})") from None
+        if not os.access(self.path, os.W_OK | os.X_OK):
+            raise ValueError(f"{self.kind} folder {self.path} is not writable")
         self._acquire()
         try:
             self._check(resume)
@@ -254,53 +297,128 @@ class RunFolder:
 
     # -- checkpoints ---------------------------------------------------------------------
     def save_tree(self, name: str, tree, extra: dict | None = None) -> None:
-        """Atomically write `tree`'s leaves (equinox serialisation) under a JSON header."""
-        header = {"format": CHECKPOINT_FORMAT, "version": VERSION, "kind": self.kind,
-                  "fingerprint": self.fingerprint, "versions": software_versions(), "extra": extra or {}}
-        line = (json.dumps(header, separators=(",", ":"), default=_plain) + "\n").encode()
-
-        def write(f):
-            f.write(line)
-            eqx.tree_serialise_leaves(f, tree)
-
-        self.write(name, write)
+        """Atomically write `tree`'s leaves (equinox serialisation) under a JSON header and
+        the digest of both (module docstring)."""
+        header = {"version": VERSION, "kind": self.kind, "fingerprint": self.fingerprint,
+                  "versions": software_versions(), "extra": extra or {}}
+        buffer = io.BytesIO()
+        buffer.write((json.dumps(header, separators=(",", ":"), default=_plain) + "\n").encode())
+        eqx.tree_serialise_leaves(buffer, tree)
+        body = buffer.getvalue()
+        first = json.dumps({"format": CHECKPOINT_FORMAT, "sha256": hashlib.sha256(body).hexdigest()}) + "\n"
+        self.write(name, lambda f: (f.write(first.encode()), f.write(body)))
 
     def load_tree(self, name: str, like):
         """`(tree, extra)` from checkpoint `name`, in the structure of `like`. A `ValueError`
-        says why a checkpoint is refused: unreadable, another format version, another run's
-        options, or leaves that do not match `like`."""
+        names the file and says why it is refused: damaged (digest), another format version,
+        another run's options, or leaves that do not match `like`. Other software versions
+        than the running ones: a `VersionMismatchWarning`."""
         path = self.file(name)
+        damaged = (f"checkpoint {path} is corrupt: damaged or truncated (%s); delete it to restart this phase, or "
+                   f"choose another output folder")
         try:
             with open(path, "rb") as f:
-                header = json.loads(f.readline())
-                if not isinstance(header, dict) or header.get("format") != CHECKPOINT_FORMAT:
-                    raise ValueError("no trijax checkpoint header")
-                if header.get("version") != VERSION:
-                    raise _Refused(f"checkpoint {path} has format version {header.get('version')!r}, this trijax "
-                                   f"reads version {VERSION}; finish that run with the trijax that wrote it, or "
-                                   f"start over in another folder")
-                if header.get("fingerprint") != self.fingerprint:
-                    raise _Refused(f"checkpoint {path} was written by a different configuration than this "
-                                   f"folder's manifest; refusing to resume it")
-                tree = eqx.tree_deserialise_leaves(f, like)
-        except _Refused as e:
-            raise ValueError(str(e)) from None
-        except (OSError, ValueError, EOFError, RuntimeError, UnicodeDecodeError) as e:
-            # Equinox raises its own check (a leaf's type, shape or dtype differs from
-            # `like`) directly, and wraps a failure to read a leaf with that failure as
-            # the cause.
+                raw = f.read()
+        except OSError as e:
+            raise ValueError(f"checkpoint {path} cannot be read ({type(e).__name__}: {e})") from None
+        end = raw.find(b"\n")
+        try:
+            first = json.loads(raw[:end]) if end >= 0 else None
+        except (ValueError, UnicodeDecodeError):
+            first = None
+        if not isinstance(first, dict) or first.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(damaged % "no trijax checkpoint header")
+        body = raw[end + 1:]
+        if first.get("sha256") != hashlib.sha256(body).hexdigest():
+            raise ValueError(damaged % "its contents do not match the digest in its header")
+        split = body.find(b"\n")
+        try:
+            header = json.loads(body[:split])
+        except (ValueError, UnicodeDecodeError):  # only a trijax that wrote it wrongly gets here
+            raise ValueError(damaged % "unreadable header") from None
+        if header.get("version") != VERSION:
+            raise ValueError(f"checkpoint {path} has format version {header.get('version')!r}, this trijax reads "
+                             f"version {VERSION}; finish that run with the trijax that wrote it, or start over in "
+                             f"another folder")
+        if header.get("fingerprint") != self.fingerprint:
+            raise ValueError(f"checkpoint {path} was written by a different configuration than this folder's "
+                             f"manifest; refusing to resume it")
+        differ = version_differences(header.get("versions", {}))
+        if differ:
+            warnings.warn(f"checkpoint {path} was written by other software versions ({'; '.join(differ)}): the "
+                          f"run resumes, but its result need not be bit-for-bit that of an uninterrupted run",
+                          VersionMismatchWarning, stacklevel=3)
+        try:
+            tree = eqx.tree_deserialise_leaves(io.BytesIO(body[split + 1:]), like)
+        except Exception as e:  # the digest matched: the file is as written, the run differs
             root = e
             while root.__cause__ is not None:
                 root = root.__cause__
-            if isinstance(e, RuntimeError) and root is e:
-                raise ValueError(f"checkpoint {path} does not match the state of this run ({e})") from None
-            raise ValueError(f"checkpoint {path} is corrupt or unreadable ({type(root).__name__}: {root}); delete "
-                             f"it or choose another output folder") from None
+            raise ValueError(f"checkpoint {path} does not match the state of this run ({type(root).__name__}: "
+                             f"{root})") from None
         return tree, header.get("extra", {})
 
+    # -- logs ----------------------------------------------------------------------------
+    def append_lines(self, name: str, entries) -> int:
+        """Append `entries` as JSON lines to the log `name` (synced); its size in bytes."""
+        text = "".join(json.dumps(e, separators=(",", ":"), default=_plain) + "\n" for e in entries)
+        path = self.file(name)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o666)
+        try:
+            os.write(fd, text.encode())
+            os.fsync(fd)
+            return os.fstat(fd).st_size
+        finally:
+            os.close(fd)
 
-class _Refused(Exception):
-    pass
+    def read_lines(self, name: str, size: int) -> list:
+        """The entries of log `name` in its first `size` bytes, the file cut back to them
+        (lines after a checkpoint are written again when the run resumes). A log shorter
+        than `size` or damaged is a `ValueError` naming it."""
+        path = self.file(name)
+        have = os.path.getsize(path) if os.path.exists(path) else 0
+        if have == size == 0:
+            return []
+        if have < size:
+            raise ValueError(f"log {path} holds {have} bytes but its checkpoint recorded {size}: it was truncated or "
+                             f"replaced; restore it, or delete the checkpoint to restart this phase")
+        with open(path, "rb+") as f:
+            data = f.read(size)
+            if have > size:
+                f.truncate(size)
+        entries = []
+        for i, line in enumerate(data.splitlines()):
+            try:
+                entries.append(json.loads(line))
+            except (ValueError, UnicodeDecodeError):
+                raise ValueError(f"log {path} is damaged at line {i + 1}; restore it, or delete the checkpoint to "
+                                 f"restart this phase") from None
+        return entries
+
+    # -- a failed start ------------------------------------------------------------------
+    def discard_if_empty(self) -> None:
+        """Remove the manifest this run wrote (and the folder, if this run created it and
+        nothing else is in it) when the run wrote nothing else: a start that failed on a bad
+        argument then leaves nothing that would refuse the corrected rerun."""
+        if not self._created_manifest:
+            return
+        rest = [f for f in os.listdir(self.path) if f not in (MANIFEST, LOCK)]
+        if rest:
+            return
+        try:
+            os.remove(self.file(MANIFEST))
+            self._created_manifest = False
+            if self._created_folder:
+                self._release()
+                os.rmdir(self.path)
+        except OSError:
+            pass
+
+
+def version_differences(recorded: dict) -> list[str]:
+    """`"package: recorded there, running here"` for every package whose version differs."""
+    now = software_versions()
+    return [f"{k}: {recorded.get(k)!r} there, {now[k]!r} here" for k in now if recorded.get(k) != now[k]]
 
 
 def _now() -> str:

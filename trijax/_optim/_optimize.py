@@ -28,7 +28,9 @@ is the best feasible start on the full model, with the spread over all starts.
 records the run's options (everything but `steps` and `checkpoint_every`, so a run can be
 extended), a lock keeps a second writer out, and every `checkpoint_every` steps, on
 SIGINT/SIGTERM and at the end of each phase the whole state (parameters, optimiser state,
-multipliers, penalties, flags, step, RNG key) and the history are written atomically.
+multipliers, penalties, flags, step, RNG key) is written atomically, with the software
+versions and a digest; the history is appended to `history-<phase>.jsonl` (never
+rewritten whole), and the checkpoint records how much of it belongs to the saved state.
 Resuming reloads them and continues. XLA on the CPU is deterministic, so a resumed run ends
 **bit for bit** equal to an uninterrupted one on the same machine and software versions
 (tested); on other hardware expect agreement to rounding.
@@ -322,17 +324,26 @@ class _Run:
     def phase(self, name: str, label: str, task: Task, steps: int, params, key):
         """Run (or resume) phase `name` for `steps` steps; `(state, history, status)` with
         the final parameters polished."""
-        checkpoint = f"checkpoint-{name}.eqx"
+        checkpoint, log = f"checkpoint-{name}.eqx", f"history-{name}.jsonl"
         path = self.folder.file(checkpoint) if self.folder else None
         state = self.fresh_state(params, task, key)
         history = []
-        if self.folder and self.folder.exists(checkpoint):
-            state, extra = self.folder.load_tree(checkpoint, state)
-            history = extra.get("history", [])
+        if self.folder:
+            # The history is appended to its log; the checkpoint records the log's length,
+            # and lines of steps after it (to be recomputed) are cut off here.
+            size = 0
+            if self.folder.exists(checkpoint):
+                state, extra = self.folder.load_tree(checkpoint, state)
+                size = extra.get("history_bytes", 0)
+            history = self.folder.read_lines(log, size)
+        logged = len(history)
 
         def save():
+            nonlocal logged
             if self.folder:
-                self.folder.save_tree(checkpoint, state, {"phase": name, "history": history})
+                size = self.folder.append_lines(log, history[logged:])
+                logged = len(history)
+                self.folder.save_tree(checkpoint, state, {"phase": name, "history_bytes": size})
 
         bar = Progress(label, steps, unit="steps", enabled=self.progress, start=int(state.step))
         steps_arr = jnp.asarray(steps, jnp.float64)
@@ -417,7 +428,7 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
     key = jax.random.PRNGKey(config.seed)
     key, sub = jax.random.split(key)
     params = _initial_params(task, config, sub)
-    folder = RunFolder(checkpoint_dir, "optimize", _run_options(space, problem, config), claims=("checkpoint-",)) \
+    folder = RunFolder(checkpoint_dir, "optimize", _run_options(space, problem, config), claims=("checkpoint-", "history-")) \
         if checkpoint_dir else None
     with _Signals() as signals:
         if folder:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import warnings
 from collections.abc import Callable, Mapping
 from operator import attrgetter
 
@@ -25,7 +26,8 @@ import jax
 import numpy as np
 
 from .._core._gait import Gait
-from .._core._period import PeriodSummary, default_nodes, period_summary
+from .._core._guard import raise_invalid
+from .._core._period import PeriodSummary, _summary, check_nodes
 from .._core._robot import Robot
 from .._core._sharding import flatten_batch, pad_rows
 from .._core._validate import validate as validate_gaits
@@ -108,13 +110,27 @@ def _as_dict(out) -> dict:
 
 @functools.lru_cache(maxsize=32)
 def _evaluator(fn, nodes, check):
-    """The jitted chunk evaluation, cached so that rerunning a sweep does not recompile."""
+    """The jitted chunk evaluation, cached so that rerunning a sweep does not recompile:
+    `(results, diagnosis)`. With `check`, the guard flags invalid gaits (NaN in all their
+    outputs) and the host refuses the chunk before writing it (`sweep`); no host callback,
+    so the program can be kept in JAX's persistent cache."""
 
     @jax.jit
     def evaluate(g, r):
-        return _as_dict(fn(period_summary(g, r, nodes=nodes, check=check)))
+        summary, diag = _summary(g, r, nodes, "flag" if check else "nan")
+        return _as_dict(fn(summary)), diag
 
     return evaluate
+
+
+def _readable(file, size):
+    """Whether the chunk file holds whole arrays of `size` rows (a damaged or truncated
+    file, e.g. from a disk that filled up, is recomputed)."""
+    try:
+        with np.load(file, allow_pickle=False) as data:
+            return bool(data.files) and all(data[k].shape[:1] == (size,) for k in data.files)
+    except Exception:  # any decoder failure means the file is not a whole chunk
+        return False
 
 
 def sweep(
@@ -145,13 +161,19 @@ def sweep(
       `def efficiency(s): return {"eta": s.speed_per_power}`.
     - `gaits`: a batched `Gait`, or a function `chunk_index -> Gait` giving the gaits of a
       chunk (`min(chunk, count - chunk_index * chunk)` of them; then `count` is required).
-    - `nodes`, `check`: as for `net_motion` (`check=False`: NaN instead of an error for a
-      gait invalid at a node, for masked sweeps). `validate=True` also certifies every
-      chunk with `trijax.validate` on the host first (slower than the map itself).
+    - `nodes`: as for `net_motion` (checked before anything is written).
+    - `check`: a gait invalid at a node stops the sweep with a `ValueError` naming its index
+      in the sweep, the side and the time, before its chunk is written (the chunks before
+      it stay, and a rerun resumes after them); `check=False` gives NaN in every output of
+      such a gait, for masked sweeps. `validate=True` also certifies every chunk with
+      `trijax.validate` on the host first (slower than the map itself).
     - `name`: the function's name in the manifest (default `module.qualname`; required for a
       lambda or local function).
     - `resume`: skip the chunks already on disk (an existing folder must hold this same
-      sweep; with `resume=False` an existing sweep is refused rather than overwritten).
+      sweep; with `resume=False` an existing sweep is refused rather than overwritten). A
+      chunk file that is damaged or truncated is named in a warning and computed again. A
+      sweep that fails before its first chunk is written (a bad argument, a function that
+      fails) removes the manifest it wrote, so the corrected call starts afresh.
     - `progress`: one status line on stderr. `on_chunk(index, results)`: called after each
       chunk is on disk (a hook for monitoring, or for stopping early by raising).
 
@@ -163,8 +185,18 @@ def sweep(
     """
     if not isinstance(robot, Robot):
         raise ValueError(f"expected a trijax.Robot, got {type(robot).__name__}")
-    if not isinstance(chunk, (int, np.integer)) or chunk < 1:
+    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
+    if count is not None and (isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1):
+        raise ValueError(f"count must be a positive integer, got {count!r}")
+    for flag, value in (("check", check), ("validate", validate), ("progress", progress), ("resume", resume),
+                        ("load", load)):
+        if not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f"{flag} must be True or False, got {value!r}")
+    if on_chunk is not None and not callable(on_chunk):
+        raise ValueError(f"on_chunk must be a function (index, results) or None, got {on_chunk!r}")
+    if not callable(fn):
+        raise ValueError(f"fn must be a function of a PeriodSummary, got {fn!r}")
     chunk = int(chunk)
     fname = _function_name(fn, name)
     if isinstance(gaits, Gait):
@@ -200,7 +232,7 @@ def sweep(
 
     first = gaits_of(0)
     harmonics = first.harmonics
-    nodes = default_nodes(harmonics) if nodes is None else nodes
+    nodes = check_nodes(nodes, harmonics)  # before anything is written
     options = {
         "function": fname,
         "count": count,
@@ -216,45 +248,67 @@ def sweep(
     }
     folder = _runfolder.RunFolder(path, KIND, options, claims=(CHUNK_PREFIX,))
     with folder.open(resume):
-        evaluate = _evaluator(fn, nodes, bool(check))
-        todo = [i for i in range(chunks) if not folder.exists(_chunk_file(i))]
-        done_chunks = chunks - len(todo)
-        done_gaits = count - sum(min(chunk, count - i * chunk) for i in todo)
-        bar = Progress(fname, count, unit="gaits", enabled=progress, start=done_gaits)
-
-        def write(i, out, size):
-            nonlocal done_chunks, done_gaits
-            arrays = {k: np.asarray(v)[:size] for k, v in out.items()}
-            for k, v in arrays.items():
-                if v.shape[:1] != (size,):
-                    raise ValueError(f"sweep function output {k!r} has shape {v.shape}; its leading axis must be "
-                                     "the chunk's gaits")
-            folder.write(_chunk_file(i), lambda f: np.savez(f, **arrays))
-            done_chunks += 1
-            done_gaits += size
-            bar.update(done_gaits, f"chunk {done_chunks}/{chunks}")
-            if on_chunk is not None:
-                on_chunk(i, arrays)
-
         try:
-            pending = None
-            for i in todo:
-                g = first if i == 0 else gaits_of(i)
-                size = g.mean.shape[0]
-                if validate:
-                    validate_gaits(g, robot)
-                if size < chunk:  # pad the last chunk: one compiled shape for every chunk
-                    g = pad_rows(g, chunk)
-                out = evaluate(g, robot)  # dispatched asynchronously: overlaps the write below
-                if pending is not None:
-                    write(*pending)
-                pending = (i, out, size)
+            _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes, check, validate, progress,
+                 on_chunk)
+        except BaseException:
+            folder.discard_if_empty()  # a start that failed leaves nothing to block the corrected rerun
+            raise
+    return load_sweep(path) if load else None
+
+
+def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes, check, validate, progress,
+         on_chunk):
+    """The chunks of `sweep` not yet on disk, computed and written."""
+    evaluate = _evaluator(fn, nodes, bool(check))
+    sizes = [min(chunk, count - i * chunk) for i in range(chunks)]
+    todo = []
+    for i in range(chunks):
+        file = folder.file(_chunk_file(i))
+        if not os.path.exists(file):
+            todo.append(i)
+        elif not _readable(file, sizes[i]):
+            warnings.warn(f"sweep chunk {file} is damaged or truncated; computing it again", stacklevel=3)
+            todo.append(i)
+    done_chunks = chunks - len(todo)
+    done_gaits = count - sum(min(chunk, count - i * chunk) for i in todo)
+    bar = Progress(fname, count, unit="gaits", enabled=progress, start=done_gaits)
+
+    def write(i, result, size, g):
+        nonlocal done_chunks, done_gaits
+        out, diag = result
+        if check:  # refuse the chunk, naming the gait, before anything of it is written
+            diag = jax.tree_util.tree_map(lambda x: np.asarray(x)[:size], diag)
+            raise_invalid(g, robot, diag, nodes, offset=i * chunk, label=lambda j: f"gait {j} of the sweep")
+        arrays = {k: np.asarray(v)[:size] for k, v in out.items()}
+        for k, v in arrays.items():
+            if v.shape[:1] != (size,):
+                raise ValueError(f"sweep function output {k!r} has shape {v.shape}; its leading axis must be "
+                                 "the chunk's gaits")
+        folder.write(_chunk_file(i), lambda f: np.savez(f, **arrays))
+        done_chunks += 1
+        done_gaits += size
+        bar.update(done_gaits, f"chunk {done_chunks}/{chunks}")
+        if on_chunk is not None:
+            on_chunk(i, arrays)
+
+    try:
+        pending = None
+        for i in todo:
+            g = first if i == 0 else gaits_of(i)
+            size = g.mean.shape[0]
+            if validate:
+                validate_gaits(g, robot)
+            # Pad the last chunk: one compiled shape for every chunk.
+            out = evaluate(pad_rows(g, chunk) if size < chunk else g, robot)  # asynchronous: overlaps the write
             if pending is not None:
                 write(*pending)
-        finally:
-            if todo:
-                bar.close(f"chunk {done_chunks}/{chunks}")
-    return load_sweep(path) if load else None
+            pending = (i, out, size, g)
+        if pending is not None:
+            write(*pending)
+    finally:
+        if todo:
+            bar.close(f"chunk {done_chunks}/{chunks}")
 
 
 def load_sweep(path) -> dict[str, np.ndarray]:
@@ -271,7 +325,10 @@ def load_sweep(path) -> dict[str, np.ndarray]:
             "(rerun the sweep to finish it)"
         )
     parts: dict[str, list] = {}
-    for f in files:
+    for i, f in enumerate(files):
+        size = min(manifest["chunk"], manifest["count"] - i * manifest["chunk"])
+        if not _readable(f, size):
+            raise ValueError(f"sweep chunk {f} is damaged or truncated; rerun the sweep to compute it again")
         with np.load(f, allow_pickle=False) as data:
             for k in data.files:
                 parts.setdefault(k, []).append(data[k])
