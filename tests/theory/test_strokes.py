@@ -20,10 +20,13 @@ def test_optimal_stroke_beats_10000_random_gaits(mean):
     c, s = rng.normal(size=(n, 3, h)), rng.normal(size=(n, 3, h))
     raw = tj.Gait(np.broadcast_to(mean, (n, 3)), c, s)
     # Same mean power as the optimum (the theory's power is exact at this amplitude to 1e-3).
-    # The raw gaits only feed the quadratic form of the power: not gaits to validate.
+    # The theory's power is a quadratic form: evaluated on the raw gaits shrunk by `a` (small
+    # enough to be valid gaits, which the theory checks), it is `a^2` times the raw one.
     # (One connection for the common mean shape, as the theory would compute for each gait.)
     conn = tj.connection(jnp.asarray(mean), robot)
-    scale = np.sqrt(float(opt.mean_power) / np.asarray(tj.small_amplitude(raw, robot, conn, validate=False).mean_power))
+    a = 1e-3
+    small = tj.small_amplitude(raw * a, robot, conn, validate=False).mean_power
+    scale = a * np.sqrt(float(opt.mean_power) / np.asarray(small))
     gaits = tj.Gait(raw.mean, c * scale[:, None, None], s * scale[:, None, None])
     sim = tj.period_summary(gaits, robot)
     np.testing.assert_allclose(sim.mean_power, float(sim_opt.mean_power), rtol=2e-2)

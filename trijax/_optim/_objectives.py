@@ -41,6 +41,7 @@ from typing import ClassVar
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._registry import register
 from .._core._robot import Robot
@@ -54,8 +55,13 @@ CONSTRAINTS = types.MappingProxyType(_CONSTRAINTS)
 
 
 def _number(x, name: str, ok=lambda v: True, what="finite") -> jax.Array:
-    """A float64 leaf; checked (finite and `ok`) when concrete."""
-    arr = jnp.asarray(x, jnp.float64)
+    """A float64 leaf; checked (a real number, finite and `ok`) when concrete."""
+    if isinstance(x, (bool, np.bool_, str, bytes, complex)) or x is None:
+        raise ValueError(f"{name} must be a real number, got {x!r}")
+    try:
+        arr = jnp.asarray(x, jnp.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {x!r}") from None
     if arr.shape != ():
         raise ValueError(f"{name} must be a number, got shape {arr.shape}")
     if not isinstance(arr, jax.core.Tracer):
@@ -322,6 +328,11 @@ class Problem(eqx.Module):
             raise ValueError(f"objective must be a name in OBJECTIVES or an Objective, got {objective!r}")
         elif direction is not None:
             raise ValueError("direction is a field of the objective; pass it to its class")
+        for flag, value in (("zero_rotation", zero_rotation), ("no_translation", no_translation)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"{flag} must be True or False, got {value!r}")
+        if isinstance(constraints, (str, Constraint)) or not hasattr(constraints, "__iter__"):
+            raise ValueError(f"constraints must be a sequence of Constraint instances, got {constraints!r}")
         listed = []
         if zero_rotation:
             listed.append(ZeroRotation())

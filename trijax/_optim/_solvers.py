@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import math
 import types
 from typing import ClassVar
 
@@ -72,6 +73,35 @@ class Solver(eqx.Module):
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         register(_REGISTRY, cls, "an optimizer")
+
+    # The ranges every setting must lie in: (name, test, what), checked at construction so
+    # that a bad number is refused with its name, not met later as a diverged run.
+    _RULES: ClassVar[tuple] = (
+        ("gtol", lambda v: v > 0, "positive and finite"),
+        ("ftol", lambda v: v > 0, "positive and finite"),
+        ("patience", lambda v: v >= 1 and v == int(v), "a positive integer"),
+        ("al_every", lambda v: v >= 1 and v == int(v), "a positive integer"),
+        ("mu0", lambda v: v > 0, "positive and finite"),
+        ("mu_growth", lambda v: v >= 1, "at least 1 and finite"),
+        ("mu_max", lambda v: v > 0, "positive and finite"),
+        ("learning_rate", lambda v: 0 < v <= 1e3, "in (0, 1000] (the parameters are O(1); a larger step "
+                                                  "only saturates them)"),
+    )
+
+    def __check_init__(self):
+        for name, ok, what in self._RULES:
+            value = getattr(self, name, None)
+            if value is None or isinstance(value, jax.core.Tracer):
+                continue
+            arr = jnp.asarray(value)
+            if arr.shape != ():
+                raise ValueError(f"{self.name}: {name} must be a number, got shape {arr.shape}")
+            v = float(arr)
+            if not (math.isfinite(v) and ok(v)):
+                raise ValueError(f"{self.name}: {name} must be {what}, got {v!r}")
+        mu0, mu_max = getattr(self, "mu0", None), getattr(self, "mu_max", None)
+        if not any(isinstance(x, jax.core.Tracer) for x in (mu0, mu_max)) and float(mu_max) < float(mu0):
+            raise ValueError(f"{self.name}: mu_max ({float(mu_max):g}) must be at least mu0 ({float(mu0):g})")
 
     @classmethod
     def from_config(cls, config) -> "Solver":

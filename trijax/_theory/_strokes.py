@@ -14,9 +14,12 @@ import functools
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._core._gait import Gait
 from .._core._robot import Robot
+from .._core._validate import validate as validate_gait
+from .._precision import as_float64
 from .._typing import Array, Float
 from ._small_amplitude import connection, small_amplitude
 
@@ -67,13 +70,31 @@ def optimal_stroke(mean, robot: Robot, objective: str = "speed", amplitude: floa
     """
     if objective not in STROKE_OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r}; choose one of {STROKE_OBJECTIVES}")
-    mean = jnp.asarray(mean, jnp.float64)
+    if not isinstance(robot, Robot):
+        raise ValueError(f"robot must be a trijax.Robot, got {type(robot).__name__}")
+    mean = as_float64(mean, "mean")
     if mean.shape != (3,):
         raise ValueError(f"mean must be the three mean sides, got shape {mean.shape}")
-    d = None if direction is None else jnp.asarray(direction, jnp.float64)
+    # The mean triangle itself must be a valid shape (finite, positive, no overlap, a
+    # triangle with margin): the stroke is an ellipse about it.
+    validate_gait(Gait(mean, jnp.zeros((3, 1))), robot)
+    amp = as_float64(amplitude, "amplitude")
+    if amp.shape != () or not (0.0 < float(amp) < 1.0):
+        raise ValueError(f"amplitude must be a number in (0, 1) (peak relative side amplitude), got {amplitude!r}")
+    d = None
+    if direction is not None:
+        d = as_float64(direction, "direction")
+        if d.shape != (2,) or not np.isfinite(np.asarray(d)).all() or not float(jnp.linalg.norm(d)) > 0:
+            raise ValueError(f"direction must be a finite non-zero body-frame vector (e_x, e_y), got {direction!r}")
     # The connection (the costly part to compile) is one kernel for every objective.
     conn = connection(mean, robot)
-    return _optimal_stroke(conn, mean, robot, jnp.asarray(amplitude, jnp.float64), d, objective)
+    stroke = _optimal_stroke(conn, mean, robot, amp, d, objective)
+    try:
+        validate_gait(stroke.gait, robot)
+    except ValueError as e:
+        raise ValueError(f"the optimal stroke at amplitude {float(amp):g} is not a valid gait ({e}); use a smaller "
+                         f"amplitude") from None
+    return stroke
 
 
 @functools.partial(jax.jit, static_argnames=("objective",))
