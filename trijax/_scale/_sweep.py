@@ -280,11 +280,11 @@ def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes,
         if check:  # refuse the chunk, naming the gait, before anything of it is written
             diag = jax.tree_util.tree_map(lambda x: np.asarray(x)[:size], diag)
             raise_invalid(g, robot, diag, nodes, offset=i * chunk, label=lambda j: f"gait {j} of the sweep")
+        for k, v in out.items():  # evaluated on `chunk` gaits (the last chunk padded)
+            if np.shape(v)[:1] != (chunk,):
+                raise ValueError(f"sweep function output {k!r} has shape {np.shape(v)} for a chunk of {chunk} gaits; "
+                                 "its leading axis must be the chunk's gaits")
         arrays = {k: np.asarray(v)[:size] for k, v in out.items()}
-        for k, v in arrays.items():
-            if v.shape[:1] != (size,):
-                raise ValueError(f"sweep function output {k!r} has shape {v.shape}; its leading axis must be "
-                                 "the chunk's gaits")
         folder.write(_chunk_file(i), lambda f: np.savez(f, **arrays))
         done_chunks += 1
         done_gaits += size

@@ -1,0 +1,419 @@
+"""The reliability catalogue (issue 11): every bad input a clear error, every output of an
+invalid gait guarded, no written work lost.
+
+Groups (each case asserts the exact error type and the words of its message):
+
+- `GUARDED`: one invalid gait in a batch, under `jit`/`vmap`/`grad`, through outputs that
+  do not include `net` (the check cannot be dropped with an unused output; the other
+  fields, and `simulate` under `jit`, in `tests/core/test_*_checks.py`): the caller
+  catches `jax.errors.JaxRuntimeError`, and the message names the row, the side and the
+  time. The same batch with `check=False`: NaN in every output of the invalid rows
+  (overlapping spheres and a broken triangle inequality), the valid rows untouched.
+- `BAD_INPUTS`: bad API inputs, called eagerly: a `ValueError` (or the named type) whose
+  message names the argument or the problem, raised before anything is computed.
+- Faults on files: damaged and truncated checkpoints, logs and sweep chunks; other
+  software versions; concurrent writers; a sweep that fails on a bad argument; file
+  modes; SIGKILL mid-run and mid-checkpoint, resumed bit for bit.
+"""
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import trijax as tj
+from trijax._io import _runfolder
+from trijax._io._runfolder import RunFolder, RunFolderBusy, VersionMismatchWarning
+from trijax._optim._evaluators import make_evaluator
+from trijax._optim._solvers import Adam, LBFGS
+
+from helpers import padded
+
+ROBOT = tj.Robot(0.1)
+GOOD = padded(tj.generic_gait(0.1))
+H = GOOD.harmonics
+
+
+def one(*rows):
+    """A three-harmonic gait about the unit triangle with first-harmonic cos coefficients `rows`."""
+    c = np.zeros((3, H))
+    c[:, 0] = rows
+    return tj.Gait((1.0, 1.0, 1.0), c)
+
+
+OVERLAP = one(0.85, 0.0, 0.0)  # k reaches 0.15 < 2R = 0.2 at tau = pi
+NOT_A_TRIANGLE = one(0.0, 0.6, -0.6)  # k + m - l = 1 - 1.2 cos(tau) < 0 near tau = 0; no overlap
+NON_FINITE = tj.Gait((1.0, 1.0, 1.0), np.where(np.arange(3 * H).reshape(3, H) == 1, np.nan, 0.0))
+BATCH = tj.stack_gaits([GOOD, GOOD * 0.5, OVERLAP, NOT_A_TRIANGLE])
+ROW2 = r"gait\[2\]: spheres overlap: side k \(spheres 1-3\) reaches 0\.15 < 2R = 0\.2 at tau = 3\.1416"
+
+
+# -- 1. every output guarded -------------------------------------------------------------
+def summary(g):
+    return tj.period_summary(g, ROBOT)
+
+
+GUARDED = {
+    "period_summary.speed_per_power under jit": lambda b: jax.jit(lambda g: summary(g).speed_per_power)(b),
+    "net_motion under vmap": lambda b: jax.vmap(lambda g: tj.net_motion(g, ROBOT))(b),
+    "mean_power under grad": lambda b: jax.grad(lambda c: jnp.sum(summary(tj.Gait(b.mean, c, b.sin)).mean_power))(
+        b.cos),
+    "paper_surrogate.speed under jit": lambda b: jax.jit(lambda g: tj.paper_surrogate(g, ROBOT).speed)(b),
+    "paper_surrogate.omega under vmap": lambda b: jax.vmap(lambda g: tj.paper_surrogate(g, ROBOT).omega)(b),
+    "small_amplitude.mean_power under jit": lambda b: jax.jit(lambda g: tj.small_amplitude(g, ROBOT).mean_power)(b),
+}
+
+
+@pytest.mark.parametrize("case", list(GUARDED))
+def test_invalid_row_raises_the_catchable_type_naming_row_side_time(case):
+    with pytest.raises(jax.errors.JaxRuntimeError, match=ROW2):
+        jax.block_until_ready(GUARDED[case](BATCH))
+
+
+def test_eager_calls_without_validation_still_name_row_side_time():
+    for call in (lambda: tj.period_summary(BATCH, ROBOT, validate=False),
+                 lambda: tj.small_amplitude(BATCH, ROBOT, validate=False),
+                 lambda: tj.paper_surrogate(BATCH, ROBOT, validate=False),
+                 lambda: tj.simulate_batch(BATCH, ROBOT, validate=False)):
+        with pytest.raises(ValueError, match=r"^gait\[2\]: spheres overlap: side k .* near tau = 3\.1416"):
+            call()
+
+
+def test_unchecked_gives_nan_in_every_output_of_the_invalid_rows_only():
+    ps = tj.paper_surrogate(BATCH, ROBOT, validate=False, check=False)
+    sa = tj.small_amplitude(BATCH, ROBOT, validate=False, check=False)
+    outputs = [getattr(ps, f) for f in ps.__dataclass_fields__] + [getattr(sa, f) for f in sa.__dataclass_fields__]
+    for x in outputs:
+        x = np.asarray(x)
+        assert np.isnan(x[2:]).all(), x
+        assert not np.isnan(x[:2]).any()
+    # The valid rows are what the checked call gives for them alone.
+    alone = tj.small_amplitude(tj.stack_gaits([GOOD, GOOD * 0.5, GOOD, GOOD]), ROBOT)
+    np.testing.assert_array_equal(np.asarray(sa.twist[:2]), np.asarray(alone.twist[:2]))
+
+
+def test_sweep_names_the_invalid_gait_by_its_index_and_writes_no_chunk_of_it(tmp_path):
+    fn = tj.summary_fields("mean_power")  # a field without `net`
+    with pytest.raises(ValueError, match=r"^gait 2 of the sweep: spheres overlap: side k"):
+        tj.sweep(fn, BATCH, ROBOT, tmp_path / "s", chunk=2, progress=False)
+    assert sorted(os.listdir(tmp_path / "s")) == ["chunk_000000.npz", "manifest.json"]  # the valid chunk kept
+    masked = tj.sweep(fn, BATCH, ROBOT, tmp_path / "m", chunk=2, progress=False, check=False)
+    power = masked["mean_power"]
+    assert np.isnan(power[2:]).all() and np.isfinite(power[:2]).all()
+    np.testing.assert_array_equal(power[:2], np.load(tmp_path / "s" / "chunk_000000.npz")["mean_power"])
+
+
+# -- 2. bad inputs at every door --------------------------------------------------------
+def adam(**change):
+    values = dict(learning_rate=0.05, gtol=1e-6, ftol=1e-12, patience=25, al_every=20, mu0=10.0, mu_growth=3.0,
+                  mu_max=1e9)
+    return Adam(**{k: jnp.asarray(v) for k, v in dict(values, **change).items()})
+
+
+def sweep_into(path, **options):
+    return tj.sweep(tj.summary_fields("net"), tj.stack_gaits([GOOD, GOOD]), ROBOT, path, progress=False,
+                    **dict(dict(chunk=2), **options))
+
+
+S = "SWEEP"  # marks the sweep cases: they also assert that the folder is left empty
+
+BAD_INPUTS = [
+    # gaits and robots
+    ("gait mean of two sides", lambda: tj.Gait((1.0, 1.0), np.zeros((3, 1))), r"gait\.mean must have shape"),
+    ("gait cos of two rows", lambda: tj.Gait((1.0, 1.0, 1.0), np.zeros((2, 1))), r"gait\.cos must have shape"),
+    ("gait cos as text", lambda: tj.Gait((1.0, 1.0, 1.0), "zeros"), r"gait\.cos must be"),
+    ("gait cos complex", lambda: tj.Gait((1.0, 1.0, 1.0), np.zeros((3, 1), complex)), r"gait\.cos must be real"),
+    ("gait cos and sin harmonics differ", lambda: tj.Gait((1.0, 1.0, 1.0), np.zeros((3, 1)), np.zeros((3, 2))),
+     "differ in harmonics"),
+    ("robot radius negative", lambda: tj.Robot(-0.1), "robot.radius must be positive and finite"),
+    ("robot radius nan", lambda: tj.Robot(float("nan")), "robot.radius must be positive and finite"),
+    ("robot radius inf", lambda: tj.Robot(float("inf")), "robot.radius must be positive and finite"),
+    ("robot unknown model", lambda: tj.Robot(0.1, "navier"), "navier"),
+    # the per-period map
+    ("net_motion non-finite gait", lambda: tj.net_motion(NON_FINITE, ROBOT), r"^gait: non-finite value in gait\.cos"),
+    ("net_motion overlapping gait", lambda: tj.net_motion(OVERLAP, ROBOT), r"^gait: spheres overlap: side k"),
+    ("net_motion not a triangle", lambda: tj.net_motion(NOT_A_TRIANGLE, ROBOT), r"^gait: not a valid triangle"),
+    ("net_motion nodes 2", lambda: tj.net_motion(GOOD, ROBOT, nodes=2), "nodes must be a multiple of 4 and at least 8"),
+    ("net_motion nodes 10", lambda: tj.net_motion(GOOD, ROBOT, nodes=10), "nodes must be a multiple of 4"),
+    ("net_motion nodes True", lambda: tj.net_motion(GOOD, ROBOT, nodes=True), "nodes must be a multiple of 4"),
+    ("net_motion nodes 64.0", lambda: tj.net_motion(GOOD, ROBOT, nodes=64.0), "nodes must be a multiple of 4"),
+    ("net_motion not a gait", lambda: tj.net_motion("gait", ROBOT), "expected a trijax.Gait"),
+    ("net_motion not a robot", lambda: tj.net_motion(GOOD, "rpy"), "expected a trijax.Robot"),
+    ("period_summary batch with a bad row", lambda: tj.period_summary(BATCH, ROBOT), r"^gait\[2\]: spheres overlap"),
+    # trajectories
+    ("simulate periods 0", lambda: tj.simulate(GOOD, ROBOT, 0), "periods must be a positive integer"),
+    ("simulate periods 1.5", lambda: tj.simulate(GOOD, ROBOT, 1.5), "periods must be a positive integer"),
+    ("simulate samples -1", lambda: tj.simulate(GOOD, ROBOT, samples_per_period=-1), "samples_per_period must be"),
+    ("simulate rtol nan", lambda: tj.simulate(GOOD, ROBOT, rtol=float("nan")), r"rtol must lie in \(0, 1\)"),
+    ("simulate atol 2", lambda: tj.simulate(GOOD, ROBOT, atol=2.0), r"atol must lie in \(0, 1\)"),
+    ("simulate max_steps 0", lambda: tj.simulate(GOOD, ROBOT, max_steps=0), "max_steps must be a positive integer"),
+    ("simulate solver as text", lambda: tj.simulate(GOOD, ROBOT, solver="dopri8"), "solver must be a diffrax solver"),
+    ("simulate initial pose nan", lambda: tj.simulate(GOOD, ROBOT, initial_pose=(np.nan, 0, 0)),
+     "initial_pose must be finite"),
+    ("simulate initial pose of two", lambda: tj.simulate(GOOD, ROBOT, initial_pose=(0, 0)), "initial_pose must be"),
+    ("simulate a batch", lambda: tj.simulate(BATCH, ROBOT), "simulate takes one gait"),
+    ("simulate_batch one gait", lambda: tj.simulate_batch(GOOD, ROBOT), "simulate_batch takes a batch"),
+    ("simulate overlapping gait", lambda: tj.simulate(OVERLAP, ROBOT), r"^gait: spheres overlap"),
+    # the theory
+    ("paper_surrogate non-finite", lambda: tj.paper_surrogate(NON_FINITE, ROBOT), "non-finite value"),
+    ("paper_surrogate overlapping", lambda: tj.paper_surrogate(OVERLAP, ROBOT), "spheres overlap"),
+    ("paper_surrogate scalene mean", lambda: tj.paper_surrogate(tj.Gait((1.0, 1.2, 0.9), GOOD.cos), ROBOT),
+     "equilateral mean triangle"),
+    ("small_amplitude non-finite", lambda: tj.small_amplitude(NON_FINITE, ROBOT), "non-finite value"),
+    ("small_amplitude overlapping", lambda: tj.small_amplitude(OVERLAP, ROBOT), "spheres overlap"),
+    ("small_amplitude not a triangle", lambda: tj.small_amplitude(NOT_A_TRIANGLE, ROBOT), "not a valid triangle"),
+    ("small_amplitude conn as text", lambda: tj.small_amplitude(GOOD, ROBOT, "conn"), "conn must be a trijax.Connection"),
+    ("optimal_stroke amplitude nan", lambda: tj.optimal_stroke((1, 1, 1), ROBOT, amplitude=np.nan),
+     r"amplitude must be a number in \(0, 1\)"),
+    ("optimal_stroke amplitude 2", lambda: tj.optimal_stroke((1, 1, 1), ROBOT, amplitude=2.0), "amplitude must be"),
+    ("optimal_stroke amplitude too large for a valid gait", lambda: tj.optimal_stroke((1, 1, 1), ROBOT, amplitude=0.95),
+     "the optimal stroke at amplitude 0.95 is not a valid gait"),
+    ("optimal_stroke mean not a triangle", lambda: tj.optimal_stroke((1, 1, 5), ROBOT), "not a valid triangle"),
+    ("optimal_stroke mean nan", lambda: tj.optimal_stroke((1, np.nan, 1), ROBOT), "non-finite value"),
+    ("optimal_stroke zero direction", lambda: tj.optimal_stroke((1, 1, 1), ROBOT, direction=(0, 0)),
+     "direction must be a finite non-zero"),
+    ("optimal_stroke unknown objective", lambda: tj.optimal_stroke((1, 1, 1), ROBOT, "fastest"), "unknown objective"),
+    ("optimal_stroke robot as text", lambda: tj.optimal_stroke((1, 1, 1), "rpy"), "robot must be a trijax.Robot"),
+    # problems, objectives, constraints
+    ("Problem target_omega nan", lambda: tj.Problem(target_omega=float("nan")), "target_omega must be finite"),
+    ("Problem target_omega text", lambda: tj.Problem(target_omega="1"), "target_omega must be a real number"),
+    ("Problem target_radius 0", lambda: tj.Problem(target_radius=0.0), "target_radius must be non-zero"),
+    ("Problem min_speed negative", lambda: tj.Problem("power", min_speed=-1.0), "min_speed must be positive"),
+    ("Problem tol 0", lambda: tj.Problem(tol=0.0), "tol must be positive and finite"),
+    ("Problem tol inf", lambda: tj.Problem(tol=float("inf")), "tol must be positive and finite"),
+    ("Problem direction inf", lambda: tj.Problem("speed-along", direction=float("inf")), "direction must be finite"),
+    ("Problem direction for speed", lambda: tj.Problem("speed", direction=1.0), "direction applies to"),
+    ("Problem unknown objective", lambda: tj.Problem("fastest"), "unknown objective"),
+    ("Problem zero_rotation as text", lambda: tj.Problem(zero_rotation="yes"), "zero_rotation must be True or False"),
+    ("Problem contradiction", lambda: tj.Problem(zero_rotation=True, target_omega=1.0), "contradicts"),
+    ("Problem constraints not constraints", lambda: tj.Problem(constraints=[1]), "constraints must be"),
+    # solver settings and the full model's nodes (the map's one rule)
+    ("Adam learning_rate negative", lambda: adam(learning_rate=-1.0), "adam: learning_rate must be in"),
+    ("Adam learning_rate 1e9", lambda: adam(learning_rate=1e9), "adam: learning_rate must be in"),
+    ("Adam gtol nan", lambda: adam(gtol=float("nan")), "adam: gtol must be positive and finite"),
+    ("Adam mu_growth below 1", lambda: adam(mu_growth=0.5), "adam: mu_growth must be at least 1"),
+    ("Adam patience 0", lambda: adam(patience=0), "adam: patience must be a positive integer"),
+    ("Adam mu_max below mu0", lambda: adam(mu_max=1.0), r"mu_max \(1\) must be at least mu0 \(10\)"),
+    ("LBFGS ftol 0", lambda: LBFGS(**{k: jnp.asarray(v) for k, v in dict(
+        gtol=1e-6, ftol=0.0, patience=25, al_every=20, mu0=10.0, mu_growth=3.0, mu_max=1e9).items()}),
+     "lbfgs: ftol must be positive"),
+    ("full evaluator nodes 6", lambda: make_evaluator("full", 6), "nodes must be a multiple of 4 and at least 8"),
+    # sweeps: refused before anything is written
+    ("sweep chunk 0", S, dict(chunk=0), "chunk must be a positive integer"),
+    ("sweep chunk True", S, dict(chunk=True), "chunk must be a positive integer"),
+    ("sweep nodes 2", S, dict(nodes=2), "nodes must be a multiple of 4"),
+    ("sweep count -1", S, dict(count=-1), "count must be a positive integer"),
+    ("sweep check as text", S, dict(check="yes"), "check must be True or False"),
+    ("sweep on_chunk not callable", S, dict(on_chunk=3), "on_chunk must be a function"),
+    # files
+    ("load_gait missing file", lambda: tj.load_gait("/nonexistent/gait.json"), "no gait file"),
+    ("save_gait unknown suffix", lambda: tj.save_gait("/tmp/gait.txt", GOOD), r"ends in \.json .* or \.npz"),
+]
+
+
+@pytest.mark.parametrize("case", BAD_INPUTS, ids=[c[0] for c in BAD_INPUTS])
+def test_bad_input_is_a_clear_value_error(case, tmp_path):
+    if case[1] == S:
+        _, _, options, message = case
+        with pytest.raises(ValueError, match=message):
+            sweep_into(tmp_path / "sweep", **options)
+        assert not (tmp_path / "sweep").exists() or os.listdir(tmp_path / "sweep") == []
+        return
+    _, call, message = case
+    with pytest.raises(ValueError, match=message):
+        call()
+
+
+def test_catalogue_size():
+    assert len(BAD_INPUTS) >= 40 and len(GUARDED) >= 6
+
+
+def test_x64_switched_off_after_building_a_gait_is_refused():
+    jax.config.update("jax_enable_x64", False)
+    try:
+        for call in (lambda: tj.net_motion(GOOD, ROBOT), lambda: tj.small_amplitude(GOOD, ROBOT),
+                     lambda: tj.paper_surrogate(GOOD, ROBOT), lambda: tj.simulate(GOOD, ROBOT)):
+            with pytest.raises(RuntimeError, match="jax_enable_x64 has been switched off"):
+                call()
+    finally:
+        jax.config.update("jax_enable_x64", True)
+
+
+# -- 3. faults on files ----------------------------------------------------------------
+OPTIONS = {"seed": 1, "steps": 3}
+
+
+def small_tree():
+    return {"coef": jnp.arange(6.0).reshape(2, 3) / 7, "step": jnp.asarray(3, jnp.int32), "key": jax.random.PRNGKey(1)}
+
+
+def written_checkpoint(path):
+    with RunFolder(path, "test", OPTIONS).open(resume=False) as f:
+        f.save_tree("checkpoint-main.eqx", small_tree(), {"history_bytes": 0})
+    return (path / "checkpoint-main.eqx").read_bytes()
+
+
+def test_every_damaged_or_truncated_checkpoint_is_named_and_refused(tmp_path):
+    data = written_checkpoint(tmp_path)
+    like = jax.tree_util.tree_map(jnp.zeros_like, small_tree())
+    file = tmp_path / "checkpoint-main.eqx"
+    # A byte flipped at every 7th position (first line, header, leaves) and 9 truncations.
+    damaged = [data[:i] + bytes([data[i] ^ 0x5A]) + data[i + 1:] for i in range(0, len(data), 7)]
+    damaged += [data[:n] for n in np.linspace(0, len(data) - 1, 9).astype(int)]
+    with RunFolder(tmp_path, "test", OPTIONS).open(resume=True) as f:
+        for bad in damaged:
+            file.write_bytes(bad)
+            with pytest.raises(ValueError, match=f"^checkpoint {file} is corrupt: damaged or truncated"):
+                f.load_tree("checkpoint-main.eqx", like)
+        file.write_bytes(data)  # the intact file still loads
+        back, extra = f.load_tree("checkpoint-main.eqx", like)
+    np.testing.assert_array_equal(back["coef"], small_tree()["coef"])
+    assert extra == {"history_bytes": 0} and len(damaged) > 40
+
+
+def test_checkpoint_of_other_software_versions_warns_and_resumes(tmp_path):
+    data = written_checkpoint(tmp_path)
+    first, header, rest = data.split(b"\n", 2)
+    header = json.loads(header)
+    assert header["versions"] == _runfolder.software_versions()
+    header["versions"] = dict(header["versions"], jax="0.0.1")
+    body = json.dumps(header).encode() + b"\n" + rest
+    first = json.dumps({"format": "trijax-checkpoint", "sha256": hashlib.sha256(body).hexdigest()}).encode()
+    (tmp_path / "checkpoint-main.eqx").write_bytes(first + b"\n" + body)
+    with RunFolder(tmp_path, "test", OPTIONS).open(resume=True) as f:
+        with pytest.warns(VersionMismatchWarning, match="jax: '0.0.1' there"):
+            back, _ = f.load_tree("checkpoint-main.eqx", jax.tree_util.tree_map(jnp.zeros_like, small_tree()))
+    np.testing.assert_array_equal(back["coef"], small_tree()["coef"])
+
+
+def test_history_log_is_appended_and_cut_back_to_the_checkpoint(tmp_path):
+    with RunFolder(tmp_path, "test", OPTIONS).open(resume=False) as f:
+        size = f.append_lines("history-main.jsonl", [{"step": 1}, {"step": 2}])
+        more = f.append_lines("history-main.jsonl", [{"step": 3}])  # appended: the first lines stay
+        assert more > size and f.read_lines("history-main.jsonl", more) == [{"step": s} for s in (1, 2, 3)]
+        # Lines after the checkpoint's record (a step to be recomputed) are cut off.
+        assert f.read_lines("history-main.jsonl", size) == [{"step": 1}, {"step": 2}]
+        assert os.path.getsize(tmp_path / "history-main.jsonl") == size
+        with pytest.raises(ValueError, match="history-main.jsonl holds .* bytes but its checkpoint recorded"):
+            f.read_lines("history-main.jsonl", size + 10)
+        (tmp_path / "history-main.jsonl").write_bytes(b'{"step":1}\n{"st\xffp":2}\n')
+        with pytest.raises(ValueError, match="history-main.jsonl is damaged at line 2"):
+            f.read_lines("history-main.jsonl", size)
+
+
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o002, 0o664), (0o077, 0o600)])
+def test_files_follow_the_umask(tmp_path, umask, mode):
+    old = os.umask(umask)
+    try:
+        written_checkpoint(tmp_path)
+        tj.save_gait(tmp_path / "g.json", GOOD)
+    finally:
+        os.umask(old)
+    for name in ("checkpoint-main.eqx", "manifest.json", "g.json"):
+        assert os.stat(tmp_path / name).st_mode & 0o777 == mode, name
+
+
+def test_concurrent_writer_is_refused_naming_the_holder_and_loses_nothing(tmp_path):
+    first = RunFolder(tmp_path, "test", OPTIONS).open(resume=False)
+    first.save_tree("checkpoint-main.eqx", small_tree())
+    before = {n: (tmp_path / n).read_bytes() for n in os.listdir(tmp_path)}
+    for resume in (False, True):
+        with pytest.raises(RunFolderBusy, match=f"in use by pid {os.getpid()} on host .* \\(this process\\)"):
+            RunFolder(tmp_path, "test", OPTIONS).open(resume=resume)
+    assert {n: (tmp_path / n).read_bytes() for n in os.listdir(tmp_path)} == before
+    first.close()
+    with RunFolder(tmp_path, "test", OPTIONS).open(resume=True):  # free again once the first is done
+        pass
+
+
+def test_run_folder_that_is_a_file_or_unwritable_is_refused(tmp_path):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ValueError, match="is a file, not a folder"):
+        RunFolder(tmp_path / "file", "test", OPTIONS).open(resume=False)
+    with pytest.raises(ValueError, match="cannot create the test folder"):
+        RunFolder(tmp_path / "file" / "below", "test", OPTIONS).open(resume=False)
+
+
+def test_damaged_sweep_chunk_is_named_and_computed_again(tmp_path):
+    gaits = tj.stack_gaits([GOOD, GOOD * 0.5, GOOD * 0.7])
+    fn = tj.summary_fields("net")
+    first = tj.sweep(fn, gaits, ROBOT, tmp_path, chunk=2, progress=False)
+    chunk = tmp_path / "chunk_000001.npz"
+    chunk.write_bytes(chunk.read_bytes()[:-30])  # truncated, e.g. by a full disk
+    with pytest.raises(ValueError, match=f"sweep chunk {chunk} is damaged or truncated; rerun the sweep"):
+        tj.load_sweep(tmp_path)
+    with pytest.warns(UserWarning, match=f"sweep chunk {chunk} is damaged or truncated; computing it again"):
+        again = tj.sweep(fn, gaits, ROBOT, tmp_path, chunk=2, progress=False)
+    np.testing.assert_array_equal(again["net"], first["net"])
+
+
+def test_sweep_whose_function_fails_leaves_nothing_that_blocks_the_corrected_rerun(tmp_path):
+    gaits = tj.stack_gaits([GOOD, GOOD])
+
+    def wrong(s):
+        return {"net": s.net[0]}  # not one row per gait
+
+    with pytest.raises(ValueError, match="leading axis must be the chunk's gaits"):
+        tj.sweep(wrong, gaits, ROBOT, tmp_path / "s", progress=False, name="f", chunk=2)
+    assert not (tmp_path / "s").exists()
+    out = tj.sweep(tj.summary_fields("net"), gaits, ROBOT, tmp_path / "s", progress=False, name="f", chunk=2)
+    np.testing.assert_array_equal(out["net"][0], np.asarray(tj.net_motion(GOOD, ROBOT)))
+
+
+KILLED_RUN = textwrap.dedent("""
+    import os, signal, sys
+    import trijax as tj
+    from trijax._io._runfolder import RunFolder
+    from trijax._optim._optimize import OptimizeConfig, optimize
+    from trijax._optim._space import GaitSpace
+
+    folder, where, at = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    space = GaitSpace(tj.Robot.from_delta(0.1, "rpy"), harmonics=1, eps_max=0.1)
+    problem = tj.Problem("efficiency", zero_rotation=True)
+    cfg = OptimizeConfig(starts=16, steps=45, checkpoint_every=10, al_every=10, seed=5)
+    kill = lambda: os.kill(os.getpid(), signal.SIGKILL)
+    if where == "step":  # between two checkpoints
+        callback = lambda phase, step, state: kill() if step == at else None
+    else:  # inside a checkpoint: its history lines appended, the checkpoint not yet replaced
+        callback, save = None, RunFolder.save_tree
+        RunFolder.save_tree = lambda self, name, tree, extra=None: (
+            kill() if int(tree.step) == at else save(self, name, tree, extra))
+    optimize(space, problem, cfg, checkpoint_dir=folder, resume=os.path.exists(folder), callback=callback)
+""")
+
+
+def test_sigkill_inside_a_checkpoint_then_resume_is_bit_for_bit(tmp_path):
+    # The configuration of tests/optim/test_optimize.py's resume test: one compiled step.
+    from trijax._optim._optimize import OptimizeConfig, optimize
+    from trijax._optim._space import GaitSpace
+
+    space = GaitSpace(tj.Robot.from_delta(0.1, "rpy"), harmonics=1, eps_max=0.1)
+    problem = tj.Problem("efficiency", zero_rotation=True)
+    cfg = OptimizeConfig(starts=16, steps=45, checkpoint_every=10, al_every=10, seed=5)
+    full = optimize(space, problem, cfg)
+    folder = tmp_path / "run"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.getcwd()] + sys.path))
+    # Killed at step 30 inside its checkpoint (the history lines appended, the checkpoint of
+    # step 20 not yet replaced): also a kill between checkpoints, 10 steps after the last.
+    # (One subprocess: the compiled step comes from the session's persistent cache.)
+    proc = subprocess.run([sys.executable, "-c", KILLED_RUN, str(folder), "checkpoint", "30"], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == -9, proc.stderr[-2000:]
+    assert (folder / ".lock").exists()  # left by the killed process, taken over below (its pid is gone)
+    with open(folder / "history-main.jsonl") as f:
+        assert len(f.readlines()) == 30  # appended up to the killed checkpoint, which recorded 20
+    resumed = optimize(space, problem, cfg, checkpoint_dir=str(folder), resume=True)
+    np.testing.assert_array_equal(np.asarray(resumed.gaits.cos), np.asarray(full.gaits.cos))
+    np.testing.assert_array_equal(np.asarray(resumed.gaits.sin), np.asarray(full.gaits.sin))
+    np.testing.assert_array_equal(resumed.values, full.values)
+    for k in full.history:
+        np.testing.assert_array_equal(resumed.history[k], full.history[k])
+    with open(folder / "history-main.jsonl") as f:
+        assert [json.loads(line)["step"] for line in f] == list(range(1, 46))  # each step once
