@@ -241,11 +241,11 @@ def simulate_batch(
       basis `cos(n tau)` is evaluated once per stage for the whole chunk. With several
       devices the batch is split over them (`trijax._core._sharding`).
     - `validate`: certify the gaits first when called eagerly (as `net_motion`).
-    - `check`: at run time (also under `jit`/`vmap`/`grad`) the sides at the per-period map's
-      nodes are checked before integrating, and an invalid gait raises
-      (`jax.errors.JaxRuntimeError`) instead of running the solver into its step limit;
-      `check=False` gives NaN poses (and sphere centres) for an invalid gait's row and
-      integrates the others.
+    - `check`: the sides at the per-period map's nodes are checked before integrating, and
+      an invalid gait raises instead of running the solver into its step limit: eagerly a
+      `ValueError`, under `jit`/`vmap`/`grad` a `jax.errors.JaxRuntimeError`, both naming
+      the row, the side and the time (`_guard`); `check=False` gives NaN poses, sphere
+      centres and sides for an invalid gait's row and integrates the others.
     """
     if not isinstance(gaits, Gait) or not isinstance(robot, Robot):
         raise ValueError("simulate_batch(gaits, robot, ...) needs a trijax.Gait and a trijax.Robot")

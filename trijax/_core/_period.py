@@ -257,8 +257,9 @@ def period_summary(
     - `check`: the sides at the nodes and the result are checked at run time, and an invalid
       gait raises instead of returning numbers: called eagerly, a `ValueError` naming the
       gait's batch index (and, from `trijax.validate`, the side and the time); under
-      `jit`/`vmap`/`grad`, `jax.errors.JaxRuntimeError`. `check=False` instead gives NaN in
-      every output of an invalid gait, for masked sweeps.
+      `jit`/`vmap`/`grad`, `jax.errors.JaxRuntimeError` naming the row, the side and the
+      time (a quadrature node), from every field (`_guard`). `check=False` instead gives
+      NaN in every output of an invalid gait's row, for masked sweeps.
     """
     return _run(gait, robot, nodes, bool(check), validate, _all)
 
