@@ -53,7 +53,7 @@ def _gaits(eps, robot):
     equal power the noise-free optimum is the fastest), plus a passive triangle."""
     iso = C.seed_gait("isosceles", eps)
     power = float(tj.period_summary(iso, robot).mean_power)
-    opt = tj.optimal_stroke(np.ones(3), robot, "speed", amplitude=eps, direction=(1.0, 0.0)).gait
+    opt = tj.optimal_stroke(np.ones(3), robot, "speed", amplitude=eps, direction=0.0).gait
     gaits = {
         "isosceles (seed)": iso,
         "fixed-angle (seed)": C.at_power(C.seed_gait("fixed-angle", eps), robot, power)[0],
