@@ -151,3 +151,25 @@ def test_seed_surrogate_gradients_against_finite_differences():
         return sp.velocity[0] + 3 * sp.velocity[1] + 0.1 * sp.omega
 
     check_directional_derivatives(seed_obj, (g.cos, jnp.asarray(0.05)))
+
+
+def test_run_time_check_certifies_by_bounds_and_falls_back_to_the_nodes():
+    """The surrogate's run-time check skips the node evaluation only when coefficient
+    bounds certify every gait; a valid gait the bounds cannot certify (side k of
+    `1 + 0.15 cos t + 0.1 cos 2t` stays above 0.87, its bound reaches 0.75 < 2R = 0.8) and an
+    invalid one beside it are still told apart at the nodes, under `jit` too."""
+    import jax
+
+    robot = tj.Robot(0.4, "rpy")
+    cos = np.zeros((3, 3, 2))
+    cos[0, 0] = (0.15, 0.1)  # valid, not certified by the bound
+    cos[1, 0] = (0.01, 0.0)  # valid, certified
+    cos[2, 0] = (0.25, 0.0)  # side k reaches 0.75 < 0.8: overlap
+    gaits = tj.Gait(np.ones((3, 3)), cos, np.zeros((3, 3, 2)))
+    free = tj.paper_surrogate(gaits, robot, validate=False, check=False)
+    assert np.isfinite(free.omega[:2]).all() and np.isnan(free.omega[2])
+    ok = tj.Gait(gaits.mean[:2], cos[:2], np.zeros((2, 3, 2)))
+    for f in (lambda g: tj.paper_surrogate(g, robot), jax.jit(lambda g: tj.paper_surrogate(g, robot))):
+        np.testing.assert_array_equal(f(ok).omega, free.omega[:2])
+    with pytest.raises(ValueError, match=r"gait\[2\]: spheres overlap"):
+        tj.paper_surrogate(gaits, robot)

@@ -205,10 +205,31 @@ def guard_at_nodes(out, gait: Gait, robot, mode: str, what: str = "", result=())
     from . import _fourier
 
     nodes = _default_nodes(gait.harmonics)
-    sides, _ = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, nodes)
     batch = gait.batch_shape
-    diag = diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius,
-                    result=[jnp.reshape(x, batch + (-1,)) for x in result])
+    result = [jnp.reshape(x, batch + (-1,)) for x in result]
+
+    def at_nodes():
+        sides, _ = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, nodes)
+        return diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=result)
+
+    def certainly_valid():
+        ok = jnp.ones(batch, bool)
+        for r in result:
+            ok = ok & jnp.all(jnp.isfinite(r), axis=-1)
+        zero = jnp.zeros(batch, jnp.int32)
+        return Diagnosis(jnp.where(ok, OK, RESULT).astype(jnp.int32), zero, zero, jnp.zeros(batch, jnp.float64))
+
+    # The surrogates cost a few products per gait, the node check ~100x that. Every side
+    # lies within `mean_i +- b_i`, `b_i = sum_n |(c_in, s_in)|`, so a gait whose bounds keep
+    # the spheres apart and the triangle inequalities strict passes the node check for
+    # certain; the nodes are evaluated only when some gait of the batch is not so certified
+    # (the same `Diagnosis` either way).
+    bound = jnp.sum(jnp.hypot(gait.cos, gait.sin), axis=-1)  # (..., 3)
+    lower = gait.mean - bound
+    certain = (jnp.all(lower >= 2.0 * jnp.asarray(robot.radius)[..., None], axis=-1)
+               & jnp.all(jnp.sum(gait.mean, axis=-1, keepdims=True) - 2.0 * gait.mean - jnp.sum(bound, axis=-1, keepdims=True) > 0.0, axis=-1)
+               & jnp.all(jnp.isfinite(lower), axis=-1))
+    diag = jax.lax.cond(unvmap_any(jnp.any(~certain)), at_nodes, certainly_valid)
     out = guard(out, diag, mode, robot.radius, nodes, what)
     return (out, diag) if mode == "flag" else out
 
