@@ -56,30 +56,48 @@ def diagnose(mean, cos, sin, sides, radius, result=None) -> Diagnosis:
     """The `Diagnosis` of gaits (`mean` `(..., 3)`, `cos`/`sin` `(..., 3, H)`) from their
     `sides` at `N` nodes (a 3-tuple of `(..., N)` arrays); `result`: arrays of the kernel's
     result that must be finite (the last axes of each are reduced)."""
-    stacked = jnp.stack(sides, axis=-1)  # (..., N, 3)
-    batch = stacked.shape[:-2]
+    batch = sides[0].shape[:-1]
     finite = (jnp.all(jnp.isfinite(mean), axis=-1) & jnp.all(jnp.isfinite(cos), axis=(-2, -1))
               & jnp.all(jnp.isfinite(sin), axis=(-2, -1)))
-    finite = finite & jnp.all(jnp.isfinite(stacked), axis=(-2, -1))
-    safe = jnp.where(jnp.isfinite(stacked), stacked, 0.0)
+    for x in sides:
+        finite = finite & jnp.all(jnp.isfinite(x), axis=-1)
+
+    ok_result = jnp.ones(batch, bool)
+    for r in result or ():
+        ok_result = ok_result & jnp.all(jnp.isfinite(r).reshape(batch + (-1,)), axis=-1)
+    # Plain minima decide validity; where the worst violation lies (an argmin over the
+    # nodes, several times their cost in the per-period map) is computed only when some
+    # gait of the batch is invalid.
+    # (A non-finite side makes these minima NaN, and `finite` then decides the code.)
+    total = sides[0] + sides[1] + sides[2]
+    gap_min = jnp.min(jnp.stack([jnp.min(x, axis=-1) for x in sides]), axis=0) - 2.0 * radius
+    tri_min = jnp.min(jnp.stack([jnp.min(total - 2.0 * x, axis=-1) for x in sides]), axis=0)
+    overlap, triangle = gap_min < 0.0, tri_min <= 0.0
+    code = jnp.where(~finite, NON_FINITE,
+                     jnp.where(overlap, OVERLAP, jnp.where(triangle, TRIANGLE, jnp.where(ok_result, OK, RESULT))))
 
     def worst(x):  # (..., N, 3) -> value, node, side of the minimum
         flat = x.reshape(batch + (-1,))
         at = jnp.argmin(flat, axis=-1)
         return jnp.take_along_axis(flat, at[..., None], axis=-1)[..., 0], at // 3, at % 3
 
-    gap, gap_node, gap_side = worst(safe - 2.0 * radius)
-    tri, tri_node, tri_side = worst(jnp.sum(safe, axis=-1, keepdims=True) - 2.0 * safe)
-    ok_result = jnp.ones(batch, bool)
-    for r in result or ():
-        ok_result = ok_result & jnp.all(jnp.isfinite(r).reshape(batch + (-1,)), axis=-1)
-    overlap, triangle = gap < 0.0, tri <= 0.0
-    code = jnp.where(~finite, NON_FINITE,
-                     jnp.where(overlap, OVERLAP, jnp.where(triangle, TRIANGLE, jnp.where(ok_result, OK, RESULT))))
-    side = jnp.where(overlap, gap_side, tri_side)
-    node = jnp.where(overlap, gap_node, tri_node)
-    value = jnp.where(overlap, gap + 2.0 * radius, tri)
-    return Diagnosis(code.astype(jnp.int32), side.astype(jnp.int32), node.astype(jnp.int32), value)
+    def located():
+        stacked = jnp.stack(sides, axis=-1)  # (..., N, 3)
+        safe = jnp.where(jnp.isfinite(stacked), stacked, 0.0)
+        tri = jnp.sum(safe, axis=-1, keepdims=True) - 2.0 * safe
+        gap, gap_node, gap_side = worst(safe - 2.0 * radius)
+        tri_v, tri_node, tri_side = worst(tri)
+        side = jnp.where(overlap, gap_side, tri_side)
+        node = jnp.where(overlap, gap_node, tri_node)
+        value = jnp.where(overlap, gap + 2.0 * radius, tri_v)
+        return side.astype(jnp.int32), node.astype(jnp.int32), value.astype(jnp.float64)
+
+    def nowhere():
+        zero = jnp.zeros(batch, jnp.int32)
+        return zero, zero, jnp.zeros(batch, jnp.float64)
+
+    side, node, value = jax.lax.cond(unvmap_any(jnp.any(code != OK)), located, nowhere)
+    return Diagnosis(code.astype(jnp.int32), side, node, value)
 
 
 def message(code, side, node, value, index, shape, radius, nodes: int) -> str:
