@@ -281,6 +281,11 @@ def _figures(out, result, gait, robot, mm, space, problem):
         axes[1].annotate("tolerance", (1.0, float(problem.tol)), xycoords=("axes fraction", "data"),
                          xytext=(-3, -2), textcoords="offset points", ha="right", va="top", fontsize=7, color="0.4")
         axes[1].set_ylabel("violation of the best\nstart (normalised)")
-        axes[1].set_xlabel("step (main phase, then refine)")
+        phases = np.asarray(hist.get("phase", ["main"] * len(x)))
+        refined = phases == "refine"
+        if refined.any():  # where the refinement on the full model starts
+            for ax in axes:
+                ax.axvline(x[np.argmax(refined)], color="0.6", lw=0.6, ls=":")
+        axes[1].set_xlabel("step (refine from dotted line)" if refined.any() else "step")
         _plot.save(fig, os.path.join(out, "convergence"), tight=False)
 
