@@ -54,25 +54,16 @@ from .._core._validate import is_traced, validate as validate_gait
 from .._precision import as_float64, require_float64
 from .._typing import Array, Float
 from ._mobility import cholesky3, rigid_mobility_components, shift_components
+from ._observables import PoseEnsemble
 
 CALCULI = ("stratonovich", "ito")
 BROWNIAN = ("tree", "grid")
 
 
-class BrownianTrajectory(eqx.Module):
-    """Poses of the reference point: `times` `(T,)`; `poses` `(..., R, T, 3)`, `(X, Y, theta)`
-    with the gaits' batch axes, then the realisations, then time."""
-
-    times: Float[Array, " T"]
-    poses: Float[Array, "... R T 3"]
-
-    @property
-    def positions(self):
-        return self.poses[..., :2]
-
-    @property
-    def theta(self):
-        return self.poses[..., 2]
+class BrownianTrajectory(PoseEnsemble):
+    """Poses of the reference point along the resolved SDE: `times` `(T,)`; `poses`
+    `(..., R, T, 3)`, `(X, Y, theta)` with the gaits' batch axes, then the realisations,
+    then time."""
 
 
 def _body(tau, args):

@@ -56,6 +56,7 @@ from .._core._validate import is_traced, validate as validate_gait
 from .._precision import as_float64, require_float64
 from .._typing import Array, Float, Motion
 from ._mobility import centre_of_mobility, rigid_mobility, shift_mobility
+from ._observables import PoseEnsemble
 
 
 class PeriodNoise(eqx.Module):
@@ -232,19 +233,9 @@ def _walk(net, chol, key, pose0, periods, robots, save_every):
     return jnp.moveaxis(saved, 0, -2)  # (..., R, S + 1, 3)
 
 
-class Walk(eqx.Module):
-    """Poses at period starts: `times` `(S,)` (in `1/omega`), `poses` `(..., R, S, 3)`."""
-
-    times: Float[Array, " S"]
-    poses: Float[Array, "... R S 3"]
-
-    @property
-    def positions(self):
-        return self.poses[..., :2]
-
-    @property
-    def theta(self):
-        return self.poses[..., 2]
+class Walk(PoseEnsemble):
+    """Poses of the per-period map at period starts: `times` `(S,)` (in `1/omega`), `poses`
+    `(..., R, S, 3)`."""
 
 
 def random_walk(noise: PeriodNoise, key, periods: int, robots: int, *, save_every: int = 1,

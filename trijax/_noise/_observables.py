@@ -25,6 +25,24 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._core._units import Units
+from .._typing import Array, Float
+
+
+class PoseEnsemble(eqx.Module):
+    """Poses of many realisations: `times` `(T,)` (in `1/omega`), `poses` `(..., R, T, 3)`,
+    `(X, Y, theta)` with the gaits' batch axes, then the realisations, then time; what the
+    observables below take (`poses`)."""
+
+    times: Float[Array, " T"]
+    poses: Float[Array, "... R T 3"]
+
+    @property
+    def positions(self):
+        return self.poses[..., :2]
+
+    @property
+    def theta(self):
+        return self.poses[..., 2]
 
 
 def _positions(poses):
