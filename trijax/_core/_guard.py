@@ -216,24 +216,31 @@ def _default_nodes(harmonics: int) -> int:
     return default_nodes(harmonics)
 
 
+def diagnose_nodes(gait: Gait, robot, result=()) -> Diagnosis:
+    """The `Diagnosis` of (batched) gaits at the per-period map's default nodes: sides
+    finite, at least `2R`, a triangle; and the `result` arrays (batch axes first) finite."""
+    from . import _fourier
+
+    sides, _ = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, _default_nodes(gait.harmonics))
+    batch = gait.batch_shape
+    return diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius,
+                    result=[jnp.reshape(x, batch + (-1,)) for x in result])
+
+
 def guard_at_nodes(out, gait: Gait, robot, mode: str, what: str = "", result=()):
     """`guard` for a kernel without nodes of its own (the surrogates): the `Diagnosis` of
     the sides at the per-period map's default nodes and finite `result` arrays (batch axes
     first). Returns the guarded `out`, and with `mode="flag"` also the `Diagnosis`."""
-    from . import _fourier
-
     nodes = _default_nodes(gait.harmonics)
     batch = gait.batch_shape
-    result = [jnp.reshape(x, batch + (-1,)) for x in result]
 
     def at_nodes():
-        sides, _ = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, nodes)
-        return diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=result)
+        return diagnose_nodes(gait, robot, result)
 
     def certainly_valid():
         ok = jnp.ones(batch, bool)
         for r in result:
-            ok = ok & jnp.all(jnp.isfinite(r), axis=-1)
+            ok = ok & jnp.all(jnp.isfinite(jnp.reshape(r, batch + (-1,))), axis=-1)
         zero = jnp.zeros(batch, jnp.int32)
         return Diagnosis(jnp.where(ok, OK, RESULT).astype(jnp.int32), zero, zero, jnp.zeros(batch, jnp.float64))
 

@@ -27,7 +27,7 @@ from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over
 from ._solve import solve_components
 from ._trig import cos_sin
 from .._typing import Array, Float
-from ._guard import checked_zero, diagnose, mode_for, raise_invalid
+from ._guard import _default_nodes, checked_zero, diagnose_nodes, mode_for, raise_invalid
 from ._validate import is_traced, validate as validate_gait
 
 
@@ -130,7 +130,7 @@ def _integrate(gait, robot, pose0, rtol, atol, chunk, mode, single=False, **stat
         # before the integration, not after max_steps steps. The diagnosis in the caller's
         # batch shape, so that the message names the caller's row.
         shown = jax.tree_util.tree_map(lambda x: x.reshape(() if single else batch), diag)
-        flat_pose = flat_pose + checked_zero(shown, robot.radius, _nodes(gait), "simulate")
+        flat_pose = flat_pose + checked_zero(shown, robot.radius, _default_nodes(gait.harmonics), "simulate")
     # Invalid rows integrate a rigid stand-in (no stroke) and come out as NaN.
     stand_in = jnp.maximum(1.0, 10.0 * robot.radius)
     keep = lambda x, y: jnp.where(bad.reshape((-1,) + (1,) * (x.ndim - 1)), y, x)  # noqa: E731
@@ -162,19 +162,6 @@ def _integrate(gait, robot, pose0, rtol, atol, chunk, mode, single=False, **stat
         sides=unflat(sides),
         steps=unflat(steps),
     )
-
-
-def _nodes(gaits: Gait) -> int:
-    from ._period import default_nodes  # local: the per-period map imports this layer's siblings
-
-    return default_nodes(gaits.harmonics)
-
-
-def diagnose_nodes(gaits: Gait, robot: Robot):
-    """The run-time `Diagnosis` of gaits at the per-period map's default nodes (the check of
-    `net_motion`, without the solve): sides finite, at least `2R`, a triangle."""
-    sides, _ = _fourier.at_nodes(gaits.mean, gaits.cos, gaits.sin, _nodes(gaits))
-    return diagnose(gaits.mean, gaits.cos, gaits.sin, sides, robot.radius)
 
 
 _diagnose_jit = jax.jit(diagnose_nodes)
@@ -268,7 +255,7 @@ def _simulate(gaits, robot, periods, samples_per_period, rtol, atol, solver, max
     mode = mode_for(check, gaits, robot, pose0)
     if mode == "flag":  # eagerly: refuse an invalid gait before integrating anything
         raise_invalid(local_part(gaits), robot, jax.tree_util.tree_map(local_part, _diagnose_jit(gaits, robot)),
-                      _nodes(gaits), label=(lambda i: "gait") if single else None)
+                      _default_nodes(gaits.harmonics), label=(lambda i: "gait") if single else None)
     return _integrate(
         gaits,
         robot,
