@@ -294,7 +294,7 @@ def main(argv=None):
         # the member swimming along the body x-axis
         q0 = ring_params[0] if ring_params else params_of(st.gait) if args.quick else (np.nan,) * 4
         if abs(q0[2] - best["phi2"]) < np.radians(3) and abs(q0[3] - best["phi3"]) < np.radians(3):
-            ax.plot(q0[0], q0[1], "o", mfc="none", mec="w", ms=6, label="closed-form optimum, symmetric member")
+            ax.plot(q0[0], q0[1], "o", mfc="none", mec="k", mew=1.0, ms=6, label="closed-form optimum, symmetric member")
         ax.set_ylabel(r"amplitude ratio $r_3$ (side $m$)")
         ax.set_aspect("equal")
     # Below the figure: inside, any corner of the plane holds data.
