@@ -107,7 +107,11 @@ def base():
 
     def get(problem):
         if problem not in runs:
-            first = run(problem)  # compiles, unless an earlier test compiled the same structure
+            with compilations() as names:  # compiles, unless an earlier test compiled the same structure
+                first = run(problem)
+            # The step is compiled ahead on a background thread from its shapes alone: the
+            # run's own first step must find it compiled, not compile it a second time.
+            assert names.count("compile: jit(_iterate)") <= 1, names
             with compilations() as names:
                 again = run(problem)
             assert names == [], f"rerunning the same optimisation compiled {names}"

@@ -615,11 +615,12 @@ def _optimize_cmd(args, parser):
     import dataclasses as dc
     import time
 
+    from .._io import _ahead
     from .._io._progress import Phases
     from .._io._runfolder import atomic_write_json
     from .._optim._evaluators import make_evaluator
     from .._optim._optimize import Interrupted, OptimizeConfig, optimize
-    from ._report import write_report
+    from ._report import warm_up, write_report
 
     clock = Phases(enabled=not args.quiet, t0=_STARTED)
     init_gait, init_robot = _resolve(args, parser)
@@ -649,13 +650,23 @@ def _optimize_cmd(args, parser):
           f"eps_max = {args.eps_max:g}, H = {args.harmonics}, {config.starts} starts"
           + (f", from {args.init}" if args.init else "") + f" -> {args.out}", file=sys.stderr)
     t0 = time.time()
+    ahead = []
+
+    def after_step(phase, step, state):
+        # Once the first step has run (its compilation done), the report's programs compile
+        # on the background thread while the optimiser steps (`_ahead`).
+        if not ahead:
+            ahead.append(_ahead.submit(warm_up, space, problem, figures=not args.no_plot))
+
     try:
         result = optimize(space, problem, config, checkpoint_dir=args.out, resume=args.resume,
-                          progress=not args.quiet, init=init_gait, units=units, phases=clock)
+                          progress=not args.quiet, init=init_gait, units=units, phases=clock, callback=after_step)
     except Interrupted as e:
         print(f"trijax: interrupted at step {e.step}; state saved in {e.checkpoint}; "
               f"rerun the same command with --resume to continue", file=sys.stderr)
         return 130
+    finally:  # the report's programs: ready (never compiled twice), or not started and dropped
+        _ahead.settle(ahead[0] if ahead else None)
     atomic_write_json(os.path.join(args.out, "config.json"), _options_record(args), indent=2)
     summary = write_report(args.out, result, space, problem, config, _options_record(args), time.time() - t0,
                            plots=not args.no_plot, units=units, phases=clock)

@@ -33,6 +33,35 @@ def _towing_drag(sides, robot, velocity):
     return towing_drag(sides, robot, velocity)
 
 
+def warm_up(space, problem, figures: bool = True) -> None:
+    """Compile the report's programs (certification and figures) for the gaits of `space`,
+    and import matplotlib: work for a background thread (`trijax._io._ahead`) while the
+    optimiser runs. Any valid gait of the space's structure compiles the same programs as
+    the result will; nothing is kept but the compiled code."""
+    import jax.numpy as jnp
+
+    from .._core._period import period_summary
+    from .._core._validate import validate
+    from .._theory._strokes import optimal_stroke
+    from . import _plot
+
+    params = {"coef": jnp.full((3, 2, space.harmonics), 0.1, jnp.float64)}
+    if space.free_mean:
+        params["shape"] = jnp.zeros(2, jnp.float64)
+    gait, robot = space.gait(params), space.robot
+    validate(gait, robot, triangle_margin=float(space.margin))
+    mm = period_summary(gait, robot, validate=False).mean
+    _towing_drag(gait.mean, robot, mm.velocity)
+    kind = problem.stroke()
+    if kind is not None and not space.free_mean:
+        optimal_stroke(gait.mean, robot, kind, amplitude=1e-3)
+    _sides(gait, np.zeros(8192))  # `margins`
+    if figures:
+        _sides(gait, np.zeros(400))
+        _body_at_start(gait)
+        _plot._plt()
+
+
 def margins(gait, space, samples: int = 8192) -> dict:
     """Smallest margins of the three constraints over the period (sampled finely; the gait is
     also certified by `trijax.validate`)."""

@@ -56,6 +56,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._core._gait import Gait
+from .._io import _ahead
 from .._io._progress import Phases, Progress
 from .._io._runfolder import RunFolder
 from ._evaluators import EVALUATORS, FullEvaluator, Measures, make_evaluator
@@ -293,6 +294,40 @@ def _iterate(state: State, task: Task, solver: Solver, steps, project, keep):
 _STEP, _PROJECT = np.bool_(False), np.bool_(True)
 
 
+def _fresh_state(solver: Solver, params, task: Task, key) -> State:
+    b = params["coef"].shape[0]
+    return State(
+        params=params,
+        opt_state=solver.init(params),
+        # Explicit dtypes: a weakly typed leaf would change type after one step and
+        # trigger a second compilation.
+        lam_eq=jnp.zeros((b, task.problem.n_eq), jnp.float64),
+        lam_in=jnp.zeros((b, task.problem.n_ineq), jnp.float64),
+        mu=jnp.broadcast_to(solver.mu0, (b,)),
+        viol_prev=jnp.full((b,), jnp.inf, jnp.float64),
+        prev_loss=jnp.full((b,), jnp.inf, jnp.float64),
+        stall=jnp.zeros((b,), jnp.int32),
+        done=jnp.zeros((b,), bool),
+        step=jnp.zeros((), jnp.int32),
+        key=key,
+    )
+
+
+_fresh_state_jit = jax.jit(_fresh_state)  # one program, not a dozen eager ones
+
+
+def _compile_step_ahead(solver: Solver, task: Task, starts: int, key):
+    """The phase's fresh state and `_iterate` compiled for `starts` starts of `task` from
+    the shapes alone (`_ahead`): the abstract signatures of the phase's first calls, so
+    that those find them compiled. Only jitted functions are traced here, so a repeated
+    run finds everything in their caches and traces nothing."""
+    fresh = _fresh_state_jit.lower(solver, task.space.params_shape(key, starts), task, key)
+    fresh.compile()
+    state = fresh.out_info
+    steps = jnp.asarray(1.0, jnp.float64)
+    return _iterate.lower(state, task, solver, steps, _STEP, state.done).compile()
+
+
 POLISH = 8  # projections after a phase: meet the constraint tolerance to rounding
 
 
@@ -386,23 +421,10 @@ class _Run:
     phases: Phases
     units: object = None
 
+    ahead: dict = dataclasses.field(default_factory=dict)  # phase name -> ticket of its step's compilation
+
     def fresh_state(self, params, task: Task, key) -> State:
-        b = params["coef"].shape[0]
-        return State(
-            params=params,
-            opt_state=self.solver.init(params),
-            # Explicit dtypes: a weakly typed leaf would change type after one step and
-            # trigger a second compilation.
-            lam_eq=jnp.zeros((b, task.problem.n_eq), jnp.float64),
-            lam_in=jnp.zeros((b, task.problem.n_ineq), jnp.float64),
-            mu=jnp.broadcast_to(self.solver.mu0, (b,)),
-            viol_prev=jnp.full((b,), jnp.inf, jnp.float64),
-            prev_loss=jnp.full((b,), jnp.inf, jnp.float64),
-            stall=jnp.zeros((b,), jnp.int32),
-            done=jnp.zeros((b,), bool),
-            step=jnp.zeros((), jnp.int32),
-            key=key,
-        )
+        return _fresh_state_jit(self.solver, params, task, key)
 
     def phase(self, name: str, label: str, task: Task, steps: int, params, key):
         """Run (or resume) phase `name` for `steps` steps; `(state, history, status)` with
@@ -435,6 +457,7 @@ class _Run:
         clock = self.phases
         if int(state.step) < steps and not bool(jnp.all(state.done)):
             clock.start(f"{label}-compile", f"compiling the {label} step (the first step; JAX's cache may hold it)")
+            _ahead.wait(self.ahead.get(name))  # compiled ahead: never a second compilation
         bar = None
         steps_arr = jnp.asarray(steps, jnp.float64)
         constrained = task.problem.n_eq + task.problem.n_ineq > 0
@@ -568,29 +591,38 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
     clock.start("setup", "starts" + (" with the warm start" if init is not None or problem.stroke() else ""))
     key = jax.random.PRNGKey(config.seed)
     key, sub = jax.random.split(key)
-    params = _initial_params(task, config, sub, init)
-    jax.block_until_ready(params)
-    clock.stop()
-    folder = RunFolder(checkpoint_dir, "optimize", _run_options(space, problem, config, init),
-                       claims=("checkpoint-", "history-")) if checkpoint_dir else None
-    with _Signals() as signals:
-        if folder:
-            folder.open(resume)
-        try:
-            run = _Run(config.solver(), config, folder, progress, stop_after, signals, callback, clock, units)
-            state, history, status = run.phase("main", "optimise", task, config.steps, params, key)
-            state_task = task if isinstance(evaluator, FullEvaluator) else None
-            history = [dict(h, phase="main") for h in history]
-            if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
-                values, violations, _ = _evaluate(full, state.params)
-                order = _ranking(values, violations, float(problem.tol))[: min(config.refine_top, config.starts)]
-                top = jax.tree_util.tree_map(lambda x: x[jnp.asarray(order)], state.params)
-                state, refined, status = run.phase("refine", "refine", full, config.refine_steps, top, key)
-                state_task = full
-                history += [dict(h, phase="refine") for h in refined]
-        finally:
+    solver = config.solver()
+    # The phases' steps compile on a background thread (`_ahead`) while the starts are drawn.
+    ahead = {"main": _ahead.submit(_compile_step_ahead, solver, task, config.starts, key)}
+    if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
+        ahead["refine"] = _ahead.submit(_compile_step_ahead, solver, full, min(config.refine_top, config.starts), key)
+    try:
+        params = _initial_params(task, config, sub, init)
+        jax.block_until_ready(params)
+        clock.stop()
+        folder = RunFolder(checkpoint_dir, "optimize", _run_options(space, problem, config, init),
+                           claims=("checkpoint-", "history-")) if checkpoint_dir else None
+        with _Signals() as signals:
             if folder:
-                folder.close()
+                folder.open(resume)
+            try:
+                run = _Run(solver, config, folder, progress, stop_after, signals, callback, clock, units, ahead)
+                state, history, status = run.phase("main", "optimise", task, config.steps, params, key)
+                state_task = task if isinstance(evaluator, FullEvaluator) else None
+                history = [dict(h, phase="main") for h in history]
+                if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
+                    values, violations, _ = _evaluate(full, state.params)
+                    order = _ranking(values, violations, float(problem.tol))[: min(config.refine_top, config.starts)]
+                    top = jax.tree_util.tree_map(lambda x: x[jnp.asarray(order)], state.params)
+                    state, refined, status = run.phase("refine", "refine", full, config.refine_steps, top, key)
+                    state_task = full
+                    history += [dict(h, phase="refine") for h in refined]
+            finally:
+                if folder:
+                    folder.close()
+    finally:  # nothing compiled ahead outlives the run
+        for ticket in ahead.values():
+            _ahead.settle(ticket)
     clock.start("evaluate", "every final start on the full model")
     if state_task is full:  # the last phase ran on the full model: its compiled step evaluates
         values, violations, measures = _evaluate_by_step(run.solver, full, state)

@@ -136,6 +136,11 @@ class GaitSpace(eqx.Module):
         gets standard deviation `scale / n` so that low harmonics dominate."""
         return _init(self, key, starts, jnp.asarray(scale, jnp.float64))
 
+    def params_shape(self, key, starts: int | None = None):
+        """The shapes and dtypes of `init(key, starts)`'s parameters, without computing them
+        (and without tracing again once traced)."""
+        return jax.eval_shape(_init, self, key, starts, jnp.asarray(1.0, jnp.float64))
+
     def mean_of(self, params):
         if not self.free_mean:
             return jnp.broadcast_to(self.mean, params["coef"].shape[:-3] + (3,))
