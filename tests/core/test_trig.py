@@ -20,3 +20,17 @@ def test_cos_sin_matches_libm_and_its_derivative():
     jvp = jax.jit(lambda t: jax.jvp(cos_sin, (t,), (jnp.ones_like(t),))[1])(jnp.asarray(x))
     np.testing.assert_allclose(jvp[0], -np.sin(x), rtol=0, atol=2.3e-16)
     assert np.isnan(np.asarray(cos_sin(jnp.array([np.nan, np.inf])))).all()
+
+
+def test_only_the_cpu_takes_the_vectorised_route():
+    """Lowered for a GPU (no GPU needed: `jax.export` lowers for any platform), the program
+    calls the native `cos`/`sin`; for the CPU it is the polynomial route, which never calls
+    them."""
+    from jax import export
+
+    f = jax.jit(cos_sin)
+    x = jnp.linspace(0.0, 1.0, 8)
+    text = {p: export.export(f, platforms=[p])(x).mlir_module() for p in ("cpu", "cuda")}
+    assert "stablehlo.cosine" in text["cuda"] and "stablehlo.sine" in text["cuda"]
+    assert "stablehlo.cosine" not in text["cpu"] and "stablehlo.sine" not in text["cpu"]
+    assert "stablehlo.round_nearest_even" in text["cpu"] and "round" not in text["cuda"]

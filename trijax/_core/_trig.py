@@ -8,6 +8,9 @@ fdlibm/musl (Cody-Waite reduction by `pi/2`, minimax polynomials on `[-pi/4, pi/
 plain multiply-adds that XLA vectorises and may duplicate cheaply; the derivative reuses
 the values (`d cos = -sin dx`, `d sin = cos dx`).
 
+Only the CPU takes this route (`jax.lax.platform_dependent`); other platforms use their
+native functions.
+
 Accuracy: within a few ulp of libm for `|x| < 1e5` (the reduction carries `pi/2` to 85
 bits); the arguments in trijax are angles of a few turns.
 """
@@ -42,9 +45,7 @@ def _kernels(x, y):
     return sin, cos
 
 
-@jax.custom_jvp
-def cos_sin(x):
-    """`(cos x, sin x)` for a float64 array `x` (see the module docstring)."""
+def _vectorised(x):
     n = jnp.round(x * _INV_PIO2)
     r = x - n * _PIO2_1
     w = n * _PIO2_1T
@@ -55,6 +56,18 @@ def cos_sin(x):
     cos = jnp.where(q == 0, c, jnp.where(q == 1, -s, jnp.where(q == 2, -c, s)))
     sin = jnp.where(q == 0, s, jnp.where(q == 1, c, jnp.where(q == 2, -s, -c)))
     return cos, sin
+
+
+def _native(x):
+    return jnp.cos(x), jnp.sin(x)
+
+
+@jax.custom_jvp
+def cos_sin(x):
+    """`(cos x, sin x)` for a float64 array `x`: the vectorised algorithm above on the CPU,
+    the platform's own `cos` and `sin` elsewhere (a GPU evaluates them natively and in
+    parallel), chosen when the program is lowered for its platform."""
+    return jax.lax.platform_dependent(x, cpu=_vectorised, default=_native)
 
 
 @cos_sin.defjvp
