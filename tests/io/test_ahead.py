@@ -1,0 +1,55 @@
+"""Work done ahead on the background thread (`trijax._io._ahead`): never breaks the job, runs
+in order, and never outlives it."""
+
+import threading
+import time
+
+import jax
+import jax.numpy as jnp
+from jax import monitoring
+
+from trijax._io import _ahead
+
+
+def test_a_failing_task_is_dropped_and_tasks_run_in_order():
+    order = []
+    gate = threading.Event()
+    first = _ahead.submit(lambda: (gate.wait(5), order.append("first"))[1])
+    failing = _ahead.submit(lambda: 1 / 0)
+    last = _ahead.submit(lambda: order.append("last") or "done")
+    gate.set()
+    assert _ahead.wait(failing) is None  # the error is swallowed, not raised in the job
+    assert _ahead.wait(last) == "done" and _ahead.wait(first) is None
+    assert order == ["first", "last"]
+    assert _ahead.wait(None) is None
+
+
+def test_settle_drops_a_task_not_started_and_waits_for_a_running_one():
+    started, gate, ran = threading.Event(), threading.Event(), []
+    running = _ahead.submit(lambda: (started.set(), gate.wait(5), time.sleep(0.05), ran.append("running")))
+    queued = _ahead.submit(lambda: ran.append("queued"))
+    assert started.wait(5)
+    _ahead.settle(queued)  # not started (the worker is busy): dropped
+    gate.set()
+    _ahead.settle(running)  # started: waited for
+    assert ran == ["running"] and queued.cancelled()
+
+
+def test_a_program_compiled_ahead_is_the_one_the_call_runs():
+    compiled = []
+
+    def listener(event, duration, **kwargs):
+        if event == "/jax/core/compile/backend_compile_duration":
+            compiled.append(kwargs.get("fun_name"))
+
+    f = jax.jit(lambda x: jnp.sin(x) * 2.0 + x)
+    x = jnp.linspace(0.0, 1.0, 5)
+    monitoring.register_event_duration_secs_listener(listener)
+    try:
+        _ahead.wait(_ahead.submit(lambda: f.lower(jax.ShapeDtypeStruct(x.shape, x.dtype)).compile()))
+        ahead = len(compiled)
+        y = f(x)
+    finally:
+        monitoring.unregister_event_duration_listener(listener)
+    assert ahead <= 1 and len(compiled) == ahead  # found compiled: no second program
+    assert jnp.allclose(y, jnp.sin(x) * 2.0 + x)
