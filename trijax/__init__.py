@@ -22,11 +22,19 @@ from ._core._models import (
     OseenLinear as OseenLinear,
     RPY as RPY,
     Stokes as Stokes,
+    grand_mobility_matrix as grand_mobility_matrix,
     mobility_matrix as mobility_matrix,
     registered_models as registered_models,
     resistance_matrix as resistance_matrix,
 )
 from ._core._robot import DEFAULT_RADIUS as DEFAULT_RADIUS, Robot as Robot
+from ._core._spin import (
+    SPIN_MODES as SPIN_MODES,
+    BodySpin as BodySpin,
+    FreeSpin as FreeSpin,
+    RodSpin as RodSpin,
+    SpinMode as SpinMode,
+)
 from ._core._library import (
     SEED_GAITS as SEED_GAITS,
     fixed_angle_gait as fixed_angle_gait,

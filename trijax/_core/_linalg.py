@@ -30,3 +30,38 @@ def solve_sym3(a, b):
     x1 = y1 * r1 - l21 * x2
     x0 = b[0] * r0 - l10 * x1 - l20 * x2
     return x0, x1, x2
+
+
+def solve_spd(a, b):
+    """Solve `A x = b` for symmetric positive definite `A` of any small size `n` by LDL^T
+    without pivoting, element by element (`a[i][j]` for `j <= i` are read, `b` an
+    `n`-tuple; returns an `n`-tuple). The sphere-spin solve uses it for its 6x6 system;
+    `solve_sym3` is the hand-unrolled 3x3 case of the hot path."""
+    n = len(b)
+    low = [[None] * n for _ in range(n)]  # unit lower factor L (below the diagonal)
+    d_inv = [None] * n
+    d = [None] * n
+    for i in range(n):
+        for j in range(i):
+            s = a[i][j]
+            for k in range(j):
+                s = s - low[i][k] * low[j][k] * d[k]
+            low[i][j] = s * d_inv[j]
+        s = a[i][i]
+        for k in range(i):
+            s = s - low[i][k] * low[i][k] * d[k]
+        d[i] = s
+        d_inv[i] = 1.0 / s
+    y = [None] * n
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s = s - low[i][k] * y[k]
+        y[i] = s
+    x = [None] * n
+    for i in reversed(range(n)):
+        s = y[i] * d_inv[i]
+        for k in range(i + 1, n):
+            s = s - low[k][i] * x[k]
+        x[i] = s
+    return tuple(x)

@@ -28,6 +28,30 @@ positive definite for every non-overlapping configuration, by a theorem) and imp
 `pair(r, radius) -> (alpha, beta)`. The constraint solve, the per-period map, the theory,
 the optimiser and validation then work with it unchanged.
 
+**Rotational blocks** (sphere spin, `trijax._core._spin`). With torques in units of
+`6 pi eta R L^2 omega` and angular velocities in `omega`, the planar grand mobility maps the
+forces `f_nu` and the `z`-torques `t_nu` on the fluid to the sphere velocities and spins,
+
+    u_nu = f_nu + sum_mu B(r) f_mu + sum_mu c_rt(r) t_mu J n,
+    w_nu = c_self t_nu + sum_mu c_rr(r) t_mu + sum_mu c_rt(r) (f_mu x n),
+
+with `n = (x_nu - x_mu)/r`, `J n = z x n = (-n_y, n_x)` and `a x b = a_x b_y - a_y b_x`.
+Dimensional forms (lengths in `L`): the self rotational mobility `1/(8 pi eta R^3)` gives
+`c_self = 6 pi eta R L^2 / (8 pi eta R^3) = 3 / (4 R^2)`. Half the vorticity of a
+Stokeslet `f` is `f x x / (8 pi eta |x|^3)`, so the rotation-translation coupling is
+`mu^rt = (1/(8 pi eta r^2)) eps . n` and `c_rt = 6 pi eta R / (8 pi eta r^2) = 3R/(4 r^2)`;
+the velocity of a rotlet `t x x / (8 pi eta |x|^3)` gives the transposed block, as the
+reciprocal theorem demands (the grand matrix is symmetric). The rotation-rotation coupling
+`-(1/(16 pi eta r^3)) (I - 3 n n)` has the `zz` entry `-1/(16 pi eta r^3)` for `n` in the
+plane, so `c_rr = -3R/(8 r^3)`. These are exact for RPY spheres with `r >= 2R` (the Faxen
+corrections of these blocks vanish) and the point-force level of `Oseen`; they are the
+default `rotation_blocks` of every model, `Stokes` has none (`c_rt = c_rr = 0`). In-plane
+forces give only `z`-spins and `z`-torques only in-plane velocities, so this 9x9 block is
+the whole planar problem (`grand_mobility_matrix`). The seed's first-order `OseenLinear`
+has no rotational block: the rotational drag `(4/3) R^2 = (64/27) delta^2` is beyond its
+order, at which all spin modes agree, and `Robot` refuses a resistance law with a spin mode
+other than `"free"`.
+
 **Definiteness.** The solve needs `M` (or `R`) symmetric positive definite. With the
 spectral norm `b(r) = max(|alpha|, |alpha + beta|)` of a pair block, block Gershgorin gives
 `lambda_min >= 1 - max_nu sum_(mu != nu) b(r_nu_mu)`, so
@@ -78,6 +102,12 @@ class HydroModel(eqx.Module):
     def pair(self, r, radius) -> tuple[Array, Array]:
         """`(alpha, beta)` of the pair block at centre separation `r` for sphere radius `radius`."""
 
+    def rotation_blocks(self, r, radius) -> tuple[Array, Array, Array]:
+        """`(c_self, c_rt, c_rr)`: the self rotational mobility `3/(4R^2)`, the
+        rotation-translation coupling `3R/(4r^2)` and the rotation-rotation coupling
+        `-3R/(8r^3)` at separation `r` (module docstring; the RPY/Oseen-level forms)."""
+        return 0.75 / radius**2, 0.75 * radius / r**2, -0.375 * radius / r**3
+
     def block_norm(self, r, radius):
         """Spectral norm `max(|alpha|, |alpha + beta|)` of the pair block."""
         alpha, beta = self.pair(r, radius)
@@ -112,6 +142,10 @@ class Stokes(HydroModel):
     def pair(self, r, radius):
         z = jnp.zeros_like(r)
         return z, z
+
+    def rotation_blocks(self, r, radius):
+        z = jnp.zeros_like(r)
+        return 0.75 / radius**2 + z, z, z
 
 
 class Oseen(HydroModel):
@@ -203,3 +237,32 @@ def resistance_matrix(positions: Positions, robot) -> Float[Array, "... 6 6"]:
     """Planar 6x6 resistance `F = -R v` (fluid forces on the spheres) of `robot`'s spheres."""
     m = interaction_matrix(positions, robot.radius, robot.model)
     return m if robot.model.resistance else jnp.linalg.inv(m)
+
+
+def grand_mobility_matrix(positions: Positions, robot) -> Float[Array, "... 9 9"]:
+    """Dense planar 9x9 grand mobility `(u, w) = M (f, t)` of `robot`'s spheres at
+    `positions`: ordering `(x1, y1, x2, y2, x3, y3, w1, w2, w3)` (module docstring,
+    "Rotational blocks"). A mobility-law model only; the spin solve applies the same blocks
+    element by element, this dense form is for inspection and checks."""
+    model = robot.model
+    if model.resistance:
+        raise ValueError(f"the {model.name!r} model is a resistance law with no rotational block")
+    out = jnp.zeros(positions.shape[:-2] + (9, 9))
+    out = out.at[..., :6, :6].set(interaction_matrix(positions, robot.radius, model))
+    for nu in range(3):
+        for mu in range(3):
+            if nu == mu:
+                c_self, _, _ = model.rotation_blocks(jnp.ones(positions.shape[:-2]), robot.radius)
+                out = out.at[..., 6 + nu, 6 + nu].set(c_self)
+                continue
+            d = positions[..., nu, :] - positions[..., mu, :]
+            r = jnp.linalg.norm(d, axis=-1)
+            n = d / r[..., None]
+            _, c_rt, c_rr = model.rotation_blocks(r, robot.radius)
+            out = out.at[..., 6 + nu, 6 + mu].set(c_rr)
+            # w_nu from f_mu: c_rt (f_mu x n) = c_rt (n_y f_x - n_x f_y); u_nu from t_mu: c_rt J n.
+            out = out.at[..., 6 + nu, 2 * mu].set(c_rt * n[..., 1])
+            out = out.at[..., 6 + nu, 2 * mu + 1].set(-c_rt * n[..., 0])
+            out = out.at[..., 2 * nu, 6 + mu].set(-c_rt * n[..., 1])
+            out = out.at[..., 2 * nu + 1, 6 + mu].set(c_rt * n[..., 0])
+    return out

@@ -144,7 +144,8 @@ def _one_period(gait: Gait, robot: Robot, nodes: int):
     """The per-period quantities of one gait, `(net, mean_power, mean_angle, error)`, and
     its run-time `Diagnosis` (`_guard`: the sides at the nodes and a finite result)."""
     sides, rates = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, nodes)
-    twist, _, power, _ = solve_components(sides, rates, robot)
+    out = solve_components(sides, rates, robot)
+    twist, power = out[0], out[2]
     net, angle = _motion_and_mean_angle(*twist)
     coarse = motion_from_twist(*(x[..., ::2] for x in twist))
     out = (net, jnp.mean(power, axis=-1), angle, jnp.abs(net - coarse))

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 from .._precision import as_float64
 from .._typing import Array, Float
 from ._models import HydroModel, as_model
+from ._spin import SpinMode, as_spin
 
 # The seed's setting delta = 3R/(4L) = 0.1 for L = 1: the one default sphere radius of the
 # API, the command line and the optimiser.
@@ -24,13 +25,26 @@ class Robot(eqx.Module):
     `"oseen"`, `"oseen-linear"`, `"stokes"`). The model's class is static structure;
     `radius` is a differentiable leaf, so changing it does not recompile. The default radius
     is the seed's `delta = 3R/(4L) = 0.1` for `L = 1`.
+
+    `spin` says how the spheres turn (`trijax._core._spin`): `"free"` (default: torque-free
+    spheres, the seed's model), `"body"` (glued to the body frame), `"rod"` (each fixed to a
+    rod, `tj.RodSpin(rods)` to choose which), or a `trijax.SpinMode`; static structure.
+    Constrained spins need a mobility-law model (the seed's first-order `"oseen-linear"` has
+    no rotational block: at its order all spin modes agree).
     """
 
     radius: Float[Array, ""]
     model: HydroModel
+    spin: SpinMode
 
-    def __init__(self, radius=DEFAULT_RADIUS, model="rpy"):
+    def __init__(self, radius=DEFAULT_RADIUS, model="rpy", spin="free"):
         model = as_model(model)
+        spin = as_spin(spin)
+        if spin.constrained and model.resistance:
+            raise ValueError(
+                f"spin={spin.name!r} needs a mobility-law model with rotational blocks; {model.name!r} is the "
+                "seed's first-order resistance law, at whose order the spheres' spin has no effect "
+                "(use spin='free', or model='oseen' or 'rpy')")
         radius = as_float64(radius, "robot.radius")
         if radius.shape != ():
             raise ValueError(f"robot.radius must be a scalar, got shape {radius.shape}")
@@ -40,16 +54,21 @@ class Robot(eqx.Module):
                 raise ValueError(f"robot.radius must be positive and finite, got {r}")
         self.radius = radius
         self.model = model
+        self.spin = spin
 
     @classmethod
-    def from_delta(cls, delta=DEFAULT_DELTA, model="rpy", length_scale=1.0) -> "Robot":
+    def from_delta(cls, delta=DEFAULT_DELTA, model="rpy", length_scale=1.0, spin="free") -> "Robot":
         """The robot with the seed's `delta = 3R/(4L)` (eq. small-par) for mean size `L`."""
-        return cls(radius=4.0 * jnp.asarray(delta, jnp.float64) * length_scale / 3.0, model=model)
+        return cls(radius=4.0 * jnp.asarray(delta, jnp.float64) * length_scale / 3.0, model=model, spin=spin)
 
     def delta(self, gait) -> Float[Array, "..."]:
         """The seed's `delta = 3R/(4L)` with `3L = kbar + lbar + mbar`."""
         return 0.75 * self.radius / gait.length_scale
 
     def with_radius(self, radius) -> "Robot":
-        """The same model with another sphere radius."""
-        return Robot(radius, self.model)
+        """The same model and spin mode with another sphere radius."""
+        return Robot(radius, self.model, self.spin)
+
+    def with_spin(self, spin) -> "Robot":
+        """The same radius and model with another spin mode."""
+        return Robot(self.radius, self.model, spin)

@@ -23,6 +23,26 @@ Then `u = M f` gives the twist without differentiating the geometry: the centroi
 body origin, so `V = (u_1 + u_2 + u_3)/3`, and sphere 1 stays on the body x-axis, so its
 body velocity has no y-part and `Omega = (u_1y - V_y) / a` (`a = rho_1x`).
 
+**Sphere spin** (`Robot(spin=...)`, `trijax._core._spin`). With `"free"` spheres the
+solve above is the whole problem: the torques vanish, and each sphere spins at the rate the
+flow gives it, `w_nu = sum_mu c_rt (f_mu x n)` (`_models`, "Rotational blocks"), which is
+reported but needs no solve. With prescribed sphere rates, `w_nu = Omega + w_nu^rel`
+(`w^rel = 0` for `"body"`, the body-frame angle rate of the chosen rod for `"rod"`), the
+generalised forces `F = (f, t)` on the fluid (forces and `z`-torques) and velocities
+`U = (u, w)` obey the 9x9 grand mobility `U = M F`, the rigid-motion constraint
+`U = K xi + U_s` (`K` the 9x3 rigid-motion matrix, its rotation rows `(0, 0, 1)`;
+`U_s = (rho_dot, w^rel)`) and the balances `K^T F = 0`: total force and total torque
+`sum_nu (rho_nu x f_nu + t_nu) = 0`. The balanced `F` form a 6-dimensional space with basis
+`Q`: the three rod tensions (as above) and, for each sphere `nu`, a unit torque on it held by
+the force couple `+-J d / |d|^2` on the two ends of the opposite side `d` (their moment is
+`-1`). Since `Q^T K = 0`, projecting `M Q c = K xi + U_s` on `Q` gives the 6x6 SPD system
+
+    (Q^T M Q) c = Q^T U_s,   Q^T U_s = (q_dot,  w^rel_nu - phi_dot_opp(nu)),
+
+(`phi_dot_s` the body-frame angle rate of side `s`), then `U = M Q c` gives the twist as
+above, `V = <u>`, `Omega = <w - w^rel>`, and the power `P = f . u + t . w = c . Q^T U_s`.
+With `t = 0` this is the free solve again, so `"free"` is exactly the code above.
+
 **Resistance law** (`OseenLinear`, `F = -R u` with `R = I - B` as printed in the
 seed): `K^T R (K xi + rho_dot) = 0`, `K` the 6x3 rigid-motion matrix, again 3x3; here
 `rho_dot` comes from forward-mode differentiation of the geometry.
@@ -37,17 +57,20 @@ import numpy as np
 
 from ._geometry import body_components
 from ._models import SIDE_ENDS
-from ._linalg import solve_sym3
+from ._linalg import solve_spd, solve_sym3
 from .._typing import Array, Float, Positions, Sides, Twist
 
 
 class Solution(eqx.Module):
-    """Instantaneous solution: body twist, forces on the spheres (body frame), power."""
+    """Instantaneous solution: body twist, forces and torques on the spheres (body frame),
+    power, sphere velocities and spins."""
 
     twist: Twist  # (..., 3): V_x, V_y, Omega (body frame)
     forces: Positions  # (..., 3, 2): fluid force F_nu on each sphere, body frame
-    power: Float[Array, "..."]  # P = -sum F . u >= 0
+    power: Float[Array, "..."]  # P = -sum (F . u + T w) >= 0
     velocities: Positions  # (..., 3, 2): sphere velocities u_nu in the body frame
+    torques: Float[Array, "... 3"]  # fluid z-torque T_nu on each sphere (0 for free spheres)
+    spins: Float[Array, "... 3"]  # sphere angular velocities w_nu (lab = body rate)
 
 
 def _dot(p, q):
@@ -70,6 +93,7 @@ class _Shape:
             h, t = self.rho[head], self.rho[tail]
             self.e.append(((h[0] - t[0]) * inv, (h[1] - t[1]) * inv))
             self.ab.append(model.pair(sides[s], radius))
+        self.model, self.radius, self.sides = model, radius, sides
 
     def block(self, s, v):
         """`B_s v` for the pair block of side `s`."""
@@ -86,6 +110,28 @@ class _Shape:
                 out[i][0] = out[i][0] + sign * b[0]
                 out[i][1] = out[i][1] + sign * b[1]
         return [tuple(o) for o in out]
+
+
+    def grand(self, f, t):
+        """`(u, w) = M (f, t)` with the 9x9 grand mobility (`_models`, "Rotational
+        blocks"); `t` may be `None` (no torques)."""
+        u = [list(ui) for ui in self.couple(f, 1.0)]
+        w = [None, None, None]
+        if t is not None:
+            c_self = self.model.rotation_blocks(self.sides[0], self.radius)[0]
+            w = [c_self * ti for ti in t]
+        for s, (tail, head) in enumerate(SIDE_ENDS):
+            _, c_rt, c_rr = self.model.rotation_blocks(self.sides[s], self.radius)
+            e = self.e[s]
+            for i, j, sign in ((head, tail, 1.0), (tail, head, -1.0)):  # n = x_i - x_j, unit
+                n = (sign * e[0], sign * e[1])
+                wi = c_rt * _cross(f[j], n)
+                if t is not None:
+                    wi = wi + c_rr * t[j]
+                    u[i][0] = u[i][0] - c_rt * t[j] * n[1]
+                    u[i][1] = u[i][1] + c_rt * t[j] * n[0]
+                w[i] = wi if w[i] is None else w[i] + wi
+        return [tuple(ui) for ui in u], w
 
 
 def _third(s, t):
@@ -117,7 +163,62 @@ def _solve_mobility(shape, rates):
     omega = (u[0][1] - vy) / shape.rho[0][0]
     power = tension[0] * rates[0] + tension[1] * rates[1] + tension[2] * rates[2]
     forces = [(-fi[0], -fi[1]) for fi in f]
-    return (vx, vy, omega), forces, power, u
+    spins = shape.grand(f, None)[1]  # free spheres: the rate the flow gives them
+    zero = jnp.zeros_like(vx)
+    return (vx, vy, omega), forces, power, u, (zero, zero, zero), tuple(spins)
+
+
+def _solve_spin(shape, sides, rates, spin):
+    """Prescribed sphere rates (`"body"`, `"rod"`): the 6x6 projected grand-mobility
+    system of the module docstring."""
+    rho, e = shape.rho, shape.e
+    _, rd = jax.jvp(body_components, tuple(sides), tuple(rates))
+    rdot = [(rd[0], rd[1]), (rd[2], rd[3]), (rd[4], rd[5])]
+    zero = jnp.zeros_like(rho[0][0])
+    phidot = []  # body-frame angle rates of the sides, (d x d_dot) / |d|^2
+    for s, (tail, head) in enumerate(SIDE_ENDS):
+        dd = (rdot[head][0] - rdot[tail][0], rdot[head][1] - rdot[tail][1])
+        phidot.append(_cross(e[s], dd) / sides[s])
+    wrel = spin.relative_rates(phidot)
+    cols = []  # balanced generalised forces (f, t)
+    for s, (tail, head) in enumerate(SIDE_ENDS):
+        f = [(zero, zero)] * 3
+        f[head] = e[s]
+        f[tail] = (-e[s][0], -e[s][1])
+        cols.append((f, [zero, zero, zero]))
+    for nu in range(3):
+        s = (nu + 2) % 3  # the side opposite sphere nu
+        tail, head = SIDE_ENDS[s]
+        inv = 1.0 / sides[s]
+        g = (-e[s][1] * inv, e[s][0] * inv)  # J d / |d|^2
+        f = [(zero, zero)] * 3
+        f[tail], f[head] = g, (-g[0], -g[1])
+        t = [zero, zero, zero]
+        t[nu] = zero + 1.0
+        cols.append((f, t))
+    rhs = tuple(rates) + tuple(wrel[nu] - phidot[(nu + 2) % 3] for nu in range(3))
+    applied = [shape.grand(f, t) for f, t in cols]
+
+    def pair(field, velocity):  # f . u + t . w
+        (f, t), (u, w) = field, velocity
+        return sum(_dot(fi, ui) for fi, ui in zip(f, u)) + sum(ti * wi for ti, wi in zip(t, w))
+
+    a = [[pair(cols[p], applied[q]) if q <= p else None for q in range(6)] for p in range(6)]
+    c = solve_spd(a, rhs)
+
+    def combine(fields):
+        return [tuple(sum(c[p] * fields[p][i][k] for p in range(6)) for k in range(2)) for i in range(3)]
+
+    f = combine([col[0] for col in cols])
+    u = combine([app[0] for app in applied])
+    t = [sum(c[p] * cols[p][1][i] for p in range(6)) for i in range(3)]
+    w = [sum(c[p] * applied[p][1][i] for p in range(6)) for i in range(3)]
+    vx = (u[0][0] + u[1][0] + u[2][0]) * (1.0 / 3.0)
+    vy = (u[0][1] + u[1][1] + u[2][1]) * (1.0 / 3.0)
+    omega = ((w[0] - wrel[0]) + (w[1] - wrel[1]) + (w[2] - wrel[2])) * (1.0 / 3.0)
+    power = sum(c[p] * rhs[p] for p in range(6))
+    forces = [(-fi[0], -fi[1]) for fi in f]
+    return (vx, vy, omega), forces, power, u, tuple(-ti for ti in t), tuple(w)
 
 
 def _solve_resistance(shape, sides, rates):
@@ -145,19 +246,24 @@ def _solve_resistance(shape, sides, rates):
     ru = shape.couple(u, -1.0)
     power = _dot(ru[0], u[0]) + _dot(ru[1], u[1]) + _dot(ru[2], u[2])
     forces = [(-v[0], -v[1]) for v in ru]
-    return twist, forces, power, u
+    zero = jnp.zeros_like(power)
+    spins = shape.grand([(-fi[0], -fi[1]) for fi in forces], None)[1]  # point-force level
+    return twist, forces, power, u, (zero, zero, zero), tuple(spins)
 
 
 def solve_components(sides, rates, robot):
     """Component-form solve: `sides`, `rates` are 3-tuples `(k, l, m)` of same-shape arrays.
 
-    Returns `(twist, forces, power, velocities)` as tuples of arrays; unused outputs are
-    removed by XLA under `jit`. This is the hot path of the per-period map. The model's law
-    (mobility or resistance) picks the formulation.
+    Returns `(twist, forces, power, velocities, torques, spins)` as tuples of arrays;
+    unused outputs are removed by XLA under `jit`. This is the hot path of the per-period
+    map. The model's law (mobility or resistance) and the robot's spin mode pick the
+    formulation.
     """
     shape = _Shape(tuple(sides), robot.radius, robot.model)
     if robot.model.resistance:
         return _solve_resistance(shape, sides, rates)
+    if robot.spin.constrained:
+        return _solve_spin(shape, tuple(sides), tuple(rates), robot.spin)
     return _solve_mobility(shape, tuple(rates))
 
 
@@ -170,13 +276,14 @@ def solve_shape(sides: Sides, rates: Sides, robot) -> Solution:
     """
     s = tuple(sides[..., i] for i in range(3))
     q = tuple(rates[..., i] for i in range(3))
-    twist, forces, power, u = solve_components(s, q, robot)
+    twist, forces, power, u, torques, spins = solve_components(s, q, robot)
 
     def pack(field):
         return jnp.stack([jnp.stack(fi, axis=-1) for fi in field], axis=-2)
 
     return Solution(
-        twist=jnp.stack(twist, axis=-1), forces=pack(forces), power=power, velocities=pack(u)
+        twist=jnp.stack(twist, axis=-1), forces=pack(forces), power=power, velocities=pack(u),
+        torques=jnp.stack(torques, axis=-1), spins=jnp.stack(spins, axis=-1),
     )
 
 

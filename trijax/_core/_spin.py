@@ -1,0 +1,110 @@
+"""How the spheres turn: the spin modes of a `Robot` (static structure, like the model).
+
+- `FreeSpin` (`"free"`, the default and the seed's assumption): every sphere is free to
+  spin on its rod ends, so it carries no torque, `T_nu = 0`, and turns at whatever rate the
+  flow gives it.
+- `BodySpin` (`"body"`): every sphere is glued to the body frame and turns with it,
+  `w_nu = Omega`.
+- `RodSpin(rods)` (`"rod"`): sphere `nu` is fixed to one of the two rods that meet at it,
+  `rods[nu]`, and turns with that rod's direction, `w_nu = Omega + dphi_{rods[nu]}/dtau`
+  (`phi_s` the angle of side `s` in the body frame). Sphere 1 touches `k` and `l`, sphere 2
+  `l` and `m`, sphere 3 `m` and `k`; the default is the rod leaving each sphere
+  counter-clockwise, `("l", "m", "k")`.
+
+Angular velocities in the plane are scalars (`z`-components), the same in the body and the
+lab frame. In the two constrained modes the spheres exert torques on the fluid, which enter
+the torque balance of the robot, `sum_nu (rho_nu x F_nu + T_nu) = 0`, and dissipate
+`T_nu w_nu` (`trijax._core._solve` has the solve, `trijax._core._models` the rotational
+mobility blocks). The spheres' rotational drag is `(4/3) R^2 = (64/27) delta^2` in the seed's
+units, so all three modes agree at the seed's first order in `delta`.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import equinox as eqx
+
+from .._registry import register
+
+_REGISTRY: dict[str, type] = {}
+_SIDE_NAMES = ("k", "l", "m")
+# The two sides that meet at each sphere (k = 1-3, l = 1-2, m = 2-3).
+SPHERE_SIDES = ((0, 1), (1, 2), (2, 0))
+
+
+class SpinMode(eqx.Module):
+    """Abstract spin mode (module docstring); subclasses are registered under `name`."""
+
+    name: ClassVar[str]
+    constrained: ClassVar[bool] = True  # the sphere rates are prescribed (torques unknown)
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        register(_REGISTRY, cls, "a spin mode")
+
+    def relative_rates(self, side_rates):
+        """The spheres' angular velocities relative to the body frame, a 3-tuple, from the
+        body-frame angle rates `side_rates` of the sides `(k, l, m)`."""
+        raise NotImplementedError
+
+    def __repr__(self):
+        return f"{type(self).__name__}()"
+
+
+class FreeSpin(SpinMode):
+    """Torque-free spheres, each spinning freely on its rod ends (the seed's model)."""
+
+    name: ClassVar[str] = "free"
+    constrained: ClassVar[bool] = False
+
+
+class BodySpin(SpinMode):
+    """Every sphere turns with the body frame, `w_nu = Omega`."""
+
+    name: ClassVar[str] = "body"
+
+    def relative_rates(self, side_rates):
+        zero = 0.0 * side_rates[0]
+        return (zero, zero, zero)
+
+
+class RodSpin(SpinMode):
+    """Sphere `nu` is fixed to the rod `rods[nu]` (a side name `"k"`, `"l"`, `"m"` or
+    index 0, 1, 2, one of the two meeting at that sphere) and turns with it."""
+
+    name: ClassVar[str] = "rod"
+    rods: tuple = eqx.field(static=True)
+
+    def __init__(self, rods=("l", "m", "k")):
+        rods = tuple(rods) if isinstance(rods, (tuple, list)) else rods
+        if not isinstance(rods, tuple) or len(rods) != 3:
+            raise ValueError(f"RodSpin(rods=...) needs one rod per sphere (3 entries), got {rods!r}")
+        out = []
+        for nu, rod in enumerate(rods):
+            s = _SIDE_NAMES.index(rod) if rod in _SIDE_NAMES else rod
+            if isinstance(s, bool) or s not in (0, 1, 2) or s not in SPHERE_SIDES[nu]:
+                ok = " or ".join(repr(_SIDE_NAMES[i]) for i in SPHERE_SIDES[nu])
+                raise ValueError(f"RodSpin: sphere {nu + 1} can be fixed to rod {ok}, got {rod!r}")
+            out.append(int(s))
+        self.rods = tuple(out)
+
+    def relative_rates(self, side_rates):
+        return tuple(side_rates[s] for s in self.rods)
+
+    def __repr__(self):
+        return f"RodSpin(rods={tuple(_SIDE_NAMES[s] for s in self.rods)!r})"
+
+
+SPIN_MODES = ("free", "body", "rod")
+
+
+def as_spin(spin) -> SpinMode:
+    """A spin mode from an instance, a subclass or a registered name (`SPIN_MODES`)."""
+    if isinstance(spin, SpinMode):
+        return spin
+    if isinstance(spin, type) and issubclass(spin, SpinMode):
+        return spin()
+    if isinstance(spin, str) and spin in _REGISTRY:
+        return _REGISTRY[spin]()
+    raise ValueError(f"unknown spin mode {spin!r}; choose one of {tuple(_REGISTRY)} or pass a trijax.SpinMode")
