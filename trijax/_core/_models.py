@@ -239,6 +239,7 @@ def resistance_matrix(positions: Positions, robot) -> Float[Array, "... 6 6"]:
     return m if robot.model.resistance else jnp.linalg.inv(m)
 
 
+@jax.jit  # one program per shape for eager callers
 def grand_mobility_matrix(positions: Positions, robot) -> Float[Array, "... 9 9"]:
     """Dense planar 9x9 grand mobility `(u, w) = M (f, t)` of `robot`'s spheres at
     `positions`: ordering `(x1, y1, x2, y2, x3, y3, w1, w2, w3)` (module docstring,

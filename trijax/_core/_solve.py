@@ -139,17 +139,8 @@ def _third(s, t):
 
 
 def _solve_mobility(shape, rates):
-    e, ab = shape.e, shape.ab
-    d = [a + b for a, b in ab]
-    x = {(s, t): _dot(e[s], e[t]) for s in range(3) for t in range(3) if s < t}
-    x.update({(t, s): v for (s, t), v in list(x.items())})
-    g_inv = [[None] * 3 for _ in range(3)]
-    for s in range(3):
-        g_inv[s][s] = 2.0 * (1.0 - d[s])
-        for t in range(s):
-            u = _third(s, t)
-            alpha_u, beta_u = ab[u]
-            g_inv[s][t] = x[s, t] * (d[s] + d[t] - alpha_u - 1.0) - beta_u * x[u, s] * x[u, t]
+    e = shape.e
+    g_inv = _tension_block(shape)
     tension = solve_sym3(g_inv, rates)
     f = [[0.0, 0.0] for _ in range(3)]
     for s, (tail, head) in enumerate(SIDE_ENDS):
@@ -168,51 +159,107 @@ def _solve_mobility(shape, rates):
     return (vx, vy, omega), forces, power, u, (zero, zero, zero), tuple(spins)
 
 
+def _tension_block(shape):
+    """`N^T M N` in closed form (module docstring), lower triangle as nested lists."""
+    e, ab = shape.e, shape.ab
+    d = [a + b for a, b in ab]
+    x = {(s, t): _dot(e[s], e[t]) for s in range(3) for t in range(3) if s < t}
+    x.update({(t, s): v for (s, t), v in list(x.items())})
+    g_inv = [[None] * 3 for _ in range(3)]
+    for s in range(3):
+        g_inv[s][s] = 2.0 * (1.0 - d[s])
+        for t in range(s):
+            u = _third(s, t)
+            alpha_u, beta_u = ab[u]
+            g_inv[s][t] = x[s, t] * (d[s] + d[t] - alpha_u - 1.0) - beta_u * x[u, s] * x[u, t]
+    return g_inv
+
+
+def _add(a, b):
+    return b if a is None else (a if b is None else a + b)
+
+
 def _solve_spin(shape, sides, rates, spin):
     """Prescribed sphere rates (`"body"`, `"rod"`): the 6x6 projected grand-mobility
-    system of the module docstring."""
+    system of the module docstring. Fields are sparse (`None` for a zero entry), which keeps
+    the program small: a basis column forces two spheres, or torques one."""
     rho, e = shape.rho, shape.e
     _, rd = jax.jvp(body_components, tuple(sides), tuple(rates))
     rdot = [(rd[0], rd[1]), (rd[2], rd[3]), (rd[4], rd[5])]
-    zero = jnp.zeros_like(rho[0][0])
     phidot = []  # body-frame angle rates of the sides, (d x d_dot) / |d|^2
     for s, (tail, head) in enumerate(SIDE_ENDS):
         dd = (rdot[head][0] - rdot[tail][0], rdot[head][1] - rdot[tail][1])
         phidot.append(_cross(e[s], dd) / sides[s])
     wrel = spin.relative_rates(phidot)
-    cols = []  # balanced generalised forces (f, t)
+    blocks = [shape.model.rotation_blocks(r, shape.radius) for r in sides]
+    c_self = blocks[0][0]
+    pairs = []  # (i, j, side, n = (x_i - x_j)/r)
     for s, (tail, head) in enumerate(SIDE_ENDS):
-        f = [(zero, zero)] * 3
-        f[head] = e[s]
-        f[tail] = (-e[s][0], -e[s][1])
-        cols.append((f, [zero, zero, zero]))
+        pairs += [(head, tail, s, e[s]), (tail, head, s, (-e[s][0], -e[s][1]))]
+
+    def grand(f, t):  # (u, w) = M (f, t), sparse
+        u, w = [None] * 3, [None] * 3
+        for i in range(3):
+            if f[i] is not None:
+                u[i] = f[i]
+            if t[i] is not None:
+                w[i] = c_self * t[i]
+        for i, j, s, n in pairs:
+            alpha, beta = shape.ab[s]
+            _, c_rt, c_rr = blocks[s]
+            if f[j] is not None:
+                c = beta * _dot(n, f[j])
+                du = (alpha * f[j][0] + c * n[0], alpha * f[j][1] + c * n[1])
+                u[i] = du if u[i] is None else (u[i][0] + du[0], u[i][1] + du[1])
+                w[i] = _add(w[i], c_rt * _cross(f[j], n))
+            if t[j] is not None:
+                du = (-c_rt * t[j] * n[1], c_rt * t[j] * n[0])
+                u[i] = du if u[i] is None else (u[i][0] + du[0], u[i][1] + du[1])
+                w[i] = _add(w[i], c_rr * t[j])
+        return u, w
+
+    def inner(field, velocity):  # f . u + t . w over the nonzero entries of `field`
+        (f, t), (u, w) = field, velocity
+        out = None
+        for i in range(3):
+            if f[i] is not None and u[i] is not None:
+                out = _add(out, _dot(f[i], u[i]))
+            if t[i] is not None and w[i] is not None:
+                out = _add(out, t[i] * w[i])
+        return out
+
+    cols = []  # the balanced generalised forces (f, t): three tensions, three held torques
+    for s, (tail, head) in enumerate(SIDE_ENDS):
+        f = [None] * 3
+        f[head], f[tail] = e[s], (-e[s][0], -e[s][1])
+        cols.append((f, [None] * 3))
     for nu in range(3):
         s = (nu + 2) % 3  # the side opposite sphere nu
         tail, head = SIDE_ENDS[s]
         inv = 1.0 / sides[s]
         g = (-e[s][1] * inv, e[s][0] * inv)  # J d / |d|^2
-        f = [(zero, zero)] * 3
-        f[tail], f[head] = g, (-g[0], -g[1])
-        t = [zero, zero, zero]
-        t[nu] = zero + 1.0
+        f, t = [None] * 3, [None] * 3
+        f[tail], f[head], t[nu] = g, (-g[0], -g[1]), 1.0
         cols.append((f, t))
+    applied = [None] * 3 + [grand(*col) for col in cols[3:]]
+    a = [[None] * 6 for _ in range(6)]
+    tt = _tension_block(shape)
+    for p in range(3):
+        for q in range(p + 1):
+            a[p][q] = tt[p][q]
+    for p in range(3, 6):
+        for q in range(p + 1):
+            # symmetric: <Q_q, M Q_p>, with M Q_p known for the torque columns p >= 3
+            a[p][q] = inner(cols[q], applied[p])
     rhs = tuple(rates) + tuple(wrel[nu] - phidot[(nu + 2) % 3] for nu in range(3))
-    applied = [shape.grand(f, t) for f, t in cols]
-
-    def pair(field, velocity):  # f . u + t . w
-        (f, t), (u, w) = field, velocity
-        return sum(_dot(fi, ui) for fi, ui in zip(f, u)) + sum(ti * wi for ti, wi in zip(t, w))
-
-    a = [[pair(cols[p], applied[q]) if q <= p else None for q in range(6)] for p in range(6)]
     c = solve_spd(a, rhs)
-
-    def combine(fields):
-        return [tuple(sum(c[p] * fields[p][i][k] for p in range(6)) for k in range(2)) for i in range(3)]
-
-    f = combine([col[0] for col in cols])
-    u = combine([app[0] for app in applied])
-    t = [sum(c[p] * cols[p][1][i] for p in range(6)) for i in range(3)]
-    w = [sum(c[p] * applied[p][1][i] for p in range(6)) for i in range(3)]
+    f = [(0.0, 0.0)] * 3
+    for p in range(6):
+        for i, fi in enumerate(cols[p][0]):
+            if fi is not None:
+                f[i] = (f[i][0] + c[p] * fi[0], f[i][1] + c[p] * fi[1])
+    t = [c[3], c[4], c[5]]
+    u, w = grand(f, t)
     vx = (u[0][0] + u[1][0] + u[2][0]) * (1.0 / 3.0)
     vy = (u[0][1] + u[1][1] + u[2][1]) * (1.0 / 3.0)
     omega = ((w[0] - wrel[0]) + (w[1] - wrel[1]) + (w[2] - wrel[2])) * (1.0 / 3.0)

@@ -41,7 +41,12 @@ class SavedGait(NamedTuple):
 def _robot_entry(robot: Robot | None):
     if robot is None:
         return None
-    return {"radius": float(np.asarray(robot.radius)), "model": robot.model.name}
+    out = {"radius": float(np.asarray(robot.radius)), "model": robot.model.name}
+    if robot.spin.name != "free":  # files of free-spin robots stay as they were
+        out["spin"] = robot.spin.name
+        if hasattr(robot.spin, "rods"):
+            out["rods"] = ["klm"[s] for s in robot.spin.rods]
+    return out
 
 
 def save_gait(path, gait: Gait, robot: Robot | None = None, *, provenance: dict | None = None) -> str:
@@ -82,7 +87,12 @@ def _robot_from(entry, where: str) -> Robot | None:
     if not entry:
         return None
     try:
-        return Robot(float(entry["radius"]), entry["model"])
+        spin = entry.get("spin", "free")
+        if spin == "rod" and "rods" in entry:
+            from .._core._spin import RodSpin
+
+            spin = RodSpin(tuple(entry["rods"]))
+        return Robot(float(entry["radius"]), entry["model"], spin)
     except (KeyError, TypeError) as e:
         raise ValueError(f"{where}: the robot entry is incomplete ({type(e).__name__}: {e})") from None
 

@@ -66,7 +66,14 @@ def rigid_mobility_components(sides, robot):
     Mobility laws: a generalised force `F` on the body is the sphere forces `f = L^T F`
     (`L = (K^T K)^-1 K^T`, `K^T K = diag(3, 3, sum |rho|^2)` about the centroid) plus rod
     tensions `N T` that keep the assembly rigid, `N^T M (L^T F + N T) = 0`; the twist is
-    `L M (L^T F + N T)`. Resistance laws: `(K^T R K)^-1` directly."""
+    `L M (L^T F + N T)`. Resistance laws: `(K^T R K)^-1` directly.
+
+    Free-spin spheres only (`Robot(spin="free")`): the thermal noise of spheres glued to
+    the body or to rods would need the rotational blocks here too, which this module does
+    not implement; other spin modes raise a `ValueError`."""
+    if robot.spin.constrained:
+        raise ValueError(f"the thermal-noise module supports free-spin spheres only (Robot(spin='free')), "
+                         f"got spin={robot.spin.name!r}")
     shape = _Shape(tuple(sides), robot.radius, robot.model)
     rho = shape.rho
     inertia = sum(_dot(r, r) for r in rho)
