@@ -37,6 +37,8 @@ from ._core._spin import (
 )
 from ._core._library import (
     SEED_GAITS as SEED_GAITS,
+    collinear_gait as collinear_gait,
+    najafi_golestanian_gait as najafi_golestanian_gait,
     fixed_angle_gait as fixed_angle_gait,
     generic_gait as generic_gait,
     isosceles_gait as isosceles_gait,

@@ -31,7 +31,10 @@ def body_components(k, l, m):
     keeps the hot path a single fused elementwise kernel.
     """
     x3 = (l * l + k * k - m * m) / (2.0 * l)
-    y3 = jnp.sqrt((k + l + m) * (-k + l + m) * (k - l + m) * (k + l - m)) / (2.0 * l)
+    # Clamped at 0: a flat (collinear) shape has Heron's product 0, which rounding can
+    # make slightly negative. (Proper triangles are unchanged; improper ones are refused
+    # by validation and the run-time guard, which test the sides, not this product.)
+    y3 = jnp.sqrt(jnp.maximum((k + l + m) * (-k + l + m) * (k - l + m) * (k + l - m), 0.0)) / (2.0 * l)
     a = jnp.sqrt(2.0 * (k * k + l * l) - m * m) / 3.0
     inv = 1.0 / (3.0 * a)
     ca, sa = -(l + x3) * inv, -y3 * inv  # direction of a in the construction frame

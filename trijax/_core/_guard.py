@@ -52,10 +52,11 @@ class Diagnosis(eqx.Module):
         return self.code != OK
 
 
-def diagnose(mean, cos, sin, sides, radius, result=None) -> Diagnosis:
+def diagnose(mean, cos, sin, sides, radius, result=None, collinear=False) -> Diagnosis:
     """The `Diagnosis` of gaits (`mean` `(..., 3)`, `cos`/`sin` `(..., 3, H)`) from their
     `sides` at `N` nodes (a 3-tuple of `(..., N)` arrays); `result`: arrays of the kernel's
-    result that must be finite (the last axes of each are reduced)."""
+    result that must be finite (the last axes of each are reduced). `collinear`: a
+    collinear robot (`k = l + m`, certified by `trijax.validate`): no triangle check."""
     batch = sides[0].shape[:-1]
     finite = (jnp.all(jnp.isfinite(mean), axis=-1) & jnp.all(jnp.isfinite(cos), axis=(-2, -1))
               & jnp.all(jnp.isfinite(sin), axis=(-2, -1)))
@@ -73,6 +74,8 @@ def diagnose(mean, cos, sin, sides, radius, result=None) -> Diagnosis:
     gap_min = jnp.min(jnp.stack([jnp.min(x, axis=-1) for x in sides]), axis=0) - 2.0 * radius
     tri_min = jnp.min(jnp.stack([jnp.min(total - 2.0 * x, axis=-1) for x in sides]), axis=0)
     overlap, triangle = gap_min < 0.0, tri_min <= 0.0
+    if collinear:
+        triangle = jnp.zeros_like(overlap)
     code = jnp.where(~finite, NON_FINITE,
                      jnp.where(overlap, OVERLAP, jnp.where(triangle, TRIANGLE, jnp.where(ok_result, OK, RESULT))))
 
@@ -224,7 +227,7 @@ def diagnose_nodes(gait: Gait, robot, result=()) -> Diagnosis:
     sides, _ = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, _default_nodes(gait.harmonics))
     batch = gait.batch_shape
     return diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius,
-                    result=[jnp.reshape(x, batch + (-1,)) for x in result])
+                    result=[jnp.reshape(x, batch + (-1,)) for x in result], collinear=robot.collinear)
 
 
 def guard_at_nodes(out, gait: Gait, robot, mode: str, what: str = "", result=()):
@@ -251,8 +254,9 @@ def guard_at_nodes(out, gait: Gait, robot, mode: str, what: str = "", result=())
     # (the same `Diagnosis` either way).
     bound = jnp.sum(jnp.hypot(gait.cos, gait.sin), axis=-1)  # (..., 3)
     lower = gait.mean - bound
+    triangle = jnp.all(jnp.sum(gait.mean, axis=-1, keepdims=True) - 2.0 * gait.mean - jnp.sum(bound, axis=-1, keepdims=True) > 0.0, axis=-1)
     certain = (jnp.all(lower >= 2.0 * jnp.asarray(robot.radius)[..., None], axis=-1)
-               & jnp.all(jnp.sum(gait.mean, axis=-1, keepdims=True) - 2.0 * gait.mean - jnp.sum(bound, axis=-1, keepdims=True) > 0.0, axis=-1)
+               & (True if robot.collinear else triangle)
                & jnp.all(jnp.isfinite(lower), axis=-1))
     diag = jax.lax.cond(unvmap_any(jnp.any(~certain)), at_nodes, certainly_valid)
     out = guard(out, diag, mode, robot.radius, nodes, what)

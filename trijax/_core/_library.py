@@ -60,6 +60,29 @@ def fixed_angle_gait(eps: float = 0.1, length: float = 1.0, exact: bool = False,
     return Gait(mean, cos, sin)
 
 
+def collinear_gait(mean=(1.0, 1.0), cos=None, sin=None) -> Gait:
+    """A gait of the collinear robot (`Robot(collinear=True)`) from its two arms: `mean`
+    `(..., 2)` the mean arms `(l, m)` (spheres 1-2 and 2-3), `cos`/`sin` `(..., 2, H)`
+    their Fourier coefficients (default: none, a rigid robot). Returns the `Gait` with
+    `k = l + m` exactly, coefficient by coefficient."""
+    mean = np.asarray(mean, float)
+    if mean.shape[-1:] != (2,):
+        raise ValueError(f"collinear_gait: mean must hold the two arms (l, m), got shape {mean.shape}")
+    cos = np.zeros(mean.shape + (1,)) if cos is None else np.asarray(cos, float)
+    sin = np.zeros_like(cos) if sin is None else np.asarray(sin, float)
+    if cos.shape[-2:-1] != (2,) or sin.shape != cos.shape:
+        raise ValueError(f"collinear_gait: cos and sin must have shape (..., 2, H), got {cos.shape} and {sin.shape}")
+    full = lambda x, axis: np.concatenate([x.sum(axis=axis, keepdims=True), x], axis=axis)  # noqa: E731
+    return Gait(full(mean, -1), full(cos, -2), full(sin, -2))
+
+
+def najafi_golestanian_gait(eps: float = 0.1, phase: float = np.pi / 2, length: float = 1.0, eps2=None) -> Gait:
+    """The classical stroke of the collinear swimmer: arms `l = L + eps L cos(tau)` and
+    `m = L + eps2 L cos(tau - phase)` (`eps2 = eps` by default), sphere 2 in the middle."""
+    a, b = eps * length, (eps if eps2 is None else eps2) * length
+    return collinear_gait((length, length), [[a], [b * np.cos(phase)]], [[0.0], [b * np.sin(phase)]])
+
+
 _GENERIC_COS = np.array([[1.0, 0.2], [0.3, 0.0], [-0.5, 0.1]])
 _GENERIC_SIN = np.array([[0.0, -0.1], [0.8, 0.2], [0.4, 0.0]])
 

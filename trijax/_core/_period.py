@@ -149,7 +149,7 @@ def _one_period(gait: Gait, robot: Robot, nodes: int):
     net, angle = _motion_and_mean_angle(*twist)
     coarse = motion_from_twist(*(x[..., ::2] for x in twist))
     out = (net, jnp.mean(power, axis=-1), angle, jnp.abs(net - coarse))
-    return out, diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=(net,))
+    return out, diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=(net,), collinear=robot.collinear)
 
 
 def _summary(gait: Gait, robot: Robot, nodes: int, mode: str):

@@ -31,13 +31,21 @@ class Robot(eqx.Module):
     rod, `tj.RodSpin(rods)` to choose which), or a `trijax.SpinMode`; static structure.
     Constrained spins need a mobility-law model (the seed's first-order `"oseen-linear"` has
     no rotational block: at its order all spin modes agree).
+
+    `collinear=True`: the spheres are held on a line by two arms, `l` (spheres 1-2) and `m`
+    (spheres 2-3), sphere 2 between the others: the three-sphere swimmer of Najafi and
+    Golestanian (2004), the limit `k = l + m` of the triangle. Its gaits have `k = l + m`
+    at every instant (`trijax.collinear_gait` builds them; the optimiser's `GaitSpace` ties
+    `k` to `l + m`); it moves along its axis only and does not rotate (`_solve`,
+    "Collinear robot"). Static structure.
     """
 
     radius: Float[Array, ""]
     model: HydroModel
     spin: SpinMode
+    collinear: bool = eqx.field(static=True)
 
-    def __init__(self, radius=DEFAULT_RADIUS, model="rpy", spin="free"):
+    def __init__(self, radius=DEFAULT_RADIUS, model="rpy", spin="free", collinear=False):
         model = as_model(model)
         spin = as_spin(spin)
         if spin.constrained and model.resistance:
@@ -55,11 +63,15 @@ class Robot(eqx.Module):
         self.radius = radius
         self.model = model
         self.spin = spin
+        if not isinstance(collinear, bool):
+            raise ValueError(f"collinear must be True or False, got {collinear!r}")
+        self.collinear = collinear
 
     @classmethod
-    def from_delta(cls, delta=DEFAULT_DELTA, model="rpy", length_scale=1.0, spin="free") -> "Robot":
+    def from_delta(cls, delta=DEFAULT_DELTA, model="rpy", length_scale=1.0, spin="free", collinear=False) -> "Robot":
         """The robot with the seed's `delta = 3R/(4L)` (eq. small-par) for mean size `L`."""
-        return cls(radius=4.0 * jnp.asarray(delta, jnp.float64) * length_scale / 3.0, model=model, spin=spin)
+        return cls(radius=4.0 * jnp.asarray(delta, jnp.float64) * length_scale / 3.0, model=model, spin=spin,
+                   collinear=collinear)
 
     def delta(self, gait) -> Float[Array, "..."]:
         """The seed's `delta = 3R/(4L)` with `3L = kbar + lbar + mbar`."""
@@ -67,8 +79,8 @@ class Robot(eqx.Module):
 
     def with_radius(self, radius) -> "Robot":
         """The same model and spin mode with another sphere radius."""
-        return Robot(radius, self.model, self.spin)
+        return Robot(radius, self.model, self.spin, self.collinear)
 
     def with_spin(self, spin) -> "Robot":
         """The same radius and model with another spin mode."""
-        return Robot(self.radius, self.model, spin)
+        return Robot(self.radius, self.model, spin, self.collinear)

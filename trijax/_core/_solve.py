@@ -43,6 +43,17 @@ the force couple `+-J d / |d|^2` on the two ends of the opposite side `d` (their
 above, `V = <u>`, `Omega = <w - w^rel>`, and the power `P = f . u + t . w = c . Q^T U_s`.
 With `t = 0` this is the free solve again, so `"free"` is exactly the code above.
 
+**Collinear robot** (`Robot(collinear=True)`, `k = l + m`). The spheres sit on the body
+x-axis at `rho = (a, a - l, a - l - m)`, `a = (2l + m)/3` (the flat limit of the triangle's
+body frame). Axial forces on collinear points give axial velocities only and, through the
+rotlet `f x n = 0`, no spin, so the perpendicular and rotational problem is undriven: by the
+mirror symmetry `y -> -y`, `V_y = Omega = 0` and the sphere torques vanish in every spin
+mode. Along the axis, the force-free forces are the two arm tensions,
+`f = (T_l, T_m - T_l, -T_m)`, and with the 3x3 axial mobility `M_ij = delta_ij + d(r_ij)`
+(`d = alpha + beta`, `_models`), `(N^T M N) T = (l_dot, m_dot)` is 2x2 and
+`V_x = <u> = <M f>`, `P = T . (l_dot, m_dot)`. The resistance law solves
+`1^T R (V 1 + rho_dot) = 0`. The gait's `k` is not read.
+
 **Resistance law** (`OseenLinear`, `F = -R u` with `R = I - B` as printed in the
 seed): `K^T R (K xi + rho_dot) = 0`, `K` the 6x3 rigid-motion matrix, again 3x3; here
 `rho_dot` comes from forward-mode differentiation of the geometry.
@@ -298,6 +309,45 @@ def _solve_resistance(shape, sides, rates):
     return twist, forces, power, u, (zero, zero, zero), tuple(spins)
 
 
+def _solve_collinear(sides, rates, robot):
+    """The collinear robot's axial solve (module docstring, "Collinear robot")."""
+    _, l, m = sides
+    _, ld, md = rates
+    model, radius = robot.model, robot.radius
+    d = [sum(model.pair(r, radius)) for r in (l, m, l + m)]  # pairs 1-2, 2-3, 1-3
+    zero = jnp.zeros_like(l)
+    if model.resistance:
+        sign = -1.0
+    else:
+        sign = 1.0
+    mat = [[1.0 + zero, sign * d[0], sign * d[2]], [sign * d[0], 1.0 + zero, sign * d[1]],
+           [sign * d[2], sign * d[1], 1.0 + zero]]
+    apply = lambda v: [sum(mat[i][j] * v[j] for j in range(3)) for i in range(3)]  # noqa: E731
+    if model.resistance:
+        p1 = (2.0 * ld + md) * (1.0 / 3.0)
+        rdot = [p1, p1 - ld, p1 - ld - md]
+        r1 = apply([1.0 + zero] * 3)
+        vx = -(r1[0] * rdot[0] + r1[1] * rdot[1] + r1[2] * rdot[2]) / (r1[0] + r1[1] + r1[2])
+        u = [vx + x for x in rdot]
+        ru = apply(u)
+        power = ru[0] * u[0] + ru[1] * u[1] + ru[2] * u[2]
+        f = ru  # forces on the fluid
+    else:
+        # N^T M N for the tensions (T_l, T_m): f = N T = (T_l, T_m - T_l, -T_m); the side
+        # rates are N^T u = (u_1 - u_2, u_2 - u_3).
+        cols = [apply([1.0 + zero, -1.0 + zero, zero]), apply([zero, 1.0 + zero, -1.0 + zero])]
+        a = [[c[0] - c[1], c[1] - c[2]] for c in cols]  # a[j] = N^T M N e_j
+        det = a[0][0] * a[1][1] - a[1][0] * a[0][1]
+        t_l = (a[1][1] * ld - a[1][0] * md) / det
+        t_m = (a[0][0] * md - a[0][1] * ld) / det
+        f = [t_l, t_m - t_l, -t_m]
+        u = apply(f)
+        vx = (u[0] + u[1] + u[2]) * (1.0 / 3.0)
+        power = t_l * ld + t_m * md
+    forces = [(-fi, zero) for fi in f]
+    return (vx, zero, zero), forces, power, [(ui, zero) for ui in u], (zero, zero, zero), (zero, zero, zero)
+
+
 def solve_components(sides, rates, robot):
     """Component-form solve: `sides`, `rates` are 3-tuples `(k, l, m)` of same-shape arrays.
 
@@ -306,6 +356,8 @@ def solve_components(sides, rates, robot):
     map. The model's law (mobility or resistance) and the robot's spin mode pick the
     formulation.
     """
+    if robot.collinear:
+        return _solve_collinear(tuple(sides), tuple(rates), robot)
     shape = _Shape(tuple(sides), robot.radius, robot.model)
     if robot.model.resistance:
         return _solve_resistance(shape, sides, rates)

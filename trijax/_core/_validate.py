@@ -70,9 +70,26 @@ def validate(gait, robot, *, triangle_margin: float = DEFAULT_TRIANGLE_MARGIN) -
     if bad.any():
         i = int(np.argmax(bad))
         raise ValueError(f"{_where(i, batch)}: mean sides must be positive, got {mean[i]}")
+    if getattr(robot, "collinear", False):
+        _check_collinear(mean, cos, sin, batch)
+        triangle_margin = None  # a straight robot: no triangle inequalities to keep
     for start in range(0, mean.shape[0], _CHUNK):
         sl = slice(start, start + _CHUNK)
         _validate_chunk(mean[sl], cos[sl], sin[sl], radius, robot.model, triangle_margin, batch, start)
+
+
+def _check_collinear(mean, cos, sin, batch):
+    """A collinear robot's gait has `k = l + m` at every instant: the coefficients agree."""
+    scale = np.abs(mean).max(axis=-1)
+    gap = np.maximum(np.abs(mean[:, 0] - mean[:, 1] - mean[:, 2]),
+                     np.maximum(np.abs(cos[:, 0] - cos[:, 1] - cos[:, 2]).max(axis=-1),
+                                np.abs(sin[:, 0] - sin[:, 1] - sin[:, 2]).max(axis=-1)))
+    bad = ~(gap <= 1e-12 * scale)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"{_where(i, batch)}: a collinear robot needs k = l + m at every tau (its arms l and m "
+                         f"on one line), but the coefficients of k and l + m differ by {gap[i]:.3g}; "
+                         "build the gait with trijax.collinear_gait")
 
 
 def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
@@ -87,7 +104,7 @@ def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
             )
     # Triangle inequality with margin: s_j + s_k - s_i >= margin * perimeter.
     perim = mean.sum(axis=-1)
-    for i in range(3):
+    for i in range(3 if margin is not None else 0):
         sign = np.ones(3)
         sign[i] = -1.0
         const = mean @ sign - margin * perim
@@ -158,7 +175,14 @@ def _mask(gait, robot, margin, nodes: int):
     vals = const[..., None] + cos @ cb.T + sin @ sb.T  # (..., 6, nodes)
     lower = jnp.min(vals, axis=-1) - _fourier.interpolation_slack(cos, sin, nodes, jnp)
     threshold = jnp.concatenate([jnp.full(3, 2.0 * robot.radius), jnp.zeros(3)])
-    ok = jnp.all(lower >= threshold, axis=-1)
+    if robot.collinear:  # the sides only (no triangle inequalities), and k = l + m
+        ok = jnp.all(lower[..., :3] >= threshold[:3], axis=-1)
+        gap = jnp.maximum(jnp.abs(gait.mean[..., 0] - gait.mean[..., 1] - gait.mean[..., 2]), jnp.maximum(
+            jnp.max(jnp.abs(gait.cos[..., 0, :] - gait.cos[..., 1, :] - gait.cos[..., 2, :]), axis=-1),
+            jnp.max(jnp.abs(gait.sin[..., 0, :] - gait.sin[..., 1, :] - gait.sin[..., 2, :]), axis=-1)))
+        ok = ok & (gap <= 1e-12 * jnp.max(jnp.abs(gait.mean), axis=-1))
+    else:
+        ok = jnp.all(lower >= threshold, axis=-1)
     finite = jnp.all(jnp.isfinite(gait.mean), axis=-1) & jnp.all(jnp.isfinite(gait.cos), axis=(-2, -1)) & jnp.all(
         jnp.isfinite(gait.sin), axis=(-2, -1))
     ok = ok & finite & jnp.all(gait.mean > 0, axis=-1)

@@ -42,6 +42,8 @@ def _robot_entry(robot: Robot | None):
     if robot is None:
         return None
     out = {"radius": float(np.asarray(robot.radius)), "model": robot.model.name}
+    if robot.collinear:
+        out["collinear"] = True
     if robot.spin.name != "free":  # files of free-spin robots stay as they were
         out["spin"] = robot.spin.name
         if hasattr(robot.spin, "rods"):
@@ -92,7 +94,7 @@ def _robot_from(entry, where: str) -> Robot | None:
             from .._core._spin import RodSpin
 
             spin = RodSpin(tuple(entry["rods"]))
-        return Robot(float(entry["radius"]), entry["model"], spin)
+        return Robot(float(entry["radius"]), entry["model"], spin, bool(entry.get("collinear", False)))
     except (KeyError, TypeError) as e:
         raise ValueError(f"{where}: the robot entry is incomplete ({type(e).__name__}: {e})") from None
 

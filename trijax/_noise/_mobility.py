@@ -71,6 +71,8 @@ def rigid_mobility_components(sides, robot):
     Free-spin spheres only (`Robot(spin="free")`): the thermal noise of spheres glued to
     the body or to rods would need the rotational blocks here too, which this module does
     not implement; other spin modes raise a `ValueError`."""
+    if robot.collinear:
+        raise ValueError("the thermal-noise module supports triangular robots only, not Robot(collinear=True)")
     if robot.spin.constrained:
         raise ValueError(f"the thermal-noise module supports free-spin spheres only (Robot(spin='free')), "
                          f"got spin={robot.spin.name!r}")

@@ -190,7 +190,12 @@ def _gait(space: GaitSpace, params) -> Gait:
     else:
         u = space.amplitude_bound(a, b)
     factor = (space.eps_max * mean * jnp.tanh(u) / u)[..., None]
-    return Gait(mean, factor * a, factor * b)
+    cos, sin = factor * a, factor * b
+    if space.robot.collinear:  # a straight robot: k = l + m (its k parameters are unused)
+        tie = lambda x: x.at[..., 0, :].set(x[..., 1, :] + x[..., 2, :])  # noqa: E731
+        mean = mean.at[..., 0].set(mean[..., 1] + mean[..., 2])
+        cos, sin = tie(cos), tie(sin)
+    return Gait(mean, cos, sin)
 
 
 @jax.jit
