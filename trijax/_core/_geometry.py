@@ -41,9 +41,22 @@ def body_components(k, l, m):
     return (a, jnp.zeros_like(a), a + l * ca, -l * sa, a + ca * x3 + sa * y3, ca * y3 - sa * x3)
 
 
-def body_positions(sides: Sides) -> Positions:
-    """Sphere centres `rho` in the body frame, shape `(..., 3, 2)` (see `body_components`)."""
-    c = body_components(sides[..., 0], sides[..., 1], sides[..., 2])
+def collinear_components(l, m):
+    """Body-frame centres of the collinear robot (`k = l + m`, sphere 2 between 1 and 3) as
+    six arrays: `(a, 0), (a - l, 0), (a - l - m, 0)` with `a = (2l + m)/3`, the flat limit of
+    `body_components`, exact (no Heron product)."""
+    a = (2.0 * l + m) * (1.0 / 3.0)
+    z = jnp.zeros_like(a)
+    return (a, z, a - l, z, a - l - m, z)
+
+
+def body_positions(sides: Sides, collinear: bool = False) -> Positions:
+    """Sphere centres `rho` in the body frame, shape `(..., 3, 2)` (see `body_components`;
+    `collinear=True`: `collinear_components`, the gait's `k` not read)."""
+    if collinear:
+        c = collinear_components(sides[..., 1], sides[..., 2])
+    else:
+        c = body_components(sides[..., 0], sides[..., 1], sides[..., 2])
     return jnp.stack([jnp.stack(c[0:2], -1), jnp.stack(c[2:4], -1), jnp.stack(c[4:6], -1)], -2)
 
 
@@ -52,9 +65,9 @@ def body_positions_and_velocities(sides: Sides, rates: Sides) -> tuple[Positions
     return jax.jvp(body_positions, (sides,), (rates,))
 
 
-def lab_positions(sides: Sides, pose: Float[Array, "... 3"]) -> Positions:
+def lab_positions(sides: Sides, pose: Float[Array, "... 3"], collinear: bool = False) -> Positions:
     """Lab-frame sphere centres `x_nu = X + Rot(theta) rho_nu` for pose `(X, Y, theta)`."""
-    rho = body_positions(sides)
+    rho = body_positions(sides, collinear)
     c, s = jnp.cos(pose[..., 2])[..., None], jnp.sin(pose[..., 2])[..., None]
     x = pose[..., 0:1] + c * rho[..., 0] - s * rho[..., 1]
     y = pose[..., 1:2] + s * rho[..., 0] + c * rho[..., 1]

@@ -158,7 +158,7 @@ def _integrate(gait, robot, pose0, rtol, atol, chunk, mode, single=False, **stat
         times=jnp.broadcast_to(ts, batch + ts.shape),
         centroid=unflat(poses[..., :2]),
         theta=unflat(poses[..., 2]),
-        spheres=unflat(lab_positions(sides, poses)),
+        spheres=unflat(lab_positions(sides, poses, robot.collinear)),
         sides=unflat(sides),
         steps=unflat(steps),
     )

@@ -52,6 +52,8 @@ def max_feasible_eps(mean, robot: Robot, gap: float = 0.0, margin: float = 0.01)
     mean = np.asarray(mean, float)
     p = mean.sum()
     contact = 1.0 - (2.0 * float(robot.radius) + gap) / mean.min()
+    if robot.collinear:  # a straight robot: contact only (k = l + m is tied, not bounded)
+        return float(1.0 - (2.0 * float(robot.radius) + gap) / mean[1:].min())
     # mean_j (1-e) + mean_k (1-e) - mean_i (1+e) >= margin p  <=>  e <= (p - 2 mean_i - margin p) / p
     tri = min((p - 2.0 * m - margin * p) / p for m in mean)
     return float(min(contact, tri))
