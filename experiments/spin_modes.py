@@ -60,8 +60,8 @@ def main(argv=None):
                 om0, v0, _ = (x[i] if np.ndim(x) else x for x in res["free", d])
                 om, v, err = (x[i] if np.ndim(x) else x for x in res[spin, d])
                 # A relative change of Omega only where the free robot turns by more than a
-                # hundredth of its speed per L (the seed's fixed-angle gait turns at 1e-6).
-                rotates = abs(om0) > 1e-2 * v0
+                # tenth of its speed per L (the seed's fixed-angle gait turns at 1e-6).
+                rotates = abs(om0) > 0.1 * v0
                 rows.append(dict(gait=n, spin=spin, delta=d, Omega_free=om0, Omega=om, speed_free=v0, speed=v,
                                  rel_Omega=om / om0 - 1 if rotates else np.nan, abs_dOmega=om - om0,
                                  rel_speed=v / v0 - 1, error=err))

@@ -239,3 +239,36 @@ def test_thermal_noise(run):
     for (g, L), r in reach.items():
         passive = reach["passive (no stroke)", L]
         assert r["fraction"] >= passive["fraction"] - 4 * max(r["se"], passive["se"], 0.01)
+
+
+def test_collinear(run):
+    out, s = run("collinear")
+    rows = C.read_table(out / "radius_sweep.csv")
+    for r in rows:
+        # On a line: no rotation, no sideways motion.
+        assert r["Omega_simulation"] == 0 and r["Vy_simulation"] == 0
+    eq = {(r["model"], r["a_over_L"]): r for r in rows if r["arms"] == "equal arms"}
+    for model in ("oseen", "rpy"):
+        small = min(a for m, a in eq if m == model)
+        # The classical (7/24) a d1 d2 omega / L^2 at leading order, the correction ~ a/L.
+        assert abs(eq[model, small]["ratio_theory"] - 1) < 1.5 * small
+        assert 0.5 < eq[model, small]["first_correction"] < 1.0
+        # The theory (second order in d) and the per-period map agree to O(d^2).
+        assert eq[model, small]["ratio_simulation"] == pytest.approx(eq[model, small]["ratio_theory"], abs=3e-4)
+    h = s["headline"]
+    assert h["flat_slope_dX"] == pytest.approx(1.0, abs=0.05)
+    assert h["flat_slope_dtheta"] == pytest.approx(0.5, abs=0.05)
+
+
+def test_spin_modes(run):
+    out, s = run("spin_modes")
+    assert s["max_error"] < 1e-9
+    rows = C.read_table(out / "spin_effect.csv")
+    for r in rows:
+        if r["gait"] == "isosceles" and r["spin"] == "body":
+            assert abs(r["abs_dOmega"]) < 1e-15  # mirror symmetry: no rotation
+    h = s["headline"]
+    # The spheres' rotational drag is (64/27) delta^2: the rotation rate changes as delta^2.
+    for key in ("generic/body", "generic/rod", "travelling-wave/body"):
+        assert 1.6 < h[key]["slope_Omega"] < 2.2
+    assert 2.8 < h["isosceles/body"]["slope_speed"] < 3.4  # straight swimmer, body spin: delta^3
