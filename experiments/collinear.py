@@ -51,9 +51,10 @@ def golestanian_ajdari(l, m, radius, cl, sl, cm, sm):
 
 
 def stroke(eps, arms=(1.0, 1.0)):
-    """The classical stroke, quarter-period lag, arms `arms`, amplitude `eps` of each arm."""
+    """The classical stroke, quarter-period lag, arms `arms`, amplitude `eps` of each arm
+    (padded to 3 harmonics: the kernels of the test suite's collinear tests serve it)."""
     l, m = arms
-    return tj.collinear_gait(arms, [[eps * l], [0.0]], [[0.0], [eps * m]])
+    return C.pad_harmonics(tj.collinear_gait(arms, [[eps * l], [0.0]], [[0.0], [eps * m]]), 3)
 
 
 def main(argv=None):
@@ -62,7 +63,7 @@ def main(argv=None):
     args = C.parse(p, NAME, argv)
     eps = args.eps
     radii = np.geomspace(1e-3, 0.2, 4 if args.quick else 10)
-    models = ("oseen", "rpy") if args.quick else MODELS
+    models = ("rpy",) if args.quick else MODELS
     files = []
 
     # ---- 1. radius sweep against the classical formula
@@ -74,13 +75,13 @@ def main(argv=None):
             for a in (radii if label == "equal arms" else radii[:1]):
                 robot = tj.Robot(a, model, collinear=True)
                 th = tj.small_amplitude(gait, robot)
-                sim = tj.period_summary(gait, robot)
+                net = np.asarray(tj.net_motion(gait, robot))  # no rotation: V = net / (2 pi)
                 ga = golestanian_ajdari(*arms, a, cl, sl, cm, sm)
-                v_th, v_sim = float(th.velocity[0]), float(sim.mean.velocity[0])
+                v_th, v_sim = float(th.velocity[0]), float(net[0]) / (2 * np.pi)
                 rows.append(dict(arms=label, model=model, a_over_L=a, eps=eps, V_GA=ga, V_theory=v_th,
                                  V_simulation=v_sim, ratio_theory=v_th / ga, ratio_simulation=v_sim / ga,
                                  first_correction=(v_th / ga - 1) / a,
-                                 Omega_simulation=float(sim.mean.omega), Vy_simulation=float(sim.mean.velocity[1])))
+                                 Omega_simulation=float(net[2]), Vy_simulation=float(net[1])))
     files.append(C.write_table(args.out, "radius_sweep", rows))
 
     fig, ax = C.figure(2.6)

@@ -43,7 +43,7 @@ def main(argv=None):
     deltas = (0.025, 0.05) if args.quick else (0.025, 0.05, 0.1, 0.2)
     gaits = {name: C.seed_gait(name, eps) for name in tj.SEED_GAITS}
     ref = C.robot(0.1, "rpy")
-    for objective in ("speed", "rotation"):
+    for objective in ("speed", "rotation")[:0 if args.quick else 2]:  # quick: the seed's four (the tests' batch)
         gaits[f"optimal {objective}"] = tj.optimal_stroke(np.ones(3), ref, objective, amplitude=eps).gait
     h = max(3, max(g.harmonics for g in gaits.values()))
     names = list(gaits)

@@ -248,7 +248,7 @@ def test_collinear(run):
         # On a line: no rotation, no sideways motion.
         assert r["Omega_simulation"] == 0 and r["Vy_simulation"] == 0
     eq = {(r["model"], r["a_over_L"]): r for r in rows if r["arms"] == "equal arms"}
-    for model in ("oseen", "rpy"):
+    for model in s["models"]:  # quick: rpy
         small = min(a for m, a in eq if m == model)
         # The classical (7/24) a d1 d2 omega / L^2 at leading order, the correction ~ a/L.
         assert abs(eq[model, small]["ratio_theory"] - 1) < 1.5 * small

@@ -186,6 +186,26 @@ def _tension_block(shape):
     return g_inv
 
 
+def _side_angle_rates(sides, rates):
+    """Body-frame angle rates `phi_dot_s = theta_dot_s - alpha_dot` of the sides `(k, l, m)`,
+    in closed form from `body_components`' construction (sphere 1 at 0, sphere 2 at `(l, 0)`,
+    sphere 3 at `(x3, y3)`; `theta_s` the construction-frame angles of the side vectors,
+    `alpha` that of the body axis `-(l + x3, y3)`; `d/dtau angle(d) = (d x d_dot)/|d|^2`).
+    A forward-mode derivative of the geometry would do the same with a larger program."""
+    k, l, m = sides
+    kd, ld, md = rates
+    inv_l = 1.0 / l
+    x3 = (l * l + k * k - m * m) * (0.5 * inv_l)
+    y3 = jnp.sqrt(jnp.maximum(k * k - x3 * x3, 0.0))
+    x3d = (l * ld + k * kd - m * md - x3 * ld) * inv_l
+    y3d = (k * kd - x3 * x3d) / y3
+    theta_k = (x3 * y3d - y3 * x3d) / (k * k)  # d_k = -(x3, y3)
+    theta_m = ((x3 - l) * y3d - y3 * (x3d - ld)) / (m * m)  # d_m = (x3 - l, y3)
+    ax, axd = l + x3, ld + x3d  # the body axis, up to sign: (l + x3, y3)
+    alpha = (ax * y3d - y3 * axd) / (ax * ax + y3 * y3)
+    return (theta_k - alpha, -alpha, theta_m - alpha)  # theta_l = 0: d_l = (l, 0)
+
+
 def _add(a, b):
     return b if a is None else (a if b is None else a + b)
 
@@ -194,13 +214,8 @@ def _solve_spin(shape, sides, rates, spin):
     """Prescribed sphere rates (`"body"`, `"rod"`): the 6x6 projected grand-mobility
     system of the module docstring. Fields are sparse (`None` for a zero entry), which keeps
     the program small: a basis column forces two spheres, or torques one."""
-    rho, e = shape.rho, shape.e
-    _, rd = jax.jvp(body_components, tuple(sides), tuple(rates))
-    rdot = [(rd[0], rd[1]), (rd[2], rd[3]), (rd[4], rd[5])]
-    phidot = []  # body-frame angle rates of the sides, (d x d_dot) / |d|^2
-    for s, (tail, head) in enumerate(SIDE_ENDS):
-        dd = (rdot[head][0] - rdot[tail][0], rdot[head][1] - rdot[tail][1])
-        phidot.append(_cross(e[s], dd) / sides[s])
+    e = shape.e
+    phidot = _side_angle_rates(sides, rates)
     wrel = spin.relative_rates(phidot)
     blocks = [shape.model.rotation_blocks(r, shape.radius) for r in sides]
     c_self = blocks[0][0]
