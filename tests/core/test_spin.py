@@ -226,3 +226,11 @@ def test_small_amplitude_theory_with_rod_spin(gaits, summaries):
     th = tj.small_amplitude(gaits[1], robot)
     np.testing.assert_allclose(np.asarray(th.net), np.asarray(s.net), rtol=0.03, atol=3e-4 * np.abs(np.asarray(s.net)).max())
     np.testing.assert_allclose(np.asarray(th.mean_power), np.asarray(s.mean_power), rtol=1e-3)
+
+
+def test_cli_refuses_a_constrained_spin_with_the_first_order_model(capsys):
+    from trijax._app._cli import main
+
+    assert main(["simulate", "--spin", "body", "--model", "oseen-linear"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--spin" in err and "first-order resistance law" in err

@@ -153,6 +153,8 @@ def _robot_args(p):
     from .._core._robot import DEFAULT_DELTA, DEFAULT_RADIUS
 
     p.add_argument("--model", choices=MODELS, default=None, help="hydrodynamic model (default rpy)")
+    p.add_argument("--spin", choices=("free", "body", "rod"), default=None,
+                   help="how the spheres turn: free (default), glued to the body, or each to a rod (l, m, k)")
     size = p.add_mutually_exclusive_group()
     size.add_argument("--radius", type=_radius,
                       help=f"sphere radius R in units of L (default {DEFAULT_RADIUS:.4g} = delta {DEFAULT_DELTA:g})")
@@ -165,14 +167,22 @@ def _robot_args(p):
 def _make_robot(args, fallback=None):
     from .._core._robot import Robot
 
-    if args.radius is None and args.delta is None and args.model is None and fallback is not None:
+    spin = getattr(args, "spin", None)
+    if args.radius is None and args.delta is None and args.model is None and spin is None and fallback is not None:
         return fallback
     model = "rpy" if args.model is None else args.model
-    if args.radius is not None:
-        return Robot(args.radius, model)
-    if args.delta is None and fallback is not None:
-        return Robot(float(fallback.radius), model)
-    return Robot.from_delta(model=model) if args.delta is None else Robot.from_delta(args.delta, model)
+    if spin is None:
+        spin = fallback.spin if fallback is not None else "free"
+    collinear = fallback.collinear if fallback is not None else False
+    try:
+        if args.radius is not None:
+            return Robot(args.radius, model, spin, collinear)
+        if args.delta is None and fallback is not None:
+            return Robot(float(fallback.radius), model, spin, collinear)
+        delta = {} if args.delta is None else {"delta": args.delta}
+        return Robot.from_delta(model=model, spin=spin, collinear=collinear, **delta)
+    except ValueError as e:
+        raise ValueError(f"--spin/--model: {e}") from None
 
 
 # -- files, memory --------------------------------------------------------------------------
@@ -331,7 +341,8 @@ def _simulate_cmd(args):
         "eps": float(gait.amplitude()),
         "gait": {"mean": np.asarray(gait.mean).tolist(), "cos": np.asarray(gait.cos).tolist(),
                  "sin": np.asarray(gait.sin).tolist()},
-        "robot": {"model": robot.model.name, "radius": float(robot.radius), "delta": float(robot.delta(gait))},
+        "robot": {"model": robot.model.name, "radius": float(robot.radius), "delta": float(robot.delta(gait)),
+                  **robot.structure_options()},
         "model": robot.model.name,
         "radius": float(robot.radius),
         "delta": float(robot.delta(gait)),

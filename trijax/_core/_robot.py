@@ -81,6 +81,29 @@ class Robot(eqx.Module):
         """The same model and spin mode with another sphere radius."""
         return Robot(radius, self.model, self.spin, self.collinear)
 
+    def structure_options(self) -> dict:
+        """The robot's structure beyond its model, as plain values for run folders and gait
+        files: `{"spin": name, "rods": [...], "collinear": True}`, each only where it differs
+        from the default (so records of default robots stay as they were)."""
+        out = {}
+        if self.spin.name != "free":
+            out["spin"] = self.spin.name
+            if hasattr(self.spin, "rods"):
+                out["rods"] = ["klm"[s] for s in self.spin.rods]
+        if self.collinear:
+            out["collinear"] = True
+        return out
+
+    @staticmethod
+    def structure_from(entry: dict) -> dict:
+        """`Robot(...)` keyword arguments from a record of `structure_options`."""
+        from ._spin import RodSpin
+
+        spin = entry.get("spin", "free")
+        if spin == "rod" and "rods" in entry:
+            spin = RodSpin(tuple(entry["rods"]))
+        return {"spin": spin, "collinear": bool(entry.get("collinear", False))}
+
     def with_spin(self, spin) -> "Robot":
         """The same radius and model with another spin mode."""
         return Robot(self.radius, self.model, spin, self.collinear)

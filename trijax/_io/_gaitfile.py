@@ -41,14 +41,7 @@ class SavedGait(NamedTuple):
 def _robot_entry(robot: Robot | None):
     if robot is None:
         return None
-    out = {"radius": float(np.asarray(robot.radius)), "model": robot.model.name}
-    if robot.collinear:
-        out["collinear"] = True
-    if robot.spin.name != "free":  # files of free-spin robots stay as they were
-        out["spin"] = robot.spin.name
-        if hasattr(robot.spin, "rods"):
-            out["rods"] = ["klm"[s] for s in robot.spin.rods]
-    return out
+    return {"radius": float(np.asarray(robot.radius)), "model": robot.model.name, **robot.structure_options()}
 
 
 def save_gait(path, gait: Gait, robot: Robot | None = None, *, provenance: dict | None = None) -> str:
@@ -89,12 +82,7 @@ def _robot_from(entry, where: str) -> Robot | None:
     if not entry:
         return None
     try:
-        spin = entry.get("spin", "free")
-        if spin == "rod" and "rods" in entry:
-            from .._core._spin import RodSpin
-
-            spin = RodSpin(tuple(entry["rods"]))
-        return Robot(float(entry["radius"]), entry["model"], spin, bool(entry.get("collinear", False)))
+        return Robot(float(entry["radius"]), entry["model"], **Robot.structure_from(entry))
     except (KeyError, TypeError) as e:
         raise ValueError(f"{where}: the robot entry is incomplete ({type(e).__name__}: {e})") from None
 

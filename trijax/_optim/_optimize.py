@@ -527,7 +527,7 @@ def _run_options(space: GaitSpace, problem: Problem, config: OptimizeConfig, ini
     """What a run folder of `optimize` records and must match to be resumed."""
     robot = space.robot
     options = {"space": space.options(),
-               "robot": {"radius": float(robot.radius), "model": robot.model.name},
+               "robot": {"radius": float(robot.radius), "model": robot.model.name, **robot.structure_options()},
                "problem": problem.options(), "optimizer": config.options()}
     if init is not None:
         options["init"] = {k: np.asarray(getattr(init, k)).tolist() for k in ("mean", "cos", "sin")}

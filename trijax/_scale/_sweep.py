@@ -240,6 +240,7 @@ def sweep(
         "chunks": chunks,
         "model": robot.model.name,
         "radius": float(np.asarray(robot.radius)),
+        **robot.structure_options(),  # spin mode, collinear: only where not the default
         "harmonics": harmonics,
         "nodes": nodes,
         "check": bool(check),
