@@ -234,3 +234,18 @@ def test_cli_refuses_a_constrained_spin_with_the_first_order_model(capsys):
     assert main(["simulate", "--spin", "body", "--model", "oseen-linear"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "--spin" in err and "first-order resistance law" in err
+
+
+def test_side_angle_rates_against_finite_differences():
+    """The rod rates of `"rod"` spin (closed form in the solve) against central differences
+    of the side angles of the body-frame geometry."""
+    from trijax._core._solve import _side_angle_rates
+
+    def angles(s):
+        rho = np.asarray(tj.body_positions(jnp.asarray(s)))
+        return np.unwrap([np.arctan2(*(rho[..., b, :] - rho[..., a, :])[..., ::-1].T) for a, b in SIDE_ENDS], axis=0)
+
+    h = 1e-6
+    fd = (angles(SIDES + h * RATES) - angles(SIDES - h * RATES)) / (2 * h)  # (side, shape)
+    got = np.asarray(_side_angle_rates(tuple(SIDES.T), tuple(RATES.T)))
+    np.testing.assert_allclose(got, fd, rtol=1e-7, atol=1e-9)
