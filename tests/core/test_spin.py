@@ -249,3 +249,21 @@ def test_side_angle_rates_against_finite_differences():
     fd = (angles(SIDES + h * RATES) - angles(SIDES - h * RATES)) / (2 * h)  # (side, shape)
     got = np.asarray(_side_angle_rates(tuple(SIDES.T), tuple(RATES.T)))
     np.testing.assert_allclose(got, fd, rtol=1e-7, atol=1e-9)
+
+
+class _StrongRotlet(tj.Oseen):
+    """Oseen with a rotlet coupling 40 times too strong: translationally definite, its grand
+    mobility is not (unregistered: no `name` of its own)."""
+
+    def rotation_blocks(self, r, radius):
+        c_self, c_rt, c_rr = super().rotation_blocks(r, radius)
+        return c_self, 40.0 * c_rt, c_rr
+
+
+def test_validation_checks_the_grand_mobility_for_constrained_spins():
+    gait = tj.isosceles_gait(0.1)
+    robot = tj.Robot(0.2, _StrongRotlet(), "body")
+    tj.validate(gait, robot.with_spin("free"))  # free spheres need only the translational block
+    with pytest.raises(ValueError, match="grand mobility \\(spheres with spin 'body'\\) is not positive definite"):
+        tj.validate(gait, robot)
+    tj.validate(gait, tj.Robot(0.2, "oseen", "body"))

@@ -13,7 +13,9 @@ come close, e.g. touching spheres of an equilateral triangle) the model's block-
 bound (`HydroModel.certifies_definite`) is applied to the certified minima of the three
 sides: where it holds, definiteness is proven for every `tau`. Where it is inconclusive (the
 spheres come within a few radii), the smallest eigenvalue is checked on a grid of
-`max(256, 32 H)` times: sampled, not certified.
+`max(256, 32 H)` times: sampled, not certified. Spheres with prescribed spins (`"body"`,
+`"rod"`) solve with the 9x9 grand mobility: for such models it is checked the same way
+(`validate` only; `is_valid` checks the translational block).
 """
 
 from __future__ import annotations
@@ -76,6 +78,9 @@ def validate(gait, robot, *, triangle_margin: float = DEFAULT_TRIANGLE_MARGIN) -
     for start in range(0, mean.shape[0], _CHUNK):
         sl = slice(start, start + _CHUNK)
         _validate_chunk(mean[sl], cos[sl], sin[sl], radius, robot.model, triangle_margin, batch, start)
+        spin = getattr(robot, "spin", None)
+        if spin is not None and spin.constrained and not robot.model.always_definite:
+            _check_grand_definite(mean[sl], cos[sl], sin[sl], robot, batch, start)
 
 
 def _check_collinear(mean, cos, sin, batch):
@@ -153,6 +158,32 @@ def _check_definite(mean, cos, sin, radius, model, batch, offset, rows):
             f"{_where(offset + int(rows[j]), batch)}: the {model.name!r} {kind} matrix is not positive definite "
             f"(smallest eigenvalue {lam[j, n]:.3g}) near tau = {tau[n]:.4f}: spheres too close "
             f"for this model; use model='rpy' or a smaller radius"
+        )
+
+
+def _check_grand_definite(mean, cos, sin, robot, batch, offset):
+    """Spheres with prescribed spins solve with the 9x9 grand mobility (`_models`,
+    "Rotational blocks"): for a model without a definiteness theorem its smallest eigenvalue
+    is checked on the validation grid (sampled, as `_check_definite`), the rotational rows
+    and columns scaled by `R sqrt(4/3)` (a congruence: the signs of the eigenvalues are kept,
+    the self blocks become 1)."""
+    from ._geometry import body_positions
+    from ._models import grand_mobility_matrix
+
+    h = cos.shape[-1]
+    tau, c, s = _fourier.grid(h, _fourier.default_grid(h))
+    sides = mean[:, None, :] + np.einsum("nh,bih->bni", c, cos) + np.einsum("nh,bih->bni", s, sin)
+    mat = np.asarray(grand_mobility_matrix(body_positions(sides, robot.collinear), robot))
+    scale = np.concatenate([np.ones(6), np.full(3, float(robot.radius) * np.sqrt(4.0 / 3.0))])
+    lam = np.linalg.eigvalsh(mat * scale[:, None] * scale[None, :]).min(axis=-1)
+    bad = ~(lam > 1e-12).all(axis=-1)
+    if bad.any():
+        j = int(np.argmax(bad))
+        n = int(np.argmin(lam[j]))
+        raise ValueError(
+            f"{_where(offset + j, batch)}: the {robot.model.name!r} grand mobility (spheres with spin "
+            f"{robot.spin.name!r}) is not positive definite (smallest eigenvalue {lam[j, n]:.3g}) near "
+            f"tau = {tau[n]:.4f}: spheres too close for this model; use model='rpy' or a smaller radius"
         )
 
 
