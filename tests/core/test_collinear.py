@@ -76,7 +76,9 @@ def test_small_amplitude_theory_converges_to_golestanian_ajdari(small):
         assert abs(ratios[model, 0.001] - 1) < 1e-3
         # the first correction is linear in a: (ratio - 1)/a the same at both radii
         c1, c2 = ((ratios[model, a] - 1) / a for a in (0.01, 0.001))
-        assert 0.5 < c2 < 1.0 and abs(c1 / c2 - 1) < 0.03
+        # The next order of the point-force expansion gives C = 5/7 exactly (README); the
+        # measured C(a) = 5/7 + O(a), and RPY differs from Oseen only at O(a^3) in V.
+        assert abs(c2 - 5 / 7) < 2e-3 and abs(c1 / c2 - 1) < 0.03
 
 
 def test_net_motion_simulate_and_spin_modes(small):
