@@ -123,5 +123,7 @@ def test_collinear_validation():
     with pytest.raises(ValueError, match="not a valid triangle"):
         tj.validate(flat, tj.Robot(0.05, "rpy"))
     tj.validate(flat, tj.Robot(0.05, "rpy"), triangle_margin=0.0)
+    with pytest.raises(ValueError, match="for a collinear robot build gaits with trijax.collinear_gait"):
+        tj.random_gaits(jax.random.key(0), 4, robot=robot)
     with pytest.raises(ValueError, match="triangular robots only"):
         tj.rigid_mobility(jnp.asarray([2.0, 1.0, 1.0]), robot)

@@ -82,6 +82,8 @@ def random_gaits(
     robot = Robot() if robot is None else robot
     if not isinstance(robot, Robot):
         raise ValueError(f"robot must be a trijax.Robot, got {type(robot).__name__}")
+    if robot.collinear:
+        raise ValueError("random_gaits draws triangles; for a collinear robot build gaits with trijax.collinear_gait")
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n must be a positive integer, got {n!r}")
     if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
