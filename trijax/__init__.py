@@ -22,13 +22,23 @@ from ._core._models import (
     OseenLinear as OseenLinear,
     RPY as RPY,
     Stokes as Stokes,
+    grand_mobility_matrix as grand_mobility_matrix,
     mobility_matrix as mobility_matrix,
     registered_models as registered_models,
     resistance_matrix as resistance_matrix,
 )
 from ._core._robot import DEFAULT_RADIUS as DEFAULT_RADIUS, Robot as Robot
+from ._core._spin import (
+    SPIN_MODES as SPIN_MODES,
+    BodySpin as BodySpin,
+    FreeSpin as FreeSpin,
+    RodSpin as RodSpin,
+    SpinMode as SpinMode,
+)
 from ._core._library import (
     SEED_GAITS as SEED_GAITS,
+    collinear_gait as collinear_gait,
+    najafi_golestanian_gait as najafi_golestanian_gait,
     fixed_angle_gait as fixed_angle_gait,
     generic_gait as generic_gait,
     isosceles_gait as isosceles_gait,

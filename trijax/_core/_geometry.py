@@ -31,16 +31,32 @@ def body_components(k, l, m):
     keeps the hot path a single fused elementwise kernel.
     """
     x3 = (l * l + k * k - m * m) / (2.0 * l)
-    y3 = jnp.sqrt((k + l + m) * (-k + l + m) * (k - l + m) * (k + l - m)) / (2.0 * l)
+    # Clamped at 0: a flat (collinear) shape has Heron's product 0, which rounding can
+    # make slightly negative. (Proper triangles are unchanged; improper ones are refused
+    # by validation and the run-time guard, which test the sides, not this product.)
+    y3 = jnp.sqrt(jnp.maximum((k + l + m) * (-k + l + m) * (k - l + m) * (k + l - m), 0.0)) / (2.0 * l)
     a = jnp.sqrt(2.0 * (k * k + l * l) - m * m) / 3.0
     inv = 1.0 / (3.0 * a)
     ca, sa = -(l + x3) * inv, -y3 * inv  # direction of a in the construction frame
     return (a, jnp.zeros_like(a), a + l * ca, -l * sa, a + ca * x3 + sa * y3, ca * y3 - sa * x3)
 
 
-def body_positions(sides: Sides) -> Positions:
-    """Sphere centres `rho` in the body frame, shape `(..., 3, 2)` (see `body_components`)."""
-    c = body_components(sides[..., 0], sides[..., 1], sides[..., 2])
+def collinear_components(l, m):
+    """Body-frame centres of the collinear robot (`k = l + m`, sphere 2 between 1 and 3) as
+    six arrays: `(a, 0), (a - l, 0), (a - l - m, 0)` with `a = (2l + m)/3`, the flat limit of
+    `body_components`, exact (no Heron product)."""
+    a = (2.0 * l + m) * (1.0 / 3.0)
+    z = jnp.zeros_like(a)
+    return (a, z, a - l, z, a - l - m, z)
+
+
+def body_positions(sides: Sides, collinear: bool = False) -> Positions:
+    """Sphere centres `rho` in the body frame, shape `(..., 3, 2)` (see `body_components`;
+    `collinear=True`: `collinear_components`, the gait's `k` not read)."""
+    if collinear:
+        c = collinear_components(sides[..., 1], sides[..., 2])
+    else:
+        c = body_components(sides[..., 0], sides[..., 1], sides[..., 2])
     return jnp.stack([jnp.stack(c[0:2], -1), jnp.stack(c[2:4], -1), jnp.stack(c[4:6], -1)], -2)
 
 
@@ -49,9 +65,9 @@ def body_positions_and_velocities(sides: Sides, rates: Sides) -> tuple[Positions
     return jax.jvp(body_positions, (sides,), (rates,))
 
 
-def lab_positions(sides: Sides, pose: Float[Array, "... 3"]) -> Positions:
+def lab_positions(sides: Sides, pose: Float[Array, "... 3"], collinear: bool = False) -> Positions:
     """Lab-frame sphere centres `x_nu = X + Rot(theta) rho_nu` for pose `(X, Y, theta)`."""
-    rho = body_positions(sides)
+    rho = body_positions(sides, collinear)
     c, s = jnp.cos(pose[..., 2])[..., None], jnp.sin(pose[..., 2])[..., None]
     x = pose[..., 0:1] + c * rho[..., 0] - s * rho[..., 1]
     y = pose[..., 1:2] + s * rho[..., 0] + c * rho[..., 1]

@@ -23,6 +23,37 @@ Then `u = M f` gives the twist without differentiating the geometry: the centroi
 body origin, so `V = (u_1 + u_2 + u_3)/3`, and sphere 1 stays on the body x-axis, so its
 body velocity has no y-part and `Omega = (u_1y - V_y) / a` (`a = rho_1x`).
 
+**Sphere spin** (`Robot(spin=...)`, `trijax._core._spin`). With `"free"` spheres the
+solve above is the whole problem: the torques vanish, and each sphere spins at the rate the
+flow gives it, `w_nu = sum_mu c_rt (f_mu x n)` (`_models`, "Rotational blocks"), which is
+reported but needs no solve. With prescribed sphere rates, `w_nu = Omega + w_nu^rel`
+(`w^rel = 0` for `"body"`, the body-frame angle rate of the chosen rod for `"rod"`), the
+generalised forces `F = (f, t)` on the fluid (forces and `z`-torques) and velocities
+`U = (u, w)` obey the 9x9 grand mobility `U = M F`, the rigid-motion constraint
+`U = K xi + U_s` (`K` the 9x3 rigid-motion matrix, its rotation rows `(0, 0, 1)`;
+`U_s = (rho_dot, w^rel)`) and the balances `K^T F = 0`: total force and total torque
+`sum_nu (rho_nu x f_nu + t_nu) = 0`. The balanced `F` form a 6-dimensional space with basis
+`Q`: the three rod tensions (as above) and, for each sphere `nu`, a unit torque on it held by
+the force couple `+-J d / |d|^2` on the two ends of the opposite side `d` (their moment is
+`-1`). Since `Q^T K = 0`, projecting `M Q c = K xi + U_s` on `Q` gives the 6x6 SPD system
+
+    (Q^T M Q) c = Q^T U_s,   Q^T U_s = (q_dot,  w^rel_nu - phi_dot_opp(nu)),
+
+(`phi_dot_s` the body-frame angle rate of side `s`), then `U = M Q c` gives the twist as
+above, `V = <u>`, `Omega = <w - w^rel>`, and the power `P = f . u + t . w = c . Q^T U_s`.
+With `t = 0` this is the free solve again, so `"free"` is exactly the code above.
+
+**Collinear robot** (`Robot(collinear=True)`, `k = l + m`). The spheres sit on the body
+x-axis at `rho = (a, a - l, a - l - m)`, `a = (2l + m)/3` (the flat limit of the triangle's
+body frame). Axial forces on collinear points give axial velocities only and, through the
+rotlet `f x n = 0`, no spin, so the perpendicular and rotational problem is undriven: by the
+mirror symmetry `y -> -y`, `V_y = Omega = 0` and the sphere torques vanish in every spin
+mode. Along the axis, the force-free forces are the two arm tensions,
+`f = (T_l, T_m - T_l, -T_m)`, and with the 3x3 axial mobility `M_ij = delta_ij + d(r_ij)`
+(`d = alpha + beta`, `_models`), `(N^T M N) T = (l_dot, m_dot)` is 2x2 and
+`V_x = <u> = <M f>`, `P = T . (l_dot, m_dot)`. The resistance law solves
+`1^T R (V 1 + rho_dot) = 0`. The gait's `k` is not read.
+
 **Resistance law** (`OseenLinear`, `F = -R u` with `R = I - B` as printed in the
 seed): `K^T R (K xi + rho_dot) = 0`, `K` the 6x3 rigid-motion matrix, again 3x3; here
 `rho_dot` comes from forward-mode differentiation of the geometry.
@@ -37,17 +68,20 @@ import numpy as np
 
 from ._geometry import body_components
 from ._models import SIDE_ENDS
-from ._linalg import solve_sym3
+from ._linalg import solve_spd, solve_sym3
 from .._typing import Array, Float, Positions, Sides, Twist
 
 
 class Solution(eqx.Module):
-    """Instantaneous solution: body twist, forces on the spheres (body frame), power."""
+    """Instantaneous solution: body twist, forces and torques on the spheres (body frame),
+    power, sphere velocities and spins."""
 
     twist: Twist  # (..., 3): V_x, V_y, Omega (body frame)
     forces: Positions  # (..., 3, 2): fluid force F_nu on each sphere, body frame
-    power: Float[Array, "..."]  # P = -sum F . u >= 0
+    power: Float[Array, "..."]  # P = -sum (F . u + T w) >= 0
     velocities: Positions  # (..., 3, 2): sphere velocities u_nu in the body frame
+    torques: Float[Array, "... 3"]  # fluid z-torque T_nu on each sphere (0 for free spheres)
+    spins: Float[Array, "... 3"]  # sphere angular velocities w_nu (lab = body rate)
 
 
 def _dot(p, q):
@@ -70,6 +104,7 @@ class _Shape:
             h, t = self.rho[head], self.rho[tail]
             self.e.append(((h[0] - t[0]) * inv, (h[1] - t[1]) * inv))
             self.ab.append(model.pair(sides[s], radius))
+        self.model, self.radius, self.sides = model, radius, sides
 
     def block(self, s, v):
         """`B_s v` for the pair block of side `s`."""
@@ -88,22 +123,35 @@ class _Shape:
         return [tuple(o) for o in out]
 
 
+    def grand(self, f, t):
+        """`(u, w) = M (f, t)` with the 9x9 grand mobility (`_models`, "Rotational
+        blocks"); `t` may be `None` (no torques)."""
+        u = [list(ui) for ui in self.couple(f, 1.0)]
+        w = [None, None, None]
+        if t is not None:
+            c_self = self.model.rotation_blocks(self.sides[0], self.radius)[0]
+            w = [c_self * ti for ti in t]
+        for s, (tail, head) in enumerate(SIDE_ENDS):
+            _, c_rt, c_rr = self.model.rotation_blocks(self.sides[s], self.radius)
+            e = self.e[s]
+            for i, j, sign in ((head, tail, 1.0), (tail, head, -1.0)):  # n = x_i - x_j, unit
+                n = (sign * e[0], sign * e[1])
+                wi = c_rt * _cross(f[j], n)
+                if t is not None:
+                    wi = wi + c_rr * t[j]
+                    u[i][0] = u[i][0] - c_rt * t[j] * n[1]
+                    u[i][1] = u[i][1] + c_rt * t[j] * n[0]
+                w[i] = wi if w[i] is None else w[i] + wi
+        return [tuple(ui) for ui in u], w
+
+
 def _third(s, t):
     return 3 - s - t
 
 
 def _solve_mobility(shape, rates):
-    e, ab = shape.e, shape.ab
-    d = [a + b for a, b in ab]
-    x = {(s, t): _dot(e[s], e[t]) for s in range(3) for t in range(3) if s < t}
-    x.update({(t, s): v for (s, t), v in list(x.items())})
-    g_inv = [[None] * 3 for _ in range(3)]
-    for s in range(3):
-        g_inv[s][s] = 2.0 * (1.0 - d[s])
-        for t in range(s):
-            u = _third(s, t)
-            alpha_u, beta_u = ab[u]
-            g_inv[s][t] = x[s, t] * (d[s] + d[t] - alpha_u - 1.0) - beta_u * x[u, s] * x[u, t]
+    e = shape.e
+    g_inv = _tension_block(shape)
     tension = solve_sym3(g_inv, rates)
     f = [[0.0, 0.0] for _ in range(3)]
     for s, (tail, head) in enumerate(SIDE_ENDS):
@@ -117,7 +165,133 @@ def _solve_mobility(shape, rates):
     omega = (u[0][1] - vy) / shape.rho[0][0]
     power = tension[0] * rates[0] + tension[1] * rates[1] + tension[2] * rates[2]
     forces = [(-fi[0], -fi[1]) for fi in f]
-    return (vx, vy, omega), forces, power, u
+    spins = shape.grand(f, None)[1]  # free spheres: the rate the flow gives them
+    zero = jnp.zeros_like(vx)
+    return (vx, vy, omega), forces, power, u, (zero, zero, zero), tuple(spins)
+
+
+def _tension_block(shape):
+    """`N^T M N` in closed form (module docstring), lower triangle as nested lists."""
+    e, ab = shape.e, shape.ab
+    d = [a + b for a, b in ab]
+    x = {(s, t): _dot(e[s], e[t]) for s in range(3) for t in range(3) if s < t}
+    x.update({(t, s): v for (s, t), v in list(x.items())})
+    g_inv = [[None] * 3 for _ in range(3)]
+    for s in range(3):
+        g_inv[s][s] = 2.0 * (1.0 - d[s])
+        for t in range(s):
+            u = _third(s, t)
+            alpha_u, beta_u = ab[u]
+            g_inv[s][t] = x[s, t] * (d[s] + d[t] - alpha_u - 1.0) - beta_u * x[u, s] * x[u, t]
+    return g_inv
+
+
+def _side_angle_rates(sides, rates):
+    """Body-frame angle rates `phi_dot_s = theta_dot_s - alpha_dot` of the sides `(k, l, m)`,
+    in closed form from `body_components`' construction (sphere 1 at 0, sphere 2 at `(l, 0)`,
+    sphere 3 at `(x3, y3)`; `theta_s` the construction-frame angles of the side vectors,
+    `alpha` that of the body axis `-(l + x3, y3)`; `d/dtau angle(d) = (d x d_dot)/|d|^2`).
+    A forward-mode derivative of the geometry would do the same with a larger program."""
+    k, l, m = sides
+    kd, ld, md = rates
+    inv_l = 1.0 / l
+    x3 = (l * l + k * k - m * m) * (0.5 * inv_l)
+    y3 = jnp.sqrt(jnp.maximum(k * k - x3 * x3, 0.0))
+    x3d = (l * ld + k * kd - m * md - x3 * ld) * inv_l
+    y3d = (k * kd - x3 * x3d) / y3
+    theta_k = (x3 * y3d - y3 * x3d) / (k * k)  # d_k = -(x3, y3)
+    theta_m = ((x3 - l) * y3d - y3 * (x3d - ld)) / (m * m)  # d_m = (x3 - l, y3)
+    ax, axd = l + x3, ld + x3d  # the body axis, up to sign: (l + x3, y3)
+    alpha = (ax * y3d - y3 * axd) / (ax * ax + y3 * y3)
+    return (theta_k - alpha, -alpha, theta_m - alpha)  # theta_l = 0: d_l = (l, 0)
+
+
+def _add(a, b):
+    return b if a is None else (a if b is None else a + b)
+
+
+def _solve_spin(shape, sides, rates, spin):
+    """Prescribed sphere rates (`"body"`, `"rod"`): the 6x6 projected grand-mobility
+    system of the module docstring. Fields are sparse (`None` for a zero entry), which keeps
+    the program small: a basis column forces two spheres, or torques one."""
+    e = shape.e
+    phidot = _side_angle_rates(sides, rates)
+    wrel = spin.relative_rates(phidot)
+    blocks = [shape.model.rotation_blocks(r, shape.radius) for r in sides]
+    c_self = blocks[0][0]
+    pairs = []  # (i, j, side, n = (x_i - x_j)/r)
+    for s, (tail, head) in enumerate(SIDE_ENDS):
+        pairs += [(head, tail, s, e[s]), (tail, head, s, (-e[s][0], -e[s][1]))]
+
+    def grand(f, t):  # (u, w) = M (f, t), sparse
+        u, w = [None] * 3, [None] * 3
+        for i in range(3):
+            if f[i] is not None:
+                u[i] = f[i]
+            if t[i] is not None:
+                w[i] = c_self * t[i]
+        for i, j, s, n in pairs:
+            alpha, beta = shape.ab[s]
+            _, c_rt, c_rr = blocks[s]
+            if f[j] is not None:
+                c = beta * _dot(n, f[j])
+                du = (alpha * f[j][0] + c * n[0], alpha * f[j][1] + c * n[1])
+                u[i] = du if u[i] is None else (u[i][0] + du[0], u[i][1] + du[1])
+                w[i] = _add(w[i], c_rt * _cross(f[j], n))
+            if t[j] is not None:
+                du = (-c_rt * t[j] * n[1], c_rt * t[j] * n[0])
+                u[i] = du if u[i] is None else (u[i][0] + du[0], u[i][1] + du[1])
+                w[i] = _add(w[i], c_rr * t[j])
+        return u, w
+
+    def inner(field, velocity):  # f . u + t . w over the nonzero entries of `field`
+        (f, t), (u, w) = field, velocity
+        out = None
+        for i in range(3):
+            if f[i] is not None and u[i] is not None:
+                out = _add(out, _dot(f[i], u[i]))
+            if t[i] is not None and w[i] is not None:
+                out = _add(out, t[i] * w[i])
+        return out
+
+    cols = []  # the balanced generalised forces (f, t): three tensions, three held torques
+    for s, (tail, head) in enumerate(SIDE_ENDS):
+        f = [None] * 3
+        f[head], f[tail] = e[s], (-e[s][0], -e[s][1])
+        cols.append((f, [None] * 3))
+    for nu in range(3):
+        s = (nu + 2) % 3  # the side opposite sphere nu
+        tail, head = SIDE_ENDS[s]
+        inv = 1.0 / sides[s]
+        g = (-e[s][1] * inv, e[s][0] * inv)  # J d / |d|^2
+        f, t = [None] * 3, [None] * 3
+        f[tail], f[head], t[nu] = g, (-g[0], -g[1]), 1.0
+        cols.append((f, t))
+    applied = [None] * 3 + [grand(*col) for col in cols[3:]]
+    a = [[None] * 6 for _ in range(6)]
+    tt = _tension_block(shape)
+    for p in range(3):
+        for q in range(p + 1):
+            a[p][q] = tt[p][q]
+    for p in range(3, 6):
+        for q in range(p + 1):
+            # symmetric: <Q_q, M Q_p>, with M Q_p known for the torque columns p >= 3
+            a[p][q] = inner(cols[q], applied[p])
+    rhs = tuple(rates) + tuple(wrel[nu] - phidot[(nu + 2) % 3] for nu in range(3))
+    c = solve_spd(a, rhs)
+    f = [(0.0, 0.0)] * 3
+    for p in range(6):
+        for i, fi in enumerate(cols[p][0]):
+            if fi is not None:
+                f[i] = (f[i][0] + c[p] * fi[0], f[i][1] + c[p] * fi[1])
+    t = [c[3], c[4], c[5]]
+    u, w = grand(f, t)
+    vx = (u[0][0] + u[1][0] + u[2][0]) * (1.0 / 3.0)
+    vy = (u[0][1] + u[1][1] + u[2][1]) * (1.0 / 3.0)
+    omega = ((w[0] - wrel[0]) + (w[1] - wrel[1]) + (w[2] - wrel[2])) * (1.0 / 3.0)
+    power = sum(c[p] * rhs[p] for p in range(6))
+    forces = [(-fi[0], -fi[1]) for fi in f]
+    return (vx, vy, omega), forces, power, u, tuple(-ti for ti in t), tuple(w)
 
 
 def _solve_resistance(shape, sides, rates):
@@ -145,19 +319,65 @@ def _solve_resistance(shape, sides, rates):
     ru = shape.couple(u, -1.0)
     power = _dot(ru[0], u[0]) + _dot(ru[1], u[1]) + _dot(ru[2], u[2])
     forces = [(-v[0], -v[1]) for v in ru]
-    return twist, forces, power, u
+    zero = jnp.zeros_like(power)
+    spins = shape.grand([(-fi[0], -fi[1]) for fi in forces], None)[1]  # point-force level
+    return twist, forces, power, u, (zero, zero, zero), tuple(spins)
+
+
+def _solve_collinear(sides, rates, robot):
+    """The collinear robot's axial solve (module docstring, "Collinear robot")."""
+    _, l, m = sides
+    _, ld, md = rates
+    model, radius = robot.model, robot.radius
+    d = [sum(model.pair(r, radius)) for r in (l, m, l + m)]  # pairs 1-2, 2-3, 1-3
+    zero = jnp.zeros_like(l)
+    if model.resistance:
+        sign = -1.0
+    else:
+        sign = 1.0
+    mat = [[1.0 + zero, sign * d[0], sign * d[2]], [sign * d[0], 1.0 + zero, sign * d[1]],
+           [sign * d[2], sign * d[1], 1.0 + zero]]
+    apply = lambda v: [sum(mat[i][j] * v[j] for j in range(3)) for i in range(3)]  # noqa: E731
+    if model.resistance:
+        p1 = (2.0 * ld + md) * (1.0 / 3.0)
+        rdot = [p1, p1 - ld, p1 - ld - md]
+        r1 = apply([1.0 + zero] * 3)
+        vx = -(r1[0] * rdot[0] + r1[1] * rdot[1] + r1[2] * rdot[2]) / (r1[0] + r1[1] + r1[2])
+        u = [vx + x for x in rdot]
+        ru = apply(u)
+        power = ru[0] * u[0] + ru[1] * u[1] + ru[2] * u[2]
+        f = ru  # forces on the fluid
+    else:
+        # N^T M N for the tensions (T_l, T_m): f = N T = (T_l, T_m - T_l, -T_m); the side
+        # rates are N^T u = (u_1 - u_2, u_2 - u_3).
+        cols = [apply([1.0 + zero, -1.0 + zero, zero]), apply([zero, 1.0 + zero, -1.0 + zero])]
+        a = [[c[0] - c[1], c[1] - c[2]] for c in cols]  # a[j] = N^T M N e_j
+        det = a[0][0] * a[1][1] - a[1][0] * a[0][1]
+        t_l = (a[1][1] * ld - a[1][0] * md) / det
+        t_m = (a[0][0] * md - a[0][1] * ld) / det
+        f = [t_l, t_m - t_l, -t_m]
+        u = apply(f)
+        vx = (u[0] + u[1] + u[2]) * (1.0 / 3.0)
+        power = t_l * ld + t_m * md
+    forces = [(-fi, zero) for fi in f]
+    return (vx, zero, zero), forces, power, [(ui, zero) for ui in u], (zero, zero, zero), (zero, zero, zero)
 
 
 def solve_components(sides, rates, robot):
     """Component-form solve: `sides`, `rates` are 3-tuples `(k, l, m)` of same-shape arrays.
 
-    Returns `(twist, forces, power, velocities)` as tuples of arrays; unused outputs are
-    removed by XLA under `jit`. This is the hot path of the per-period map. The model's law
-    (mobility or resistance) picks the formulation.
+    Returns `(twist, forces, power, velocities, torques, spins)` as tuples of arrays;
+    unused outputs are removed by XLA under `jit`. This is the hot path of the per-period
+    map. The model's law (mobility or resistance) and the robot's spin mode pick the
+    formulation.
     """
+    if robot.collinear:
+        return _solve_collinear(tuple(sides), tuple(rates), robot)
     shape = _Shape(tuple(sides), robot.radius, robot.model)
     if robot.model.resistance:
         return _solve_resistance(shape, sides, rates)
+    if robot.spin.constrained:
+        return _solve_spin(shape, tuple(sides), tuple(rates), robot.spin)
     return _solve_mobility(shape, tuple(rates))
 
 
@@ -170,13 +390,14 @@ def solve_shape(sides: Sides, rates: Sides, robot) -> Solution:
     """
     s = tuple(sides[..., i] for i in range(3))
     q = tuple(rates[..., i] for i in range(3))
-    twist, forces, power, u = solve_components(s, q, robot)
+    twist, forces, power, u, torques, spins = solve_components(s, q, robot)
 
     def pack(field):
         return jnp.stack([jnp.stack(fi, axis=-1) for fi in field], axis=-2)
 
     return Solution(
-        twist=jnp.stack(twist, axis=-1), forces=pack(forces), power=power, velocities=pack(u)
+        twist=jnp.stack(twist, axis=-1), forces=pack(forces), power=power, velocities=pack(u),
+        torques=jnp.stack(torques, axis=-1), spins=jnp.stack(spins, axis=-1),
     )
 
 

@@ -13,7 +13,9 @@ come close, e.g. touching spheres of an equilateral triangle) the model's block-
 bound (`HydroModel.certifies_definite`) is applied to the certified minima of the three
 sides: where it holds, definiteness is proven for every `tau`. Where it is inconclusive (the
 spheres come within a few radii), the smallest eigenvalue is checked on a grid of
-`max(256, 32 H)` times: sampled, not certified.
+`max(256, 32 H)` times: sampled, not certified. Spheres with prescribed spins (`"body"`,
+`"rod"`) solve with the 9x9 grand mobility: for such models it is checked the same way
+(`validate` only; `is_valid` checks the translational block).
 """
 
 from __future__ import annotations
@@ -70,9 +72,29 @@ def validate(gait, robot, *, triangle_margin: float = DEFAULT_TRIANGLE_MARGIN) -
     if bad.any():
         i = int(np.argmax(bad))
         raise ValueError(f"{_where(i, batch)}: mean sides must be positive, got {mean[i]}")
+    if getattr(robot, "collinear", False):
+        _check_collinear(mean, cos, sin, batch)
+        triangle_margin = None  # a straight robot: no triangle inequalities to keep
     for start in range(0, mean.shape[0], _CHUNK):
         sl = slice(start, start + _CHUNK)
         _validate_chunk(mean[sl], cos[sl], sin[sl], radius, robot.model, triangle_margin, batch, start)
+        spin = getattr(robot, "spin", None)
+        if spin is not None and spin.constrained and not robot.model.always_definite:
+            _check_grand_definite(mean[sl], cos[sl], sin[sl], robot, batch, start)
+
+
+def _check_collinear(mean, cos, sin, batch):
+    """A collinear robot's gait has `k = l + m` at every instant: the coefficients agree."""
+    scale = np.abs(mean).max(axis=-1)
+    gap = np.maximum(np.abs(mean[:, 0] - mean[:, 1] - mean[:, 2]),
+                     np.maximum(np.abs(cos[:, 0] - cos[:, 1] - cos[:, 2]).max(axis=-1),
+                                np.abs(sin[:, 0] - sin[:, 1] - sin[:, 2]).max(axis=-1)))
+    bad = ~(gap <= 1e-12 * scale)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"{_where(i, batch)}: a collinear robot needs k = l + m at every tau (its arms l and m "
+                         f"on one line), but the coefficients of k and l + m differ by {gap[i]:.3g}; "
+                         "build the gait with trijax.collinear_gait")
 
 
 def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
@@ -87,7 +109,7 @@ def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
             )
     # Triangle inequality with margin: s_j + s_k - s_i >= margin * perimeter.
     perim = mean.sum(axis=-1)
-    for i in range(3):
+    for i in range(3 if margin is not None else 0):
         sign = np.ones(3)
         sign[i] = -1.0
         const = mean @ sign - margin * perim
@@ -139,6 +161,32 @@ def _check_definite(mean, cos, sin, radius, model, batch, offset, rows):
         )
 
 
+def _check_grand_definite(mean, cos, sin, robot, batch, offset):
+    """Spheres with prescribed spins solve with the 9x9 grand mobility (`_models`,
+    "Rotational blocks"): for a model without a definiteness theorem its smallest eigenvalue
+    is checked on the validation grid (sampled, as `_check_definite`), the rotational rows
+    and columns scaled by `R sqrt(4/3)` (a congruence: the signs of the eigenvalues are kept,
+    the self blocks become 1)."""
+    from ._geometry import body_positions
+    from ._models import grand_mobility_matrix
+
+    h = cos.shape[-1]
+    tau, c, s = _fourier.grid(h, _fourier.default_grid(h))
+    sides = mean[:, None, :] + np.einsum("nh,bih->bni", c, cos) + np.einsum("nh,bih->bni", s, sin)
+    mat = np.asarray(grand_mobility_matrix(body_positions(sides, robot.collinear), robot))
+    scale = np.concatenate([np.ones(6), np.full(3, float(robot.radius) * np.sqrt(4.0 / 3.0))])
+    lam = np.linalg.eigvalsh(mat * scale[:, None] * scale[None, :]).min(axis=-1)
+    bad = ~(lam > 1e-12).all(axis=-1)
+    if bad.any():
+        j = int(np.argmax(bad))
+        n = int(np.argmin(lam[j]))
+        raise ValueError(
+            f"{_where(offset + j, batch)}: the {robot.model.name!r} grand mobility (spheres with spin "
+            f"{robot.spin.name!r}) is not positive definite (smallest eigenvalue {lam[j, n]:.3g}) near "
+            f"tau = {tau[n]:.4f}: spheres too close for this model; use model='rpy' or a smaller radius"
+        )
+
+
 def _constraint_polynomials(gait, margin):
     """The six constraints as trigonometric polynomials `(const, cos, sin)`, each `(..., 6)` /
     `(..., 6, H)`: three sides (to compare with `2R`), then the three triangle inequalities
@@ -158,7 +206,14 @@ def _mask(gait, robot, margin, nodes: int):
     vals = const[..., None] + cos @ cb.T + sin @ sb.T  # (..., 6, nodes)
     lower = jnp.min(vals, axis=-1) - _fourier.interpolation_slack(cos, sin, nodes, jnp)
     threshold = jnp.concatenate([jnp.full(3, 2.0 * robot.radius), jnp.zeros(3)])
-    ok = jnp.all(lower >= threshold, axis=-1)
+    if robot.collinear:  # the sides only (no triangle inequalities), and k = l + m
+        ok = jnp.all(lower[..., :3] >= threshold[:3], axis=-1)
+        gap = jnp.maximum(jnp.abs(gait.mean[..., 0] - gait.mean[..., 1] - gait.mean[..., 2]), jnp.maximum(
+            jnp.max(jnp.abs(gait.cos[..., 0, :] - gait.cos[..., 1, :] - gait.cos[..., 2, :]), axis=-1),
+            jnp.max(jnp.abs(gait.sin[..., 0, :] - gait.sin[..., 1, :] - gait.sin[..., 2, :]), axis=-1)))
+        ok = ok & (gap <= 1e-12 * jnp.max(jnp.abs(gait.mean), axis=-1))
+    else:
+        ok = jnp.all(lower >= threshold, axis=-1)
     finite = jnp.all(jnp.isfinite(gait.mean), axis=-1) & jnp.all(jnp.isfinite(gait.cos), axis=(-2, -1)) & jnp.all(
         jnp.isfinite(gait.sin), axis=(-2, -1))
     ok = ok & finite & jnp.all(gait.mean > 0, axis=-1)

@@ -41,7 +41,7 @@ class SavedGait(NamedTuple):
 def _robot_entry(robot: Robot | None):
     if robot is None:
         return None
-    return {"radius": float(np.asarray(robot.radius)), "model": robot.model.name}
+    return {"radius": float(np.asarray(robot.radius)), "model": robot.model.name, **robot.structure_options()}
 
 
 def save_gait(path, gait: Gait, robot: Robot | None = None, *, provenance: dict | None = None) -> str:
@@ -82,7 +82,7 @@ def _robot_from(entry, where: str) -> Robot | None:
     if not entry:
         return None
     try:
-        return Robot(float(entry["radius"]), entry["model"])
+        return Robot(float(entry["radius"]), entry["model"], **Robot.structure_from(entry))
     except (KeyError, TypeError) as e:
         raise ValueError(f"{where}: the robot entry is incomplete ({type(e).__name__}: {e})") from None
 

@@ -52,6 +52,8 @@ def max_feasible_eps(mean, robot: Robot, gap: float = 0.0, margin: float = 0.01)
     mean = np.asarray(mean, float)
     p = mean.sum()
     contact = 1.0 - (2.0 * float(robot.radius) + gap) / mean.min()
+    if robot.collinear:  # a straight robot: contact only (k = l + m is tied, not bounded)
+        return float(1.0 - (2.0 * float(robot.radius) + gap) / mean[1:].min())
     # mean_j (1-e) + mean_k (1-e) - mean_i (1+e) >= margin p  <=>  e <= (p - 2 mean_i - margin p) / p
     tri = min((p - 2.0 * m - margin * p) / p for m in mean)
     return float(min(contact, tri))
@@ -195,7 +197,12 @@ def _gait(space: GaitSpace, params) -> Gait:
     else:
         u = space.amplitude_bound(a, b)
     factor = (space.eps_max * mean * jnp.tanh(u) / u)[..., None]
-    return Gait(mean, factor * a, factor * b)
+    cos, sin = factor * a, factor * b
+    if space.robot.collinear:  # a straight robot: k = l + m (its k parameters are unused)
+        tie = lambda x: x.at[..., 0, :].set(x[..., 1, :] + x[..., 2, :])  # noqa: E731
+        mean = mean.at[..., 0].set(mean[..., 1] + mean[..., 2])
+        cos, sin = tie(cos), tie(sin)
+    return Gait(mean, cos, sin)
 
 
 @jax.jit
