@@ -19,7 +19,7 @@ arms (`L2 = 0.6 L1`) checks the arm dependence. The flat path: the same stroke a
 on a triangle with `k = l + m - h` (validated with `triangle_margin=0`), `a = 0.05 L`, RPY,
 free spheres (and, in the full run, spheres glued to the body), against the collinear robot.
 
-Headline (full run). The coefficient is `7/24` (not `7/12`): the ratio to `V_GA` is
+Headline (full run). The coefficient is `7/24`: the ratio to `V_GA` is
 `1 + C a/L + O(a^2)` with `C = 0.7150` at `a/L = 10^-3` for Oseen and RPY alike (RPY's
 pair blocks differ at `O(a^3)`; `C -> 0.71429`, i.e. `5/7`, at `a/L = 10^-5`), `C = 2.865`
 for the seed's first-order resistance law (`-> 20/7`); with unequal arms `1 : 0.6` the ratio
