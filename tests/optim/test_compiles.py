@@ -9,8 +9,10 @@ the run repeated: nothing may be traced or compiled, and where the setting acts 
 few steps the result must differ (so the number reached the computation).
 
 The problems are those of test_optimize.py (same structure and number of starts), so the
-compilations are shared with it; only `target_omega` has a problem of its own, searched
-on the small-amplitude theory, which compiles in seconds."""
+compilations are shared with it; only `target_omega` has a problem of its own, and
+L-BFGS runs on the small-amplitude theory: both compile in seconds (L-BFGS on the full
+model, whose step holds the line search's own reverse passes and compiles for about 30 s,
+is test_optimize.py's `test_lbfgs_improves_efficiency`)."""
 
 import contextlib
 
@@ -61,7 +63,7 @@ PROBLEMS = {
     "target_radius": (lambda n: tj.Problem("speed", target_radius=n["target_radius"]), "full"),
     "min_speed": (lambda n: tj.Problem("power", min_speed=n["min_speed"], tol=1e-3), "full"),
     "target_omega": (lambda n: tj.Problem("speed", target_omega=n["target_omega"]), "theory"),
-    "lbfgs": (lambda n: tj.Problem("efficiency", tol=n["tol"]), "full"),  # with optimizer="lbfgs"
+    "lbfgs": (lambda n: tj.Problem("efficiency", tol=n["tol"]), "theory"),  # with optimizer="lbfgs"
 }
 # Settings with no visible effect in five steps: they act only through convergence flags
 # of feasible starts (gtol, patience), on the construction check of the space (gap, margin),
@@ -137,7 +139,7 @@ LBFGS_CHANGES = ("radius", "mean", "eps_max", "tol", "gtol", "ftol", "patience",
 
 
 def test_lbfgs_numbers_do_not_recompile():
-    # L-BFGS on the unconstrained efficiency problem, as in test_optimize.py.
+    # L-BFGS on the unconstrained efficiency problem, searched on the small-amplitude theory.
     reference = run("lbfgs", "lbfgs")
     for setting in LBFGS_CHANGES:
         with compilations() as names:
