@@ -4,8 +4,8 @@ Importing trijax switches on float64 in JAX (`jax_enable_x64`); see `trijax._pre
 The layers, bottom up: `_core` (gait, geometry, hydrodynamic models, constraint solve,
 per-period map, trajectories, validation, sampling, units), `_io` (run folders, progress,
 gait files), `_theory` (the seed's surrogate and the small-amplitude theory), `_optim`
-(gait optimisation), `_scale` (sweeps), `_app` (command line, reports, figures). This file
-only re-exports.
+(gait optimisation), `_scale` (sweeps), `_noise` (thermal noise), `_nav` (navigation),
+`_app` (command line, reports, figures). This file only re-exports.
 """
 
 from ._precision import enable_float64 as _enable_float64
@@ -128,3 +128,21 @@ from ._noise._observables import (
     peclet as peclet,
     time_averaged_msd as time_averaged_msd,
 )
+from ._nav._family import (
+    Chain as Chain,
+    Family as Family,
+    Transition as Transition,
+    chain as chain,
+    continuity_gap as continuity_gap,
+    transition as transition,
+)
+from ._nav._stroke import StrokeModel as StrokeModel, match_motion as match_motion
+from ._nav._library import (
+    PRIMITIVES as PRIMITIVES,
+    Library as Library,
+    Sequence as Sequence,
+    baseline as baseline,
+    build_library as build_library,
+)
+from ._nav._plan import Plan as Plan, arc_start as arc_start, plan as plan, plan_fewest as plan_fewest
+from ._nav._feedback import Run as Run, feedback as feedback, open_loop as open_loop

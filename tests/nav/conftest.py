@@ -1,0 +1,25 @@
+"""Shared objects of the navigation tests: one robot, one family, its stroke model and its
+library (built once per worker; the kernels come from the session's compilation cache)."""
+
+import pytest
+
+import trijax as tj
+
+# delta = 0.1, RPY; a single harmonic and the default nodes (64): one per-period kernel.
+ROBOT = tj.Robot.from_delta(0.1, "rpy")
+EPS = 0.15
+
+
+@pytest.fixture(scope="session")
+def family():
+    return tj.Family(ROBOT, eps=EPS)
+
+
+@pytest.fixture(scope="session")
+def stroke_model(family):
+    return tj.StrokeModel(family)
+
+
+@pytest.fixture(scope="session")
+def library(family, stroke_model):
+    return tj.build_library(family, turn_radius=0.05, model=stroke_model)

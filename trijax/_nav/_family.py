@@ -1,0 +1,206 @@
+"""Gaits that can follow one another: a family through a base shape, and transitions.
+
+The rods cannot jump, so a gait may follow another only where their shapes meet. A
+`Family` holds the gaits whose sides at `tau = 0` (hence at `tau = 2 pi`) equal a chosen
+base shape `q0`:
+
+    side_i(tau) = mean_i + sum_n c_in cos(n tau) + s_in sin(n tau),
+    mean_i = q0_i - sum_n c_in                  (so side_i(0) = q0_i for any c, s).
+
+The mean is shifted rather than the coefficients constrained: any `(c, s)` is a member,
+and a single harmonic already spans every ellipse through `q0` (six parameters; its area
+vector sets the three components of the mean twist at second order, `_stroke`).
+
+**Composition.** The pose `g` obeys `dg/dtau = g xi(q, q_dot)`: the body twist depends on
+the current shape and its rate only. A sequence of whole periods of member gaits has a
+continuous shape (`q = q0` at every period boundary; the rate may jump, which changes
+nothing for the pose, a solution of a first-order equation with bounded right-hand side).
+Starting each period at `q0` in the body frame of `q0`, period `k` maps the pose by the
+per-period rigid motion `G_k` of its gait (`trijax.net_motion`, the seed's eqs.
+eqn-X-2, eqn-theta-2 integrated exactly), so
+
+    g_N = g_0 G_1 G_2 ... G_N         (`trijax.compose_motions`, left to right),
+
+exactly: no averaging over periods, no small-amplitude assumption. `continuity_gap`
+measures the shape jump between two gaits (zero for members), and the tests check the
+product against a diffrax integration of the same sequence.
+
+**Amplitude bound.** `Family.bounded` maps raw parameters to coefficients with
+`sum_n |(c_in, s_in)| < eps q0_i` (a `tanh` squashing, as `GaitSpace`), so the side stays
+within `q0_i (1 +- 2 eps)` (`|c (cos - 1) + s sin| <= 2 |(c, s)|` per harmonic); the
+constructor checks that this whole box is valid triangles of the robot's spheres.
+
+**Transitions** between gaits that do not share a shape (`transition`): the sides move
+along the straight segment from one shape to the other, `q(tau) = (qa + qb)/2 +
+(qa - qb)/2 cos tau`, for half a period (`tau` in `[0, pi]`). The set of valid sides (each
+above `2R`, triangle inequalities with margin) is convex, so the segment between two valid
+shapes is valid. The pose change is integrated with `trijax.simulate` (sampled at
+`tau = pi`); the energy is half the energy of the reciprocal full period, since the power
+`q_dot^T G(q) q_dot` is the same on the way back (time reversal), which `period_summary`
+gives.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._core._gait import Gait
+from .._core._integrate import simulate
+from .._core._period import period_summary
+from .._core._robot import Robot
+from .._core._se2 import PERIOD, compose
+from .._core._validate import is_traced
+from .._optim._space import max_feasible_eps
+from .._precision import as_float64
+from .._typing import Array, Float, Motion
+
+
+class Family(eqx.Module):
+    """Gaits of `robot` through the base shape `base` (sides `(k, l, m)` at `tau = 0`),
+    `harmonics` harmonics, coefficients bounded by `sum_n |(c_in, s_in)| < eps base_i`
+    (module docstring).
+
+    `base`, `eps` and the robot's radius are array leaves (changing them does not
+    recompile); `harmonics` is structure.
+    """
+
+    robot: Robot
+    base: Float[Array, "3"]
+    eps: Float[Array, ""]
+    harmonics: int = eqx.field(static=True)
+
+    def __init__(self, robot: Robot, base=(1.0, 1.0, 1.0), eps: float = 0.1, harmonics: int = 1,
+                 margin: float = 0.01, gap: float = 0.0):
+        if not isinstance(robot, Robot):
+            raise ValueError(f"robot must be a trijax.Robot, got {type(robot).__name__}")
+        if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
+            raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
+        base = as_float64(base, "base")
+        eps = as_float64(eps, "eps")
+        if not is_traced(base, eps, robot):
+            b = np.asarray(base)
+            if b.shape != (3,) or not np.all(np.isfinite(b)) or np.any(b <= 0):
+                raise ValueError(f"base must be three positive finite sides (k, l, m), got {b.tolist()}")
+            e = float(eps) if eps.shape == () else float("nan")
+            if not (0.0 < e < 0.5):
+                raise ValueError(f"eps must be a number in (0, 0.5), got {np.asarray(eps).tolist()}")
+            feasible = max_feasible_eps(b, robot, gap, margin)
+            if 2.0 * e > feasible:
+                raise ValueError(
+                    f"eps = {e:g} lets the sides reach base (1 +- {2 * e:g}), outside the valid triangles of "
+                    f"this robot (R = {float(robot.radius):.4g}) about base {b.tolist()}: the largest eps is "
+                    f"{max(feasible, 0.0) / 2:.4g}")
+        self.robot = robot
+        self.base = base
+        self.eps = eps
+        self.harmonics = int(harmonics)
+
+    def gait(self, cos, sin) -> Gait:
+        """The member with coefficients `cos`, `sin` (`(..., 3, H)`): mean `base - sum_n cos_n`."""
+        cos, sin = jnp.asarray(cos, jnp.float64), jnp.asarray(sin, jnp.float64)
+        return Gait(self.base - jnp.sum(cos, axis=-1), cos, sin)
+
+    def member(self, gait: Gait) -> Gait:
+        """A gait's oscillation moved into the family: the same `cos`, `sin` (padded to
+        `harmonics`), the mean shifted so that the sides at `tau = 0` are `base`. At small
+        amplitude `a` this changes the per-period motion by `O(a)` relative (the mean moves
+        by `O(a)`); `trijax.match_motion` restores it exactly."""
+        g = gait.with_harmonics(max(gait.harmonics, self.harmonics))
+        if g.harmonics != self.harmonics:
+            raise ValueError(f"the gait has {gait.harmonics} harmonics, the family {self.harmonics}")
+        return self.gait(g.cos, g.sin)
+
+    def bounded(self, raw) -> tuple[jax.Array, jax.Array]:
+        """Raw parameters `(..., 3, 2, H)` (side, cos/sin, harmonic) -> `(cos, sin)` with
+        `sum_n |(c_in, s_in)| = eps base_i tanh(rho_i) < eps base_i`, `rho_i = sum_n |raw_in|`."""
+        norms = jnp.sqrt(jnp.sum(raw * raw, axis=-2) + 1e-300)  # (..., 3, H)
+        rho = jnp.sum(norms, axis=-1, keepdims=True)[..., None]  # (..., 3, 1, 1)
+        scale = self.eps * self.base[:, None, None] * jnp.tanh(rho) / rho
+        coef = scale * raw
+        return coef[..., 0, :], coef[..., 1, :]
+
+    def unbounded(self, cos, sin) -> jax.Array:
+        """The inverse of `bounded` (coefficients beyond the bound are pulled to 0.999 of it)."""
+        coef = jnp.stack([jnp.asarray(cos, jnp.float64), jnp.asarray(sin, jnp.float64)], axis=-2)
+        r = jnp.sum(jnp.sqrt(jnp.sum(coef * coef, axis=-2)), axis=-1)[..., None, None] / (
+            self.eps * self.base[:, None, None])
+        r_c = jnp.clip(r, 1e-300, 0.999)
+        return coef * (jnp.arctanh(r_c) / (r_c * self.eps * self.base[:, None, None])) * jnp.where(r > 0, 1.0, 0.0)
+
+    def relative_amplitude(self, cos, sin) -> jax.Array:
+        """`max_i sum_n |(c_in, s_in)| / (eps base_i)`: below 1 inside the bound."""
+        norms = jnp.sqrt(jnp.asarray(cos) ** 2 + jnp.asarray(sin) ** 2)
+        return jnp.max(jnp.sum(norms, axis=-1) / (self.eps * self.base), axis=-1)
+
+
+def continuity_gap(first: Gait, second: Gait) -> Float[Array, "..."]:
+    """`max_i |side_i of first at tau = 2 pi - side_i of second at tau = 0|`: the jump in
+    shape when `second` follows `first` (zero for two members of one family)."""
+    end = first.sides(jnp.array([PERIOD]))[..., 0, :]
+    start = second.sides(jnp.array([0.0]))[..., 0, :]
+    return jnp.max(jnp.abs(end - start), axis=-1)
+
+
+class Chain(eqx.Module):
+    """A sequence of periods: `poses` `(..., N + 1, 3)` at the period starts (the first
+    the start pose), `nets` `(..., N, 3)` the per-period motions, `energy` `(..., N)` the
+    energy of each period, `2 pi <P>` (units `6 pi eta R L^2 omega`)."""
+
+    poses: Float[Array, "... N+1 3"]
+    nets: Motion
+    energy: Float[Array, "... N"]
+
+    @property
+    def end(self) -> Motion:
+        return self.poses[..., -1, :]
+
+
+def compose_chain(start, nets) -> jax.Array:
+    """Poses at the period starts, `start G_1 ... G_k` for `k = 0..N` (`nets` `(N, 3)`)."""
+    def step(g, net):
+        g = compose(g, net)
+        return g, g
+
+    _, poses = jax.lax.scan(step, start, nets)
+    return jnp.concatenate([start[None], poses], axis=0)
+
+
+def chain(family: Family, cos, sin, start=(0.0, 0.0, 0.0), *, check: bool = True) -> Chain:
+    """The exact motion of `N` consecutive periods of the members `(cos[k], sin[k])`
+    (`(N, 3, H)`) from the pose `start` (module docstring: a product of per-period maps).
+    Differentiable in `cos`, `sin` and `start`."""
+    summary = period_summary(family.gait(cos, sin), family.robot, check=check, validate=False)
+    start = jnp.asarray(start, jnp.float64)
+    return Chain(poses=compose_chain(start, summary.net), nets=summary.net, energy=PERIOD * summary.mean_power)
+
+
+class Transition(eqx.Module):
+    """A transition between two shapes (`transition`): the rigid motion over it (starting
+    frame), its energy and its duration (`pi`)."""
+
+    motion: Motion
+    energy: Float[Array, ""]
+    duration: Float[Array, ""]
+    gait: Gait  # the reciprocal stroke whose first half is the transition
+
+
+def transition(first: Gait, second: Gait, robot: Robot, **simulate_options) -> Transition:
+    """The straight-line change of shape from the sides of `first` at `tau = 0` to those of
+    `second` at `tau = 0`, over half a period (module docstring), integrated with
+    `trijax.simulate` (options passed on)."""
+    qa = first.sides(jnp.array([0.0]))[0]
+    qb = second.sides(jnp.array([0.0]))[0]
+    if first.batch_shape or second.batch_shape:
+        raise ValueError("transition takes two single gaits, not batches")
+    h = first.harmonics
+    cos = jnp.zeros((3, h)).at[:, 0].set(0.5 * (qa - qb))
+    stroke = Gait(0.5 * (qa + qb), cos, jnp.zeros((3, h)))
+    samples = simulate_options.pop("samples_per_period", 2)
+    traj = simulate(stroke, robot, periods=1, samples_per_period=samples, **simulate_options)
+    half = traj.poses[samples // 2]
+    summary = period_summary(stroke, robot, validate=False)
+    return Transition(motion=half, energy=0.5 * PERIOD * summary.mean_power, duration=jnp.asarray(np.pi),
+                      gait=stroke)

@@ -1,0 +1,175 @@
+"""Feedback: the next period's gait chosen from the measured pose, under noise and mismatch.
+
+**Rule** (receding horizon of one period, planned on the small-amplitude theory). At the
+start of each period the error `e = g^-1 g*` (the target seen from the measured pose `g`)
+is the per-period map wanted; the controller asks for the constant twist
+`xi = gain log(e) / 2 pi`, which would reach the target in `1/gain` periods along the arc
+of the constant-twist flow, and strokes the theory's cheapest member of that twist
+(`StrokeModel.stroke`), scaled into the family's amplitude bound when it is beyond it (far
+from the target: the robot then moves along the same arc at its largest stroke). A robot
+within `tol_position` and `tol_angle` of the target at a period start has arrived; its
+first-passage time is recorded and it stops.
+
+**Execution** on the family's robot, the full model: the exact per-period map `G` of the
+chosen gait, and, at thermal energy `kT`, the per-period stochastic map of the noise issue
+(`trijax.period_noise`: `g -> g exp(eta) G`, `eta ~ N(0, Sigma)` of that gait). The
+controller never sees the full model: the mismatch between the theory it plans with and
+the model that moves the robot is part of what is evaluated, and noise is the other part.
+
+`open_loop` executes a fixed sequence (a `plan`) the same way, without feedback.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._core._period import check_nodes, period_summary
+from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse, log as se2_log
+from .._noise._map import _period_noise
+from .._precision import as_float64
+from .._typing import Array, Float
+from ._family import Family
+from ._library import Sequence, _pose
+from ._stroke import StrokeModel
+
+
+class Run(eqx.Module):
+    """Poses of `R` robots at the period starts, `poses` `(R, T + 1, 3)`; `reached` `(R,)`;
+    `arrival` `(R,)` the period count at first arrival (`T + 1` if never); `energy` `(R,)`
+    spent until then (units `6 pi eta R L^2 omega`)."""
+
+    poses: Float[Array, "R T 3"]
+    reached: Array
+    arrival: Array
+    energy: Float[Array, "R"]
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean(np.asarray(self.reached)))
+
+    def mean_arrival(self) -> float:
+        """Mean arrival time over the robots that arrived, in periods (`nan` if none)."""
+        r = np.asarray(self.reached)
+        return float(np.mean(np.asarray(self.arrival)[r])) if r.any() else float("nan")
+
+
+def _wrap(a):
+    return jnp.arctan2(jnp.sin(a), jnp.cos(a))
+
+
+def _arrived(pose, target, tols):
+    return (jnp.hypot(pose[..., 0] - target[0], pose[..., 1] - target[1]) <= tols[0]) & (
+        jnp.abs(_wrap(pose[..., 2] - target[2])) <= tols[1])
+
+
+def _execute(family: Family, cos, sin, pose, root_kt, key, nodes):
+    """One period of the gaits `(cos, sin)` (`(R, 3, H)`) from `pose` `(R, 3)` on the full model."""
+    gait = family.gait(cos, sin)
+    noise = _period_noise(gait, family.robot, jnp.asarray(1.0), nodes)
+    power = period_summary(gait, family.robot, validate=False, check=False).mean_power
+    z = jax.random.normal(key, pose.shape)
+    eta = root_kt * jnp.einsum("...ij,...j->...i", noise.cholesky, z)
+    return compose(compose(pose, se2_exp(eta)), noise.net), PERIOD * power
+
+
+@functools.partial(jax.jit, static_argnames=("nodes",))
+def _feedback_step(model: StrokeModel, pose, done, target, tols, gain, limit, root_kt, key, nodes):
+    wanted = gain * se2_log(compose(inverse(pose), target[None])) / PERIOD
+    wanted = jnp.where(done[:, None], 0.0, wanted)
+    cos, sin, _ = model._stroke(wanted, limit)
+    new, energy = _execute(model.family, cos, sin, pose, root_kt, key, nodes)
+    new = jnp.where(done[:, None], pose, new)
+    energy = jnp.where(done, 0.0, energy)
+    return new, energy
+
+
+def _check_common(robots, periods, kT, tol_position, tol_angle):
+    for name, v in (("robots", robots), ("periods", periods)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    for name, v in (("tol_position", tol_position), ("tol_angle", tol_angle)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a positive number, got {v!r}")
+    if not (isinstance(kT, (int, float)) and math.isfinite(kT) and kT >= 0):
+        raise ValueError(f"kT must be a non-negative number (0: no noise), got {kT!r}")
+
+
+def feedback(model: StrokeModel, start, target, *, periods: int, robots: int = 1, kT: float = 0.0, key=0,
+             tol_position: float = 1e-4, tol_angle: float = 1e-2, gain: float = 1.0, limit: float = 0.98,
+             nodes: int | None = None) -> Run:
+    """`robots` robots steered from `start` to `target` by the feedback rule (module
+    docstring) for at most `periods` periods, at thermal energy `kT` (in
+    `6 pi eta R L^2 omega`, `trijax.thermal_energy`; 0 for none), seeded by `key`."""
+    if not isinstance(model, StrokeModel):
+        raise ValueError(f"feedback needs a trijax.StrokeModel (the controller's theory), got {type(model).__name__}")
+    start, target = _pose(start, "start"), _pose(target, "target")
+    _check_common(robots, periods, kT, tol_position, tol_angle)
+    if not (isinstance(gain, (int, float)) and 0 < gain <= 1):
+        raise ValueError(f"gain must be a number in (0, 1], got {gain!r}")
+    family = model.family
+    nodes = check_nodes(nodes, family.harmonics)
+    k = jax.random.PRNGKey(key) if isinstance(key, (int, np.integer)) else key
+    tols = jnp.array([tol_position, tol_angle])
+    pose = jnp.broadcast_to(start, (robots, 3))
+    done = _arrived(pose, target, tols)
+    arrival = jnp.where(done, 0, periods + 1)
+    energy = jnp.zeros(robots)
+    poses = [pose]
+    args = (target, tols, jnp.asarray(gain, jnp.float64), jnp.asarray(limit, jnp.float64),
+            jnp.sqrt(jnp.asarray(kT, jnp.float64)))
+    for t in range(periods):
+        pose, e = _feedback_step(model, pose, done, *args, jax.random.fold_in(k, t), nodes)
+        energy = energy + e
+        now = _arrived(pose, target, tols) & ~done
+        arrival = jnp.where(now, t + 1, arrival)
+        done = done | now
+        poses.append(pose)
+        if bool(jnp.all(done)):
+            break
+    return Run(poses=jnp.stack(poses, axis=1), reached=done, arrival=arrival, energy=energy)
+
+
+@functools.partial(jax.jit, static_argnames=("nodes", "robots"))
+def _open_loop(family, cos, sin, start, root_kt, key, nodes, robots):
+    gait = family.gait(cos, sin)
+    noise = _period_noise(gait, family.robot, jnp.asarray(1.0), nodes)
+
+    def step(pose, x):
+        net, chol, k = x
+        eta = root_kt * jnp.einsum("ij,rj->ri", chol, jax.random.normal(k, pose.shape))
+        pose = compose(compose(pose, se2_exp(eta)), net[None])
+        return pose, pose
+
+    keys = jax.random.split(key, cos.shape[0])
+    pose0 = jnp.broadcast_to(start, (robots, 3))
+    _, poses = jax.lax.scan(step, pose0, (noise.net, noise.cholesky, keys))
+    return jnp.concatenate([pose0[None], poses], axis=0).swapaxes(0, 1)
+
+
+def open_loop(family: Family, sequence, start, target, *, robots: int = 1, kT: float = 0.0, key=0,
+              tol_position: float = 1e-4, tol_angle: float = 1e-2, nodes: int | None = None) -> Run:
+    """`robots` robots executing the fixed `sequence` (a `Sequence` or `(cos, sin)`) on the
+    full model from `start`, at thermal energy `kT`; arrival as for `feedback`, judged at
+    every period start."""
+    if not isinstance(family, Family):
+        raise ValueError(f"open_loop needs a trijax.Family, got {type(family).__name__}")
+    cos, sin = (sequence.cos, sequence.sin) if isinstance(sequence, Sequence) else sequence
+    start, target = _pose(start, "start"), _pose(target, "target")
+    _check_common(robots, int(cos.shape[0]), kT, tol_position, tol_angle)
+    nodes = check_nodes(nodes, family.harmonics)
+    k = jax.random.PRNGKey(key) if isinstance(key, (int, np.integer)) else key
+    poses = _open_loop(family, cos, sin, start, jnp.sqrt(jnp.asarray(kT, jnp.float64)), k, nodes, int(robots))
+    tols = jnp.array([tol_position, tol_angle])
+    at = _arrived(poses, target, tols)  # (R, T + 1)
+    reached = jnp.any(at, axis=1)
+    arrival = jnp.where(reached, jnp.argmax(at, axis=1), cos.shape[0] + 1)
+    summ = period_summary(family.gait(cos, sin), family.robot, validate=False)
+    cum = jnp.concatenate([jnp.zeros(1), jnp.cumsum(PERIOD * summ.mean_power)])
+    energy = jnp.where(reached, cum[jnp.minimum(arrival, cos.shape[0])], cum[-1])
+    return Run(poses=poses, reached=reached, arrival=arrival, energy=energy)

@@ -1,0 +1,217 @@
+"""A library of motion primitives of one family, and the baseline "turn, swim, turn".
+
+Every primitive is a member of one `Family` (all pass through its base shape at
+`tau = 0`), so any sequence of primitives is an exact product of their per-period maps.
+Each is built in two steps: the cheapest stroke of the small-amplitude theory for the
+wanted twist (`StrokeModel.stroke`, closed form), at a fraction of the family's amplitude
+bound; then `match_motion` on the full model makes its exact per-period map what the
+primitive promises (straight: `dy = dtheta = 0`; turn: a circle of the chosen radius;
+rotor: no translation of the centroid). The primitives:
+
+- `fastest`: straight along the body x-axis at 0.95 of the bound;
+- `efficient`: the same stroke at 0.35 of the bound (speed per power is
+  amplitude-independent at second order; the higher orders favour small strokes, so the
+  smaller one is the more efficient, as the table of `Library.describe` shows);
+- `left`, `right`: circles of radius `turn_radius` (counter-clockwise, clockwise);
+- `rotor+`, `rotor-`: rotation in place (about the centroid at the period starts);
+- `sideways`: straight along the body y-axis.
+
+"Fastest" means fastest among these theory strokes; the fastest straight stroke within an
+amplitude box is an optimisation problem (`trijax.optimize` with
+`Problem("speed", zero_rotation=True)`), whose optimum `Family.member` and `match_motion`
+bring into a family the same way.
+
+**Baseline** (`baseline`): to go from `start` to `target`, turn in place (a rotor) to
+face the target, swim straight (`fastest` or `efficient`), turn in place to the target
+heading; each leg takes whole periods of one matched gait (the rotor or straight stroke
+rescaled so that the leg's whole periods land exactly), so the baseline reaches the
+target exactly.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._core._gait import Gait
+from .._core._period import period_summary
+from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse
+from .._io._gaitfile import save_gait
+from .._precision import as_float64
+from .._typing import Array, Float, Motion
+from ._family import Chain, Family, chain
+from ._stroke import StrokeModel, match_motion
+
+PRIMITIVES = ("fastest", "efficient", "left", "right", "rotor+", "rotor-", "sideways")
+
+
+class Library(eqx.Module):
+    """Primitives of one family (module docstring): `cos`, `sin` `(P, 3, H)`, their exact
+    per-period maps `nets` `(P, 3)` and mean powers `power` `(P,)`; `names` (structure)."""
+
+    family: Family
+    cos: Float[Array, "P 3 H"]
+    sin: Float[Array, "P 3 H"]
+    nets: Motion
+    power: Float[Array, "P"]
+    residual: Float[Array, "P"]  # largest miss of match_motion (the promise kept to it)
+    names: tuple = eqx.field(static=True)
+    turn_radius: float = eqx.field(static=True)
+
+    def index(self, name: str) -> int:
+        if name not in self.names:
+            raise ValueError(f"no primitive {name!r}; the library has {self.names}")
+        return self.names.index(name)
+
+    def coefficients(self, name: str):
+        i = self.index(name)
+        return self.cos[i], self.sin[i]
+
+    def gait(self, name: str) -> Gait:
+        return self.family.gait(*self.coefficients(name))
+
+    def describe(self) -> list[dict]:
+        """One row per primitive: net motion, mean speed, Omega, power, efficiency, amplitude."""
+        rows = []
+        for i, name in enumerate(self.names):
+            net = np.asarray(self.nets[i])
+            speed = math.hypot(net[0], net[1]) / PERIOD
+            rows.append(dict(primitive=name, dx=net[0], dy=net[1], dtheta=net[2], speed=speed,
+                             omega=net[2] / PERIOD, power=float(self.power[i]),
+                             speed_per_power=speed / float(self.power[i]),
+                             omega_per_power=abs(net[2]) / PERIOD / float(self.power[i]),
+                             relative_amplitude=float(self.family.relative_amplitude(self.cos[i], self.sin[i])),
+                             match_residual=float(self.residual[i])))
+        return rows
+
+    def save(self, folder, robot=None) -> list[str]:
+        """Each primitive as `<folder>/<name>.json` (`trijax.save_gait`, with its per-period
+        motion and power in the provenance) and the lot as `<folder>/library.npz`."""
+        os.makedirs(folder, exist_ok=True)
+        robot = self.family.robot if robot is None else robot
+        paths = []
+        common = {"family_base": np.asarray(self.family.base).tolist(), "family_eps": float(self.family.eps)}
+        for i, name in enumerate(self.names):
+            prov = dict(common, primitive=name, net_motion=np.asarray(self.nets[i]).tolist(),
+                        mean_power=float(self.power[i]), made_by="trijax.build_library")
+            paths.append(save_gait(os.path.join(folder, f"{name.replace('+', 'p').replace('-', 'm')}.json"),
+                                   self.gait(name), robot, provenance=prov))
+        paths.append(save_gait(os.path.join(folder, "library.npz"), self.family.gait(self.cos, self.sin), robot,
+                               provenance=dict(common, primitives=list(self.names))))
+        return paths
+
+
+def build_library(family: Family, *, turn_radius: float = 0.05, model: StrokeModel | None = None) -> Library:
+    """The primitives of `family` (module docstring); `turn_radius` in units of `L`."""
+    if not isinstance(family, Family):
+        raise ValueError(f"build_library needs a trijax.Family, got {type(family).__name__}")
+    if not (isinstance(turn_radius, (int, float)) and math.isfinite(turn_radius) and turn_radius > 0):
+        raise ValueError(f"turn_radius must be a positive number (units of L), got {turn_radius!r}")
+    model = StrokeModel(family) if model is None else model
+    r = float(turn_radius)
+    # (name, theory twist direction, fraction of the bound)
+    spec = [("fastest", (1.0, 0.0, 0.0), 0.95), ("efficient", (1.0, 0.0, 0.0), 0.35),
+            ("left", (1.0, 0.0, 1.0 / r), 0.7), ("right", (1.0, 0.0, -1.0 / r), 0.7),
+            ("rotor+", (0.0, 0.0, 1.0), 0.7), ("rotor-", (0.0, 0.0, -1.0), 0.7), ("sideways", (0.0, 1.0, 0.0), 0.7)]
+    # A wanted twist far beyond the bound: the stroke is the one of that direction, scaled
+    # to the fraction of the bound.
+    twists = jnp.asarray([d for _, d, _ in spec]) * 10.0
+    limits = jnp.asarray([f for _, _, f in spec])[:, None]
+    cos0, sin0, _ = model.stroke(twists, limits)
+    first = period_summary(family.gait(cos0, sin0), family.robot, validate=True).net
+    cos, sin, res = [], [], []
+    for i, (name, d, _) in enumerate(spec):
+        net = np.asarray(first[i])
+        speed = math.hypot(net[0], net[1])
+        if name in ("fastest", "efficient"):
+            target = jnp.array([speed, 0.0, 0.0])
+        elif name == "sideways":
+            target = jnp.array([0.0, speed, 0.0])
+        elif name.startswith("rotor"):
+            target = jnp.array([0.0, 0.0, net[2]])
+        else:  # a circle of radius r, at the stroke's speed
+            target = se2_exp(jnp.array([speed, 0.0, math.copysign(speed / r, d[2])]))
+        c, s, miss = match_motion(family, cos0[i], sin0[i], target)
+        cos.append(c), sin.append(s), res.append(miss)
+    cos, sin = jnp.stack(cos), jnp.stack(sin)
+    summ = period_summary(family.gait(cos, sin), family.robot, validate=True)
+    return Library(family=family, cos=cos, sin=sin, nets=summ.net, power=summ.mean_power,
+                   residual=jnp.asarray(res), names=tuple(n for n, _, _ in spec), turn_radius=r)
+
+
+class Sequence(eqx.Module):
+    """A sequence of whole periods of members: coefficients `(N, 3, H)` and its `Chain`."""
+
+    cos: Float[Array, "N 3 H"]
+    sin: Float[Array, "N 3 H"]
+    chain: Chain
+    legs: tuple = eqx.field(static=True, default=())  # (name, periods) of each leg, for reports
+
+    @property
+    def periods(self) -> int:
+        return int(self.cos.shape[0])
+
+    @property
+    def energy(self):
+        return jnp.sum(self.chain.energy)
+
+    @property
+    def duration(self):
+        return PERIOD * self.cos.shape[0]
+
+
+def _wrap(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _leg(library: Library, name: str, target_net, amount: float, per_period: float):
+    """`(cos, sin, periods)`: whole periods of `name` rescaled to move `amount` in total."""
+    n = max(1, math.ceil(abs(amount) / abs(per_period) - 1e-12))
+    c, s = library.coefficients(name)
+    f = math.sqrt(abs(amount) / n / abs(per_period))  # motion ~ amplitude^2
+    c, s, miss = match_motion(library.family, f * c, f * s, jnp.asarray(target_net) / n)
+    if miss > 1e-10:
+        raise ValueError(f"baseline: the {name} leg could not be matched (miss {miss:.2e})")
+    return c, s, n
+
+
+def baseline(library: Library, start, target, *, straight: str = "fastest") -> Sequence:
+    """Turn in place to face the target, swim straight, turn to the target heading (module
+    docstring). `start`, `target`: poses `(x, y, theta)`."""
+    start = _pose(start, "start")
+    target = _pose(target, "target")
+    if straight not in ("fastest", "efficient"):
+        raise ValueError(f"straight must be 'fastest' or 'efficient', got {straight!r}")
+    rel = np.asarray(compose(inverse(start), target))  # target in the start frame
+    dist = math.hypot(rel[0], rel[1])
+    phi = math.atan2(rel[1], rel[0]) if dist > 0 else 0.0
+    turn2 = _wrap(float(rel[2]) - phi)
+    legs, parts = [], []
+    for name, amount, net in (
+            ("rotor+" if phi > 0 else "rotor-", phi, (0.0, 0.0, phi)),
+            (straight, dist, (dist, 0.0, 0.0)),
+            ("rotor+" if turn2 > 0 else "rotor-", turn2, (0.0, 0.0, turn2))):
+        if abs(amount) < 1e-14:
+            continue
+        prim = np.asarray(library.nets[library.index(name)])
+        per = prim[0] if name == straight else prim[2]
+        c, s, n = _leg(library, name, net, amount, per)
+        parts.append((jnp.broadcast_to(c, (n,) + c.shape), jnp.broadcast_to(s, (n,) + s.shape)))
+        legs.append((name, n))
+    cos = jnp.concatenate([p[0] for p in parts])
+    sin = jnp.concatenate([p[1] for p in parts])
+    return Sequence(cos=cos, sin=sin, chain=chain(library.family, cos, sin, start), legs=tuple(legs))
+
+
+def _pose(pose, name):
+    pose = as_float64(pose, name)
+    if pose.shape != (3,):
+        raise ValueError(f"{name} must be a pose (x, y, theta), got shape {pose.shape}")
+    if not np.all(np.isfinite(np.asarray(pose))):
+        raise ValueError(f"{name} must be finite, got {np.asarray(pose).tolist()}")
+    return pose

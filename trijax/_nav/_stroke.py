@@ -1,0 +1,170 @@
+"""A stroke for a wanted per-period motion: the small-amplitude inverse, and an exact match.
+
+**Small-amplitude inverse** (`StrokeModel`). At second order in the amplitude a first
+harmonic `(c, s)` about the base shape `q0` has the mean twist and mean power
+(`trijax.small_amplitude`, `trijax.optimal_stroke`)
+
+    xi_bar = (1/2) M (c' x s'),    <P> = (|c'|^2 + |s'|^2) / 2,
+
+with the dissipation metric `G(q0) = L L^T`, whitened coefficients `c' = L^T c`,
+`s' = L^T s`, and `M` the `3 x 3` matrix whose rows are the axial vectors of
+`L^-1 F_x L^-T` (`F` the curvature of the connection at `q0`). Where `M` is invertible
+(the equilateral triangle: yes), every twist `xi` has exactly one area vector
+`u = c' x s' = 2 M^-1 xi`, and the cheapest stroke realising it is an orthonormal pair
+`c' _|_ s'` normal to `u`, both of length `sqrt|u|`, of power `<P> = |u|`: the power is a
+norm of the wanted twist, `|2 M^-1 xi|`, homogeneous of degree one. (Higher harmonics give
+`n` times the twist for `n^2` times the power, so the first harmonic is optimal.)
+`StrokeModel.stroke` returns that stroke as a member of the family (`Family.member`), scaled
+down to the family's amplitude bound if it is beyond it; `StrokeModel.predict` is the
+theory's per-period map `exp(2 pi xi_bar)` of any member, the surrogate a planner can use.
+
+**Exact match** (`match_motion`). Gauss-Newton on the full model: the member whose exact
+per-period map (`trijax.net_motion`) equals a target `G*`, from a start (usually the
+theory's stroke), by minimum-norm steps in the raw parameters of `Family.bounded` (3
+equations, `6H` unknowns: `d = J^T (J J^T)^-1 r`, `J` by forward-mode differentiation).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._core import _fourier
+from .._core._period import period_summary
+from .._core._se2 import PERIOD, exp as se2_exp, log as se2_log
+from .._precision import as_float64
+from .._theory._small_amplitude import connection
+from .._theory._strokes import _axial
+from .._typing import Array, Float, Motion
+from ._family import Family
+
+
+def _geometry(conn):
+    """`(L^-T, M)` of a connection (module docstring): whitening and area-to-twist matrix."""
+    chol = jnp.linalg.cholesky(conn.G)
+    inv = jnp.linalg.inv(chol)
+    m = _axial(jnp.einsum("...ab,...xbc,...dc->...xad", inv, conn.F, inv))  # rows m_x, m_y, m_Omega
+    return jnp.swapaxes(inv, -1, -2), m
+
+
+class StrokeModel(eqx.Module):
+    """The small-amplitude theory of a family's members (module docstring).
+
+    A member is an ellipse through the base shape, centred at its own mean
+    `base - sum_n c_n`; the theory is applied about that mean (the member's
+    `trijax.small_amplitude`), and `stroke` iterates to the member whose theory twist is
+    the one asked for: about the base alone the answer would be off by `O(a)` relative at
+    amplitude `a`, which for the small translational part of the curvature is large (a
+    factor two at `a = 0.1`)."""
+
+    family: Family
+    iterations: int = eqx.field(static=True)
+
+    def __init__(self, family: Family, iterations: int = 4):
+        if not isinstance(family, Family):
+            raise ValueError(f"StrokeModel needs a trijax.Family, got {type(family).__name__}")
+        self.family = family
+        self.iterations = int(iterations)
+
+    def _at(self, mean):
+        return _geometry(connection(mean, self.family.robot))
+
+    def stroke(self, twist, limit=0.98):
+        """`(cos, sin, scale)`: the cheapest first-harmonic member whose theory twist is
+        `twist` (`(..., 3)`, `(V_x, V_y, Omega)` body frame at `tau = 0`), scaled by
+        `scale <= 1` to stay within `limit` of the family's bound (the twist then scales by
+        about `scale^2`)."""
+        return _stroke(self, jnp.asarray(twist, jnp.float64), jnp.asarray(limit, jnp.float64))
+
+    def _stroke(self, twist, limit):
+        fam = self.family
+        mean = jnp.broadcast_to(fam.base, twist.shape)
+        zero = jnp.zeros(twist.shape)
+
+        def refine(_, carry):  # one connection in the program, not one per iteration
+            c, s, scale = _cheapest(*self._at(carry[0]), twist, fam, limit)
+            return fam.base - c, c, s, scale
+
+        _, c, s, scale = jax.lax.fori_loop(0, self.iterations, refine, (mean, zero, zero, zero[..., 0]))
+        pad = [(0, 0)] * c.ndim + [(0, fam.harmonics - 1)]
+        return jnp.pad(c[..., None], pad), jnp.pad(s[..., None], pad), scale
+
+    def twist_of(self, cos, sin) -> jax.Array:
+        """The theory's mean twist of the member `(cos, sin)`, about its own mean."""
+        conn = connection(self.family.base - jnp.sum(cos, axis=-1), self.family.robot)
+        return 0.5 * jnp.einsum("...xji,...ji->...x", conn.F, _fourier.rate_averages(cos, sin))
+
+    def predict(self, cos, sin) -> Motion:
+        """The theory's per-period map `exp(2 pi xi_bar)` of the member `(cos, sin)`."""
+        return se2_exp(PERIOD * self.twist_of(cos, sin))
+
+    def predict_power(self, cos, sin) -> jax.Array:
+        """The theory's mean power `sum_n n^2 (c_n^T G c_n + s_n^T G s_n) / 2`, `G` at the mean."""
+        conn = connection(self.family.base - jnp.sum(cos, axis=-1), self.family.robot)
+        n2 = jnp.arange(1, cos.shape[-1] + 1, dtype=jnp.float64) ** 2
+        return 0.5 * (jnp.einsum("n,...in,...ij,...jn->...", n2, cos, conn.G, cos)
+                      + jnp.einsum("n,...in,...ij,...jn->...", n2, sin, conn.G, sin))
+
+
+@jax.jit
+def _stroke(model, twist, limit):
+    return model._stroke(twist, limit)
+
+
+def _cheapest(whiten, m, twist, fam, limit):
+    """The cheapest ellipse `(c, s)` with `(1/2) M (c' x s') = twist`, scaled into the bound."""
+    u = 2.0 * jnp.linalg.solve(m, twist[..., None])[..., 0]
+    size = jnp.linalg.norm(u, axis=-1, keepdims=True)
+    unit = jnp.where(size > 0, u / jnp.where(size > 0, size, 1.0), jnp.array([0.0, 0.0, 1.0]))
+    trial = jnp.eye(3)[jnp.argmin(jnp.abs(unit), axis=-1)]
+    a = jnp.cross(unit, trial)
+    a = a / jnp.linalg.norm(a, axis=-1, keepdims=True)
+    b = jnp.cross(unit, a)  # a x b = unit
+    root = jnp.sqrt(size)
+    c = jnp.einsum("...ij,...j->...i", whiten, root * a)
+    s = jnp.einsum("...ij,...j->...i", whiten, root * b)
+    rel = jnp.max(jnp.hypot(c, s) / (fam.eps * fam.base), axis=-1, keepdims=True)
+    scale = jnp.minimum(1.0, limit / jnp.where(rel > 0, rel, 1.0))
+    return scale * c, scale * s, scale[..., 0]
+
+
+def _net_of_raw(family: Family, raw):
+    cos, sin = family.bounded(raw)
+    return period_summary(family.gait(cos, sin), family.robot, validate=False).net
+
+
+@jax.jit
+def _gauss_newton_step(family: Family, raw, target):
+    net = _net_of_raw(family, raw)
+    jac = jax.jacfwd(lambda r: _net_of_raw(family, r))(raw).reshape(3, -1)
+    r = target - net
+    jj = jac @ jac.T
+    step = jac.T @ jnp.linalg.solve(jj + 1e-12 * jnp.trace(jj) * jnp.eye(3), r)
+    size = jnp.linalg.norm(step)
+    step = step * jnp.minimum(1.0, 0.5 / size)  # a trust region in the raw parameters
+    return raw + step.reshape(raw.shape), jnp.max(jnp.abs(r))
+
+
+def match_motion(family: Family, cos, sin, target, *, iterations: int = 12, tol: float = 1e-13):
+    """`(cos, sin, residual)`: the member near `(cos, sin)` whose exact per-period map is
+    `target` (module docstring), by at most `iterations` Gauss-Newton steps; `residual` is
+    the largest component of `target - net` before the last step taken (below `tol` on
+    convergence). A target beyond the family's bound leaves a residual: check it."""
+    target = as_float64(target, "target")
+    if target.shape != (3,) or not np.all(np.isfinite(np.asarray(target))):
+        raise ValueError(f"target must be a finite per-period motion (dx, dy, dtheta), got {np.asarray(target).tolist()}")
+    raw = family.unbounded(cos, sin)
+    res = np.inf
+    for _ in range(int(iterations)):
+        new, res = _gauss_newton_step(family, raw, target)
+        res = float(res)
+        if res < tol:
+            break
+        raw = new
+    cos, sin = family.bounded(raw)
+    final = float(jnp.max(jnp.abs(target - _net_of_raw(family, raw))))
+    return cos, sin, final
