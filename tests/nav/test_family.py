@@ -30,7 +30,6 @@ def test_members_are_continuous_and_bounded(family, rng):
     assert float(jnp.max(family.relative_amplitude(cos, sin))) < 1
     sides = gaits.sides(jnp.linspace(0, 2 * np.pi, 257))
     assert float(jnp.max(jnp.abs(sides - 1.0))) < 2 * float(family.eps)
-    tj.validate(gaits, ROBOT)
     # unbounded inverts bounded.
     c2, s2 = family.bounded(family.unbounded(cos, sin))
     np.testing.assert_allclose(c2, cos, atol=1e-14)

@@ -1,4 +1,5 @@
-"""Command line: `trijax simulate ...` and `trijax optimize ...` (`python -m trijax`).
+"""Command line: `trijax simulate ...`, `trijax optimize ...` and `trijax navigate ...`
+(`python -m trijax`).
 
 **One source of defaults.** The options of `trijax optimize` are the fields of the API's
 objects: every `OptimizeConfig` field is a flag (`learning_rate` is `--lr`), checked by the
@@ -665,6 +666,190 @@ def _optimize_cmd(args, parser):
     return 0 if result.feasible else 1
 
 
+# -- navigate -------------------------------------------------------------------------------
+def _pose_type(n_min):
+    def parse(text):
+        try:
+            vals = [float(x) for x in text.split(",")]
+        except ValueError:
+            vals = []
+        if not (n_min <= len(vals) <= 3) or not all(math.isfinite(v) for v in vals):
+            raise argparse.ArgumentTypeError(
+                f"expected {'X,Y or X,Y,THETA' if n_min == 2 else 'X,Y,THETA'} (finite numbers; lengths in L, the "
+                f"angle in radians), got {text!r}")
+        return vals + [0.0] * (3 - len(vals))
+
+    return parse
+
+
+def _navigate_args(nav):
+    nav.add_argument("--target", type=_pose_type(2), required=True,
+                     help="target pose X,Y[,THETA] (L, radians; THETA default 0), in the lab frame")
+    nav.add_argument("--start", type=_pose_type(3), default=[0.0, 0.0, 0.0], help="start pose X,Y,THETA (default 0,0,0)")
+    nav.add_argument("--periods", type=_interval(1, 10**5, lo_open=False, kind=int), default=None,
+                     help="periods of the plan (default: those of the turn-swim-turn baseline)")
+    nav.add_argument("--objective", choices=("energy", "time"), default="energy",
+                     help="energy: least energy in --periods periods; time: fewest periods (tries a quarter, half, "
+                          "three quarters and all of --periods), then least energy")
+    nav.add_argument("--base", type=_mean_type, default=[1.0, 1.0, 1.0],
+                     help="base shape k,l,m: every period starts and ends there (default 1,1,1)")
+    nav.add_argument("--eps", type=_interval(0.0, 0.5, hi_open=True), default=0.15,
+                     help="amplitude bound: sum over harmonics of each side's amplitude below eps times its base side "
+                          "(default 0.15)")
+    nav.add_argument("--turn-radius", type=_positive, default=0.05, help="radius of the library's turns (L, default 0.05)")
+    _robot_args(nav)
+    nav.add_argument("--starts", type=_interval(1, 4096, lo_open=False, kind=int), default=4,
+                     help="starts of the planner, optimised together (default 4: the arc, the baseline, random)")
+    nav.add_argument("--steps", type=_interval(1, 10**6, lo_open=False, kind=int), default=150,
+                     help="Adam steps per start (default 150)")
+    nav.add_argument("--lr", "--learning-rate", dest="learning_rate", type=_positive, default=0.05,
+                     help="Adam learning rate (default 0.05)")
+    nav.add_argument("--seed", type=_interval(0, 2**31 - 1, lo_open=False, kind=int), default=0,
+                     help="random seed of the starts and of the noise")
+    nav.add_argument("--tol-position", type=_positive, default=1e-5, help="position tolerance (L, default 1e-5)")
+    nav.add_argument("--tol-angle", type=_positive, default=1e-4, help="angle tolerance (radians, default 1e-4)")
+    nav.add_argument("--feedback", type=_interval(0, 10**5, lo_open=False, kind=int), default=0,
+                     help="also steer this many robots by feedback (theory-planned, executed on the full model)")
+    nav.add_argument("--noise", type=_units_type, default=None,
+                     help="thermal noise for --feedback and the open-loop plan: size and frequency as --units, e.g. "
+                          "100um,30Hz")
+    nav.add_argument("--out", default="runs/navigate", help="output folder")
+    nav.add_argument("--no-plot", action="store_true")
+    nav.add_argument("--quiet", action="store_true", help="no phase lines")
+
+
+def _navigate_cmd(args):
+    import time
+
+    import numpy as np
+
+    from .._io._runfolder import atomic_write_json
+    from .._nav._family import Family
+    from .._nav._feedback import feedback, open_loop
+    from .._nav._library import baseline, build_library
+    from .._nav._plan import plan, stretch
+    from .._nav._stroke import StrokeModel
+
+    def say(text):
+        if not args.quiet:
+            print(f"[{time.perf_counter() - _STARTED:7.1f} s] {text}", file=sys.stderr)
+
+    robot = _make_robot(args)
+    try:
+        family = Family(robot, base=args.base, eps=args.eps)
+    except ValueError as e:
+        raise ValueError(f"--eps/--base/--radius: {e}") from None
+    if args.noise is not None and not args.feedback:
+        raise ValueError("--noise needs --feedback ROBOTS (the robots to simulate under noise)")
+    kT = 0.0 if args.noise is None else float(_make_units(args.noise, robot, family.gait(np.zeros((3, 1)), np.zeros((3, 1)))).kT_dimensionless)
+    _refuse_if_too_big(8 * 64 * 400 * max(args.starts, 1) * (args.periods or 1), "--periods/--starts",
+                       f"{args.starts} starts of {args.periods} periods")
+    _check_out(args.out)
+    start, target = np.asarray(args.start), np.asarray(args.target)
+    say(f"library of primitives (R = {float(robot.radius):.4g} L, {robot.model.name}, base {args.base}, eps {args.eps:g})")
+    model = StrokeModel(family)
+    lib = build_library(family, turn_radius=args.turn_radius, model=model)
+    lib.save(os.path.join(args.out, "library"))
+    base = baseline(lib, start, target)
+    say(f"baseline: {', '.join(f'{n} x {k}' for n, k in base.legs)} = {base.periods} periods, energy "
+        f"{float(base.energy):.4g}")
+    n = args.periods or base.periods
+    options = dict(starts=args.starts, steps=args.steps, learning_rate=args.learning_rate, tol_position=args.tol_position,
+                   tol_angle=args.tol_angle, key=args.seed, stroke_model=model)
+
+    def starts_for(k):
+        return (stretch(base, k, family),) if k >= base.periods else ()
+
+    if args.objective == "time":
+        counts = sorted({max(1, round(n * f)) for f in (0.25, 0.5, 0.75, 1.0)})
+        tried = {}
+        result = None
+        for k in counts:
+            say(f"planning {k} periods")
+            result = plan(family, start, target, k, init=starts_for(k), **options)
+            tried[k] = result.reached
+            if result.reached:
+                break
+    else:
+        say(f"planning {n} periods ({args.starts} starts x {args.steps} steps)")
+        result = plan(family, start, target, n, init=starts_for(n), **options)
+        tried = {n: result.reached}
+    seq = result.sequence
+    say(f"plan: reached {result.reached}, miss {float(result.miss[0]):.2e} L, {float(result.miss[1]):.2e} rad, energy "
+        f"{float(seq.energy):.4g} ({float(seq.energy) / float(base.energy):.3f} of the baseline's)")
+    fb = None
+    if args.feedback:
+        say(f"feedback: {args.feedback} robots" + (f", kT = {kT:.3g}" if kT else ", no noise"))
+        tol = dict(tol_position=max(args.tol_position, 1e-12), tol_angle=args.tol_angle)
+        run = feedback(model, start, target, periods=max(4 * n, 20), robots=args.feedback, kT=kT, key=args.seed, **tol)
+        ol = open_loop(family, seq, start, target, robots=args.feedback, kT=kT, key=args.seed, **tol)
+        fb = {"robots": args.feedback, "kT": kT, "success_rate": run.success_rate,
+              "mean_arrival_periods": run.mean_arrival(),
+              "mean_energy_of_arrived": float(np.mean(np.asarray(run.energy)[np.asarray(run.reached)]))
+              if run.success_rate else None,
+              "open_loop_success_rate": ol.success_rate}
+        say(f"feedback: {run.success_rate:.0%} arrived (open loop {ol.success_rate:.0%})")
+    per = []
+    g = family.gait(seq.cos, seq.sin)
+    for k in range(seq.periods):
+        per.append({"mean": np.asarray(g.mean[k]).tolist(), "cos": np.asarray(g.cos[k]).tolist(),
+                    "sin": np.asarray(g.sin[k]).tolist(), "energy": float(seq.chain.energy[k])})
+    doc = {
+        "format": "trijax-navigate-1",
+        "start": start.tolist(), "target": target.tolist(),
+        "reached": bool(result.reached), "reached_pose": np.asarray(seq.chain.end).tolist(),
+        "miss_position": float(result.miss[0]), "miss_angle": float(result.miss[1]),
+        "periods": seq.periods, "duration": float(seq.duration), "energy": float(seq.energy),
+        "objective": args.objective, "periods_tried": {str(k): bool(v) for k, v in tried.items()},
+        "robot": {"model": robot.model.name, "radius": float(robot.radius)},
+        "family": {"base": list(args.base), "eps": args.eps, "harmonics": family.harmonics},
+        "baseline": {"legs": [list(x) for x in base.legs], "periods": base.periods, "energy": float(base.energy),
+                     "duration": float(base.duration)},
+        "energy_over_baseline": float(seq.energy) / float(base.energy),
+        "time_over_baseline": float(seq.duration) / float(base.duration),
+        "poses": np.asarray(seq.chain.poses).tolist(),
+        "gaits": per,
+        "library": lib.describe(),
+        "feedback": fb,
+    }
+    atomic_write_json(os.path.join(args.out, "result.json"), doc, indent=1)
+    rows = [("reached", f"{result.reached} (miss {float(result.miss[0]):.2e} L, {float(result.miss[1]):.2e} rad)"),
+            ("plan", f"{seq.periods} periods, energy {float(seq.energy):.5g}"),
+            ("baseline", f"{base.periods} periods, energy {float(base.energy):.5g}"),
+            ("energy / baseline", f"{doc['energy_over_baseline']:.4f}"), ("time / baseline", f"{doc['time_over_baseline']:.4f}")]
+    if fb:
+        rows.append(("feedback arrived", f"{fb['success_rate']:.0%} of {fb['robots']} (open loop {fb['open_loop_success_rate']:.0%})"))
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"{k:<{width}}  {v}")
+    if not args.no_plot:
+        from . import _plot
+        from .._core._integrate import simulate
+
+        say("figure")
+
+        def within(s):  # the centroid within the periods (diffrax, period by period)
+            pts, pose = [], np.asarray(start)
+            for k in range(s.periods):
+                tr = simulate(family.gait(s.cos[k], s.sin[k]), robot, periods=1, samples_per_period=16,
+                              initial_pose=pose, validate=False)
+                pts.append(np.asarray(tr.centroid))
+                pose = np.asarray(tr.poses[-1])
+            return np.concatenate(pts)
+
+        plt = _plot._plt()
+        fig, ax = plt.subplots(figsize=(4.2, 3.8), layout="constrained")
+        _plot.plot_navigation([("plan", seq.chain.poses, within(seq), {"color": "tab:blue"}),
+                               ("baseline", base.chain.poses, within(base), {"color": "tab:orange"})],
+                              ax=ax, base=args.base, target=target,
+                              title=f"energy {doc['energy_over_baseline']:.3f} x, time {doc['time_over_baseline']:.3f} x "
+                                    "the baseline's")
+        paths = _plot.save(fig, os.path.join(args.out, "path"), tight=False)
+        print(f"figure: {paths[0]}")
+    print(f"result: {os.path.join(args.out, 'result.json')}")
+    return 0 if result.reached else 1
+
+
 # -- the parser and main ----------------------------------------------------------------------
 def build_parser():
     from .._core._library import SEED_GAITS
@@ -694,6 +879,15 @@ def build_parser():
                                      "Defaults are the API's (OptimizeConfig, Problem, GaitSpace).")
     _optimize_args(opt)
     opt.set_defaults(func=lambda args: _optimize_cmd(args, opt))
+
+    nav = sub.add_parser("navigate", help="steer the robot to a target pose (planned, optionally with feedback)",
+                         description="Plans a sequence of per-period gaits through one base shape from --start to "
+                                     "--target with the least energy (or the fewest periods), compares it with the "
+                                     "turn-swim-turn baseline of the primitives library, optionally steers robots by "
+                                     "feedback under thermal noise; writes result.json, the library's gait files and "
+                                     "a figure of the path to --out.")
+    _navigate_args(nav)
+    nav.set_defaults(func=_navigate_cmd)
     return parser
 
 

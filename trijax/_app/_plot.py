@@ -132,3 +132,56 @@ def save(fig, path_stem, tight: bool = True):
         fig.savefig(p, dpi=150, bbox_inches="tight" if tight else None)
     _plt().close(fig)
     return paths
+
+
+def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: int = 8, title=None):
+    """Paths of navigation runs and the robot drawn along them.
+
+    `paths`: `[(label, poses (T + 1, 3) at the period starts, centroid (S, 2) or None
+    within the periods, style)]`. The robot (its base shape: every period starts there) is
+    drawn at `glyphs` period starts, shrunk so that it spans a tenth of the path (the paths
+    are thousandths of a body length: at its own size the robot would cover them); the
+    shrink factor is in the legend. `target`: the target pose, drawn as a cross and an
+    arrow."""
+    from .._core._geometry import lab_positions
+
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(4.0, 3.6))
+    allp = np.concatenate([np.asarray(p)[:, :2] for _, p, _, _ in paths]
+                          + ([np.asarray(target)[None, :2]] if target is not None else []))
+    extent = float(max(np.ptp(allp, axis=0).max(), 1e-12))
+    sides = np.asarray(base, float)
+    body = np.asarray(lab_positions(sides, np.zeros(3)))
+    size = float(np.ptp(body, axis=0).max())
+    shrink = 0.1 * extent / size
+    for label, poses, centroid, style in paths:
+        poses = np.asarray(poses)
+        colour = style.get("color", "k")
+        if centroid is not None:
+            c = np.asarray(centroid)
+            ax.plot(c[:, 0], c[:, 1], lw=0.5, color=colour, alpha=0.6)
+        ax.plot(poses[:, 0], poses[:, 1], ".", ms=2.0, color=colour,
+                label=f"{label}: {len(poses) - 1} periods")
+        for j in np.unique(np.linspace(0, len(poses) - 1, glyphs).astype(int)):
+            g = poses[j]
+            body = np.asarray(lab_positions(sides, np.array([0.0, 0.0, g[2]])))
+            pts = g[:2] + shrink * (body - body.mean(axis=0))
+            tri = np.vstack([pts, pts[:1]])
+            ax.plot(tri[:, 0], tri[:, 1], color=colour, lw=0.6)
+            for i in range(3):
+                ax.plot(*pts[i], "o", ms=2.5, color=SPHERE_COLOURS[i])
+    if target is not None:
+        t = np.asarray(target, float)
+        ax.plot(t[0], t[1], "kx", ms=6, label="target")
+        ax.annotate("", xy=(t[0] + 0.08 * extent * np.cos(t[2]), t[1] + 0.08 * extent * np.sin(t[2])),
+                    xytext=(t[0], t[1]), arrowprops=dict(arrowstyle="->", lw=0.8))
+    ax.set_aspect("equal")
+    ax.set_xlabel("X / L")
+    ax.set_ylabel("Y / L")
+    ax.ticklabel_format(style="sci", scilimits=(-2, 2))
+    ax.plot([], [], " ", label=f"robot drawn {shrink:.2g} x size")
+    ax.legend(fontsize=6.5, loc="best")
+    if title:
+        ax.set_title(title, fontsize=8)
+    return ax

@@ -103,13 +103,17 @@ def _check_common(robots, periods, kT, tol_position, tol_angle):
 def feedback(model: StrokeModel, start, target, *, periods: int, robots: int = 1, kT: float = 0.0, key=0,
              tol_position: float = 1e-4, tol_angle: float = 1e-2, gain: float = 1.0, limit: float = 0.98,
              nodes: int | None = None) -> Run:
-    """`robots` robots steered from `start` to `target` by the feedback rule (module
-    docstring) for at most `periods` periods, at thermal energy `kT` (in
+    """`robots` robots steered from `start` (a pose, or one per robot) to `target` by the
+    feedback rule (module docstring) for at most `periods` periods, at thermal energy `kT` (in
     `6 pi eta R L^2 omega`, `trijax.thermal_energy`; 0 for none), seeded by `key`."""
     if not isinstance(model, StrokeModel):
         raise ValueError(f"feedback needs a trijax.StrokeModel (the controller's theory), got {type(model).__name__}")
-    start, target = _pose(start, "start"), _pose(target, "target")
+    target = _pose(target, "target")
     _check_common(robots, periods, kT, tol_position, tol_angle)
+    start = as_float64(start, "start")
+    if start.shape not in ((3,), (robots, 3)) or not np.all(np.isfinite(np.asarray(start))):
+        raise ValueError(f"start must be a finite pose (x, y, theta) or one per robot ({robots}, 3), got shape "
+                         f"{start.shape}")
     if not (isinstance(gain, (int, float)) and 0 < gain <= 1):
         raise ValueError(f"gain must be a number in (0, 1], got {gain!r}")
     family = model.family

@@ -34,7 +34,6 @@ import math
 import os
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 

@@ -43,7 +43,6 @@ import optax
 
 from .._core._period import period_summary
 from .._core._se2 import PERIOD, compose, inverse, log as se2_log
-from .._precision import as_float64
 from .._typing import Array, Float, Motion
 from ._family import Family, chain, compose_chain
 from ._library import Sequence, _pose

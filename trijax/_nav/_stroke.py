@@ -26,8 +26,6 @@ equations, `6H` unknowns: `d = J^T (J J^T)^-1 r`, `J` by forward-mode differenti
 
 from __future__ import annotations
 
-import functools
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -35,11 +33,11 @@ import numpy as np
 
 from .._core import _fourier
 from .._core._period import period_summary
-from .._core._se2 import PERIOD, exp as se2_exp, log as se2_log
+from .._core._se2 import PERIOD, exp as se2_exp
 from .._precision import as_float64
 from .._theory._small_amplitude import connection
 from .._theory._strokes import _axial
-from .._typing import Array, Float, Motion
+from .._typing import Motion
 from ._family import Family
 
 
@@ -64,7 +62,7 @@ class StrokeModel(eqx.Module):
     family: Family
     iterations: int = eqx.field(static=True)
 
-    def __init__(self, family: Family, iterations: int = 4):
+    def __init__(self, family: Family, iterations: int = 8):
         if not isinstance(family, Family):
             raise ValueError(f"StrokeModel needs a trijax.Family, got {type(family).__name__}")
         self.family = family
@@ -78,18 +76,30 @@ class StrokeModel(eqx.Module):
         `twist` (`(..., 3)`, `(V_x, V_y, Omega)` body frame at `tau = 0`), scaled by
         `scale <= 1` to stay within `limit` of the family's bound (the twist then scales by
         about `scale^2`)."""
-        return _stroke(self, jnp.asarray(twist, jnp.float64), jnp.asarray(limit, jnp.float64))
+        twist = jnp.asarray(twist, jnp.float64)
+        batch = twist.shape[:-1]
+        limit = jnp.broadcast_to(jnp.asarray(limit, jnp.float64), batch + (1,) if batch else ())
+        # Batches padded to a multiple of 8 twists: one compiled program serves every
+        # caller with up to 8 (the library's 7, an arc's 1, a few robots).
+        n = int(np.prod(batch, dtype=int))
+        size = 8 * max(1, -(-n // 8))
+        flat = jnp.zeros((size, 3)).at[:n].set(twist.reshape(n, 3))
+        lim = jnp.full((size, 1), 0.5).at[:n].set(limit.reshape(n, 1))
+        cos, sin, scale = _stroke(self, flat, lim)
+        h = self.family.harmonics
+        return cos[:n].reshape(batch + (3, h)), sin[:n].reshape(batch + (3, h)), scale[:n].reshape(batch)
 
     def _stroke(self, twist, limit):
         fam = self.family
-        mean = jnp.broadcast_to(fam.base, twist.shape)
-        zero = jnp.zeros(twist.shape)
+        # The first stroke (about the base) fixes the phase reference of the others.
+        ref, _, _ = _cheapest(*self._at(jnp.broadcast_to(fam.base, twist.shape)), twist, fam, limit,
+                              jnp.zeros(twist.shape))
 
         def refine(_, carry):  # one connection in the program, not one per iteration
-            c, s, scale = _cheapest(*self._at(carry[0]), twist, fam, limit)
-            return fam.base - c, c, s, scale
+            c, s, scale = _cheapest(*self._at(fam.base - carry[0]), twist, fam, limit, ref)
+            return c, s, scale
 
-        _, c, s, scale = jax.lax.fori_loop(0, self.iterations, refine, (mean, zero, zero, zero[..., 0]))
+        c, s, scale = jax.lax.fori_loop(0, self.iterations, refine, (ref, ref, ref[..., 0]))
         pad = [(0, 0)] * c.ndim + [(0, fam.harmonics - 1)]
         return jnp.pad(c[..., None], pad), jnp.pad(s[..., None], pad), scale
 
@@ -115,7 +125,7 @@ def _stroke(model, twist, limit):
     return model._stroke(twist, limit)
 
 
-def _cheapest(whiten, m, twist, fam, limit):
+def _cheapest(whiten, m, twist, fam, limit, ref):
     """The cheapest ellipse `(c, s)` with `(1/2) M (c' x s') = twist`, scaled into the bound."""
     u = 2.0 * jnp.linalg.solve(m, twist[..., None])[..., 0]
     size = jnp.linalg.norm(u, axis=-1, keepdims=True)
@@ -124,9 +134,26 @@ def _cheapest(whiten, m, twist, fam, limit):
     a = jnp.cross(unit, trial)
     a = a / jnp.linalg.norm(a, axis=-1, keepdims=True)
     b = jnp.cross(unit, a)  # a x b = unit
+    # The pair may turn in its plane (the same loop, started at another phase). The phase
+    # sets the point of the loop at tau = 0, hence the member's mean, base - c. At first
+    # (`ref` = 0) take the phase of the smallest |c| (the loop's minor axis in shape space:
+    # the mean moves least), with the sign that shrinks the mean perimeter (sum c >= 0);
+    # later, the phase whose c is nearest that first one, `ref`, a fixed continuous rule (the
+    # minor axis is ill-defined for a loop that is nearly a circle in shape space, such as
+    # a rotor's, and an iteration on it would flip between its ends).
+    wa = jnp.einsum("...ij,...j->...i", whiten, a)
+    wb = jnp.einsum("...ij,...j->...i", whiten, b)
+    q00, q11, q01 = (jnp.sum(x * y, axis=-1, keepdims=True) for x, y in ((wa, wa), (wb, wb), (wa, wb)))
+    phi_minor = 0.5 * jnp.arctan2(2.0 * q01, q00 - q11) + 0.5 * jnp.pi
+    minor = jnp.cos(phi_minor) * wa + jnp.sin(phi_minor) * wb
+    phi_minor = phi_minor + jnp.where(jnp.sum(minor, axis=-1, keepdims=True) >= 0, 0.0, jnp.pi)
+    ra, rb = jnp.sum(wa * ref, axis=-1, keepdims=True), jnp.sum(wb * ref, axis=-1, keepdims=True)
+    has_ref = jnp.sum(ref * ref, axis=-1, keepdims=True) > 0
+    phi = jnp.where(has_ref, jnp.arctan2(rb, ra), phi_minor)
+    cp, sp = jnp.cos(phi), jnp.sin(phi)
     root = jnp.sqrt(size)
-    c = jnp.einsum("...ij,...j->...i", whiten, root * a)
-    s = jnp.einsum("...ij,...j->...i", whiten, root * b)
+    c = root * (cp * wa + sp * wb)
+    s = root * (cp * wb - sp * wa)  # (c', s') is (a, b) turned by phi: c' x s' = unit
     rel = jnp.max(jnp.hypot(c, s) / (fam.eps * fam.base), axis=-1, keepdims=True)
     scale = jnp.minimum(1.0, limit / jnp.where(rel > 0, rel, 1.0))
     return scale * c, scale * s, scale[..., 0]

@@ -1,0 +1,237 @@
+"""Navigation: steering the robot to targets and along a figure-eight, planned and with feedback.
+
+Question. With gaits that all pass through one base shape (so that any sequence of whole
+periods is an exact product of per-period rigid motions), how much energy and time does a
+gradient-planned sequence save against the baseline "turn in place, swim straight, turn"
+built from a library of primitives; how well does a cheap feedback rule, which plans every
+period on the small-amplitude theory, reach targets on the full model (model mismatch) and
+under thermal noise, against robot size?
+
+Method. RPY, `delta = 3R/(4L) = 0.1`, base shape equilateral `(1, 1, 1)`, one harmonic,
+amplitude bound `eps = 0.15` (`tj.Family`). Library (`tj.build_library`): fastest and most
+efficient straight swimmers, turns of radius 0.05 L, rotors both ways, a sideways swimmer,
+each matched exactly on the full model. Targets at a few thousandths of `L` (the robot swims
+`4e-4 L` and turns `0.02-0.03 rad` per period at most). For each target: the baseline
+(`tj.baseline`, fastest straight leg), the plan with the least energy in the baseline's
+number of periods (`tj.plan`, the baseline among its starts), and the plan in half the
+periods (time). Figure-eight: waypoints on a lemniscate (heading along the tangent), each
+segment planned from the pose the previous one reached; the same waypoints followed by
+feedback (each waypoint a target, switching at arrival). Feedback (`tj.feedback`): the
+theory's cheapest stroke of `log(g^-1 g*) / 2 pi`, executed on the full model; its
+open-loop counterpart is the theory's constant-twist arc (`tj.arc_start`,
+`tj.open_loop`). Noise: per-period stochastic map (`tj.period_noise`) at
+`kT = tj.thermal_energy(robot, length=L, omega=30 1/s)` in water at 20 C, robots of
+`L` = 20 to 500 microns; success = within `2e-4 L` and `0.01 rad` of the target at a
+period start within 120 periods; the Peclet number `Pe = V L / D` of the fastest straight
+primitive (`PeriodNoise.abp`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+import _common as C
+from _common import tj
+
+NAME = "navigation"
+DELTA, EPS, OMEGA = 0.1, 0.15, 30.0
+TOL = dict(tol_position=2e-4, tol_angle=1e-2)  # feedback and noise
+PLAN_TOL = dict(tol_position=1e-5, tol_angle=1e-4)
+TARGETS = [(0.002, 0.001, 0.3), (0.001, -0.002, -0.5), (-0.001, 0.0015, 1.0), (0.0025, 0.0, 0.0)]
+
+
+def _lemniscate(n, a):
+    """`n` waypoints on `x = a sin t, y = a sin t cos t`, heading along the tangent."""
+    t = 2 * np.pi * (np.arange(1, n + 1)) / n
+    x, y = a * np.sin(t), a * np.sin(t) * np.cos(t)
+    dx, dy = a * np.cos(t), a * np.cos(2 * t)
+    return np.stack([x, y, np.unwrap(np.arctan2(dy, dx))], axis=1)
+
+
+def main(argv=None):
+    p = C.parser(NAME, __doc__)
+    p.add_argument("--robots", type=int, default=None, help="robots per noise level (default 64, quick 12)")
+    args = C.parse(p, NAME, argv)
+    quick = args.quick
+    robot = tj.Robot.from_delta(DELTA, "rpy")
+    family = tj.Family(robot, eps=EPS)
+    model = tj.StrokeModel(family)
+    lib = tj.build_library(family, turn_radius=0.05, model=model)
+    lib.save(args.out / "library")
+    files = [C.write_table(args.out, "primitives", lib.describe())]
+    steps, starts = (60, 3) if quick else (200, 6)
+
+    # -- targets: plan against baseline, energy and time --------------------------------
+    rows = []
+    targets = TARGETS[:2] if quick else TARGETS
+    start = jnp.zeros(3)
+    shown = None
+    for tgt in targets:
+        tgt = jnp.asarray(tgt)
+        base = tj.baseline(lib, start, tgt)
+        eff = tj.baseline(lib, start, tgt, straight="efficient")
+        pl = tj.plan(family, start, tgt, base.periods, starts=starts, steps=steps, init=(base,), stroke_model=model,
+                     **PLAN_TOL)
+        half = tj.plan(family, start, tgt, max(1, base.periods // 2), starts=starts, steps=steps,
+                       stroke_model=model, **PLAN_TOL)
+        arc = tj.arc_start(model, start, tgt, base.periods)
+        arc_run = tj.open_loop(family, arc, start, tgt, **TOL)
+        fb = tj.feedback(model, start, tgt, periods=120, robots=1, **TOL)
+        arc_end = np.asarray(arc_run.poses[0, -1])
+        rows.append(dict(
+            target=str(tuple(float(x) for x in tgt)), baseline_periods=base.periods,
+            baseline_energy=float(base.energy), efficient_baseline_periods=eff.periods,
+            efficient_baseline_energy=float(eff.energy), plan_reached=pl.reached, plan_energy=float(pl.energy),
+            plan_energy_over_baseline=float(pl.energy) / float(base.energy),
+            half_periods=half.sequence.periods, half_reached=half.reached, half_energy=float(half.energy),
+            half_energy_over_baseline=float(half.energy) / float(base.energy),
+            theory_arc_miss=float(np.hypot(arc_end[0] - tgt[0], arc_end[1] - tgt[1])),
+            theory_arc_angle_miss=float(abs(arc_end[2] - tgt[2])),
+            feedback_reached=bool(fb.reached[0]), feedback_periods=int(fb.arrival[0]),
+            feedback_energy=float(fb.energy[0]), feedback_energy_over_baseline=float(fb.energy[0]) / float(base.energy)))
+        if shown is None:
+            shown = (tgt, base, pl, half, fb)
+    files.append(C.write_table(args.out, "targets", rows))
+
+    fig, ax = C.figure(3.2)
+    tgt, base, pl, half, fb = shown
+    _draw(ax, [("baseline", base.chain.poses, "tab:orange"),
+               ("plan, same time", pl.sequence.chain.poses, "tab:blue"),
+               ("plan, half the time", half.sequence.chain.poses, "tab:green"),
+               ("feedback (theory)", fb.poses[0, : int(fb.arrival[0]) + 1], "tab:purple")], target=tgt)
+    ax.set_title(f"to one target: energy {float(pl.energy) / float(base.energy):.2f} x (same time), "
+                 f"{float(half.energy) / float(base.energy):.2f} x (half the time) the baseline's", fontsize=7)
+    files += C.save_figure(fig, args.out, "target")
+
+    # -- figure-eight ---------------------------------------------------------------------
+    n_way = 4 if quick else 8
+    per_seg = 12 if quick else 16
+    way = _lemniscate(n_way, 0.004)
+    pose = jnp.zeros(3)
+    planned = [np.zeros((1, 3))]
+    e_plan = e_base = 0.0
+    n_base = 0
+    seg_ok = True
+    for w in way:
+        w = jnp.asarray(w)
+        b = tj.baseline(lib, pose, w)
+        e_base += float(b.energy)
+        n_base += b.periods
+        pl8 = tj.plan(family, pose, w, per_seg, starts=starts, steps=steps, stroke_model=model, **PLAN_TOL)
+        seg_ok &= pl8.reached
+        e_plan += float(pl8.energy)
+        planned.append(np.asarray(pl8.sequence.chain.poses[1:]))
+        pose = pl8.sequence.chain.end
+    planned = np.concatenate(planned)
+
+    def follow(kT, robots, key):
+        """Feedback through the waypoints: each a target, switching when all robots arrived
+        or after 80 periods; returns the path of every robot and the arrival fraction per
+        waypoint."""
+        poses = jnp.zeros((robots, 3))
+        paths, fractions = [np.asarray(poses)[:, None]], []
+        for i, w in enumerate(way):
+            run = tj.feedback(model, poses, jnp.asarray(w), periods=80, robots=robots, kT=kT, key=key + i, **TOL)
+            fractions.append(run.success_rate)
+            paths.append(np.asarray(run.poses[:, 1:]))
+            poses = run.poses[:, -1]
+        return np.concatenate(paths, axis=1), fractions
+
+    clean, clean_frac = follow(0.0, 1, 0)
+    size_fig8 = 100e-6
+    kT8 = tj.thermal_energy(robot, length=size_fig8, omega=OMEGA)
+    noisy, noisy_frac = follow(kT8, 4, 10)
+    fig, ax = C.figure(3.0)
+    _draw(ax, [("planned (exact)", planned, "tab:blue"), ("feedback, no noise", clean[0], "tab:purple"),
+               (f"feedback, {size_fig8 * 1e6:.0f} um robot", noisy[0], "tab:red")], glyphs=2 * n_way)
+    ax.plot(way[:, 0], way[:, 1], "k+", ms=5)
+    for r in noisy[1:]:
+        ax.plot(r[:, 0], r[:, 1], lw=0.4, color="tab:red", alpha=0.5)
+    ax.set_title(f"figure-eight, {n_way} waypoints: planned energy {e_plan / e_base:.2f} x baseline, "
+                 f"time {n_way * per_seg / n_base:.2f} x", fontsize=7)
+    files += C.save_figure(fig, args.out, "figure_eight")
+
+    # -- noise: success against size --------------------------------------------------------
+    sizes = [20e-6, 100e-6, 500e-6] if quick else [20e-6, 50e-6, 100e-6, 200e-6, 500e-6]
+    robots = args.robots or (12 if quick else 64)
+    tgt = jnp.asarray(TARGETS[0])
+    base = tj.baseline(lib, start, tgt)
+    pl = tj.plan(family, start, tgt, base.periods, starts=starts, steps=steps, init=(base,), stroke_model=model,
+                 **PLAN_TOL)
+    fastest = lib.gait("fastest")
+    unit = tj.period_noise(fastest, robot, 1.0)
+    d_unit, dr_unit, v, _ = (float(x) for x in unit.abp())
+    noise_rows = []
+    for L in sizes:
+        kT = float(tj.thermal_energy(robot, length=L, omega=OMEGA))
+        fb = tj.feedback(model, start, tgt, periods=120, robots=robots, kT=kT, key=1, **TOL)
+        ol = tj.open_loop(family, pl.sequence, start, tgt, robots=robots, kT=kT, key=2, **TOL)
+        noise_rows.append(dict(
+            L_um=L * 1e6, kT=kT, Peclet=float(tj.peclet(v, d_unit * kT)),
+            noise_per_period_L=math.sqrt(float(jnp.trace(unit.covariance[:2, :2])) * kT),
+            feedback_success=fb.success_rate, feedback_mean_periods=fb.mean_arrival(),
+            feedback_se=math.sqrt(fb.success_rate * (1 - fb.success_rate) / robots),
+            open_loop_success=ol.success_rate, robots=robots))
+    files.append(C.write_table(args.out, "noise", noise_rows))
+    fig, ax = C.figure(2.6)
+    pe = [r["Peclet"] for r in noise_rows]
+    ax.errorbar(pe, [r["feedback_success"] for r in noise_rows], yerr=[r["feedback_se"] for r in noise_rows],
+                marker="o", label="feedback (theory-planned)")
+    ax.plot(pe, [r["open_loop_success"] for r in noise_rows], "s--", label="open-loop plan (exact)")
+    for r in noise_rows:
+        ax.annotate(f"{r['L_um']:.0f} um", (r["Peclet"], r["feedback_success"]), fontsize=6, xytext=(3, -8),
+                    textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_xlabel("Peclet number V L / D of the fastest primitive")
+    ax.set_ylabel(f"reached within {TOL['tol_position']:g} L")
+    ax.set_ylim(-0.05, 1.05)
+    ax.legend()
+    files += C.save_figure(fig, args.out, "success_vs_peclet")
+
+    summary = dict(
+        files=files,
+        targets=rows,
+        figure_eight=dict(waypoints=n_way, periods_per_segment=per_seg, planned_reached_all=bool(seg_ok),
+                          planned_energy=e_plan, baseline_energy=e_base, baseline_periods=n_base,
+                          energy_over_baseline=e_plan / e_base, time_over_baseline=n_way * per_seg / n_base,
+                          feedback_no_noise_fractions=clean_frac, feedback_noisy_fractions=noisy_frac,
+                          noisy_size_um=size_fig8 * 1e6),
+        noise=noise_rows,
+        library=lib.describe(),
+    )
+    return C.write_summary(args, summary)
+
+
+def _draw(ax, paths, target=None, glyphs=8):
+    """Paths of period-start poses, `[(label, poses, colour)]`, with the robot drawn (its base
+    shape, shrunk to a tenth of the paths' extent: at its own size it would cover them) at
+    `glyphs` period starts along each."""
+    allp = np.concatenate([np.asarray(p)[:, :2] for _, p, _ in paths])
+    extent = max(float(np.ptp(allp, axis=0).max()), 1e-12)
+    body = np.asarray(tj.lab_positions(jnp.ones(3), jnp.zeros(3)))
+    shrink = 0.1 * extent / float(np.ptp(body, axis=0).max())
+    for label, poses, colour in paths:
+        poses = np.asarray(poses)
+        ax.plot(poses[:, 0], poses[:, 1], "-", lw=0.7, color=colour, label=f"{label} ({len(poses) - 1} periods)")
+        for j in np.unique(np.linspace(0, len(poses) - 1, glyphs).astype(int)):
+            pts = np.asarray(tj.lab_positions(jnp.ones(3), jnp.asarray([0.0, 0.0, poses[j, 2]])))
+            pts = poses[j, :2] + shrink * (pts - pts.mean(axis=0))
+            ax.fill(pts[:, 0], pts[:, 1], color=colour, alpha=0.25, lw=0)
+            for i in range(3):
+                ax.plot(*pts[i], "o", ms=1.8, color=C.SPHERE_COLOURS[i])
+    if target is not None:
+        t = np.asarray(target)
+        ax.plot(t[0], t[1], "kx", ms=6, label="target")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("X / L")
+    ax.set_ylabel("Y / L")
+    ax.ticklabel_format(style="sci", scilimits=(-2, 2))
+    ax.plot([], [], " ", label=f"robot drawn {shrink:.1e} x size")
+    ax.legend(fontsize=5.5, loc="best")
+
+
+if __name__ == "__main__":
+    main()

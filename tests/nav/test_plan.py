@@ -1,0 +1,50 @@
+"""The planner reaches a reachable target and is no worse than the baseline in energy."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import trijax as tj
+from trijax._nav._plan import _optimise
+
+TOL = dict(tol_position=1e-5, tol_angle=1e-4)
+
+
+@pytest.fixture(scope="module")
+def planned(family, library, stroke_model):
+    start, target = jnp.zeros(3), jnp.array([0.0012, 0.0004, 0.05])
+    base = tj.baseline(library, start, target)
+    p = tj.plan(family, start, target, base.periods, starts=3, steps=60, init=(base,), stroke_model=stroke_model,
+                **TOL)
+    return start, target, base, p
+
+
+def test_plan_reaches_target_and_beats_baseline(planned, family):
+    start, target, base, p = planned
+    assert p.reached
+    # Reached on the full model: the chain of the returned gaits, recomputed.
+    end = tj.chain(family, p.sequence.cos, p.sequence.sin, start).end
+    assert float(jnp.hypot(end[0] - target[0], end[1] - target[1])) <= TOL["tol_position"]
+    assert abs(float(end[2] - target[2])) <= TOL["tol_angle"]
+    # The baseline is one of the starts: the plan never spends more (same duration).
+    assert float(p.energy) <= float(base.energy) * (1 + 1e-9)
+    assert p.duration == pytest.approx(base.duration)
+    assert float(jnp.max(family.relative_amplitude(p.sequence.cos, p.sequence.sin))) < 1
+
+
+def test_new_target_does_not_recompile(planned, family, stroke_model):
+    start, _, base, _ = planned
+    size = _optimise._cache_size()
+    p = tj.plan(family, start, jnp.array([0.0008, -0.0006, -0.04]), base.periods, starts=3, steps=60,
+                stroke_model=stroke_model, tol_position=2e-5, tol_angle=2e-4)
+    assert _optimise._cache_size() == size
+    assert p.reached
+
+
+def test_plan_rejects_bad_input(family, stroke_model):
+    with pytest.raises(ValueError, match="target must be a pose"):
+        tj.plan(family, jnp.zeros(3), jnp.zeros(4), 3, stroke_model=stroke_model)
+    with pytest.raises(ValueError, match="target must be finite"):
+        tj.plan(family, jnp.zeros(3), jnp.array([np.nan, 0.0, 0.0]), 3, stroke_model=stroke_model)
+    with pytest.raises(ValueError, match="periods must be a positive integer"):
+        tj.plan(family, jnp.zeros(3), jnp.zeros(3), 0, stroke_model=stroke_model)
