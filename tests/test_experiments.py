@@ -239,3 +239,23 @@ def test_thermal_noise(run):
     for (g, L), r in reach.items():
         passive = reach["passive (no stroke)", L]
         assert r["fraction"] >= passive["fraction"] - 4 * max(r["se"], passive["se"], 0.01)
+
+
+def test_navigation(run):
+    out, s = run("navigation")
+    tol = 2e-4
+    for r in C.read_table(out / "targets.csv"):
+        # The plan reaches the target and, with the baseline among its starts, spends no more.
+        assert r["plan_reached"] in (True, "True")
+        assert r["plan_energy_over_baseline"] <= 1 + 1e-9
+        # The theory's open-loop arc misses on the full model; feedback on the same theory
+        # arrives (the mismatch corrected period by period).
+        assert r["theory_arc_miss"] > tol
+        assert r["feedback_reached"] in (True, "True")
+    rows = C.read_table(out / "noise.csv")
+    pe = np.array([r["Peclet"] for r in rows])
+    size = np.array([r["L_um"] for r in rows])
+    np.testing.assert_allclose(pe / size**3, pe[0] / size[0] ** 3, rtol=1e-9)  # kT ~ L^-3
+    success = [r["feedback_success"] for r in rows]
+    assert success[-1] >= 0.9 and success[-1] >= success[0]
+    assert s["figure_eight"]["planned_reached_all"]

@@ -711,8 +711,8 @@ def _navigate_args(nav):
     nav.add_argument("--feedback", type=_interval(0, 10**5, lo_open=False, kind=int), default=0,
                      help="also steer this many robots by feedback (theory-planned, executed on the full model)")
     nav.add_argument("--noise", type=_units_type, default=None,
-                     help="thermal noise for --feedback and the open-loop plan: size and frequency as --units, e.g. "
-                          "100um,30Hz")
+                     help="thermal noise for --feedback and the open-loop plan: size and stroke frequency as --units, "
+                          "e.g. L=200um,f=30Hz (water at 20 C)")
     nav.add_argument("--out", default="runs/navigate", help="output folder")
     nav.add_argument("--no-plot", action="store_true")
     nav.add_argument("--quiet", action="store_true", help="no phase lines")
