@@ -139,7 +139,7 @@ def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: i
 
     `paths`: `[(label, poses (T + 1, 3) at the period starts, centroid (S, 2) or None
     within the periods, style)]`. The robot (its base shape: every period starts there) is
-    drawn at `glyphs` period starts, shrunk so that it spans a tenth of the path (the paths
+    drawn at `glyphs` period starts, shrunk so that it spans a quarter of the path (the paths
     are thousandths of a body length: at its own size the robot would cover them); the
     shrink factor is in the legend. `target`: the target pose, drawn as a cross and an
     arrow."""
@@ -154,23 +154,24 @@ def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: i
     sides = np.asarray(base, float)
     body = np.asarray(lab_positions(sides, np.zeros(3)))
     size = float(np.ptp(body, axis=0).max())
-    shrink = 0.1 * extent / size
+    shrink = 0.25 * extent / size
     for label, poses, centroid, style in paths:
         poses = np.asarray(poses)
         colour = style.get("color", "k")
         if centroid is not None:
             c = np.asarray(centroid)
-            ax.plot(c[:, 0], c[:, 1], lw=0.5, color=colour, alpha=0.6)
-        ax.plot(poses[:, 0], poses[:, 1], ".", ms=2.0, color=colour,
-                label=f"{label}: {len(poses) - 1} periods")
+            ax.plot(c[:, 0], c[:, 1], lw=0.3, color=colour, alpha=0.3)
+        ax.plot(poses[:, 0], poses[:, 1], ".-", ms=2.0, lw=0.9, color=colour,
+                label=f"{label}: {len(poses) - 1} periods (dots: period starts; faint: within)")
         for j in np.unique(np.linspace(0, len(poses) - 1, glyphs).astype(int)):
             g = poses[j]
             body = np.asarray(lab_positions(sides, np.array([0.0, 0.0, g[2]])))
             pts = g[:2] + shrink * (body - body.mean(axis=0))
+            ax.fill(pts[:, 0], pts[:, 1], color=colour, alpha=0.3, lw=0)
             tri = np.vstack([pts, pts[:1]])
             ax.plot(tri[:, 0], tri[:, 1], color=colour, lw=0.6)
             for i in range(3):
-                ax.plot(*pts[i], "o", ms=2.5, color=SPHERE_COLOURS[i])
+                ax.plot(*pts[i], "o", ms=1.5, color=SPHERE_COLOURS[i])
     if target is not None:
         t = np.asarray(target, float)
         ax.plot(t[0], t[1], "kx", ms=6, label="target")
