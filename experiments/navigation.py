@@ -66,7 +66,7 @@ def main(argv=None):
 
     # -- targets: plan against baseline, energy and time --------------------------------
     rows = []
-    targets = TARGETS[:2] if quick else TARGETS
+    targets = TARGETS[:1] if quick else TARGETS
     start = jnp.zeros(3)
     shown = None
     for tgt in targets:
@@ -102,14 +102,14 @@ def main(argv=None):
                ("plan, same time", pl.sequence.chain.poses, "tab:blue"),
                ("plan, half the time", half.sequence.chain.poses, "tab:green"),
                ("feedback (theory)", fb.poses[0, : int(fb.arrival[0]) + 1], "tab:purple")], target=tgt)
-    ax.set_title(f"to one target: energy {float(pl.energy) / float(base.energy):.2f} x (same time), "
-                 f"{float(half.energy) / float(base.energy):.2f} x (half the time) the baseline's", fontsize=7)
+    ax.set_title(f"plan / baseline energy: {float(pl.energy) / float(base.energy):.2f} (same time), "
+                 f"{float(half.energy) / float(base.energy):.2f} (half the time)", fontsize=7)
     files += C.save_figure(fig, args.out, "target")
 
     # -- figure-eight ---------------------------------------------------------------------
-    n_way = 4 if quick else 8
-    per_seg = 12 if quick else 16
-    way = _lemniscate(n_way, 0.004)
+    # Heading changes of about 2 pi / n_way per segment at most 0.03 rad per period.
+    n_way, per_seg, size8 = (4, 60, 0.004) if quick else (8, 40, 0.006)
+    way = _lemniscate(n_way, size8)
     pose = jnp.zeros(3)
     planned = [np.zeros((1, 3))]
     e_plan = e_base = 0.0
@@ -129,12 +129,12 @@ def main(argv=None):
 
     def follow(kT, robots, key):
         """Feedback through the waypoints: each a target, switching when all robots arrived
-        or after 80 periods; returns the path of every robot and the arrival fraction per
+        or after 150 periods; returns the path of every robot and the arrival fraction per
         waypoint."""
         poses = jnp.zeros((robots, 3))
         paths, fractions = [np.asarray(poses)[:, None]], []
         for i, w in enumerate(way):
-            run = tj.feedback(model, poses, jnp.asarray(w), periods=80, robots=robots, kT=kT, key=key + i, **TOL)
+            run = tj.feedback(model, poses, jnp.asarray(w), periods=150, robots=robots, kT=kT, key=key + i, **TOL)
             fractions.append(run.success_rate)
             paths.append(np.asarray(run.poses[:, 1:]))
             poses = run.poses[:, -1]
@@ -143,7 +143,7 @@ def main(argv=None):
     clean, clean_frac = follow(0.0, 1, 0)
     size_fig8 = 100e-6
     kT8 = tj.thermal_energy(robot, length=size_fig8, omega=OMEGA)
-    noisy, noisy_frac = follow(kT8, 4, 10)
+    noisy, noisy_frac = follow(kT8, 2 if quick else 4, 10)
     fig, ax = C.figure(3.0)
     _draw(ax, [("planned (exact)", planned, "tab:blue"), ("feedback, no noise", clean[0], "tab:purple"),
                (f"feedback, {size_fig8 * 1e6:.0f} um robot", noisy[0], "tab:red")], glyphs=2 * n_way)
@@ -155,8 +155,8 @@ def main(argv=None):
     files += C.save_figure(fig, args.out, "figure_eight")
 
     # -- noise: success against size --------------------------------------------------------
-    sizes = [20e-6, 100e-6, 500e-6] if quick else [20e-6, 50e-6, 100e-6, 200e-6, 500e-6]
-    robots = args.robots or (12 if quick else 64)
+    sizes = [20e-6, 500e-6] if quick else [20e-6, 50e-6, 100e-6, 200e-6, 500e-6]
+    robots = args.robots or (8 if quick else 64)
     tgt = jnp.asarray(TARGETS[0])
     base = tj.baseline(lib, start, tgt)
     pl = tj.plan(family, start, tgt, base.periods, starts=starts, steps=steps, init=(base,), stroke_model=model,

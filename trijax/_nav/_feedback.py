@@ -5,8 +5,11 @@ start of each period the error `e = g^-1 g*` (the target seen from the measured 
 is the per-period map wanted; the controller asks for the constant twist
 `xi = gain log(e) / 2 pi`, which would reach the target in `1/gain` periods along the arc
 of the constant-twist flow, and strokes the theory's cheapest member of that twist
-(`StrokeModel.stroke`), scaled into the family's amplitude bound when it is beyond it (far
-from the target: the robot then moves along the same arc at its largest stroke). A robot
+(`StrokeModel.stroke`), scaled to `limit` (default half) of the family's amplitude bound
+when it is beyond it (far from the target: the robot then moves along the same arc at its
+largest stroke). The theory errs most at large, rotation-dominated strokes (the full
+model's translation then differs in direction), so the half bound arrives sooner than the
+whole one: 93 against 121 periods to `(0.004, 0, -pi/2)`, with a smaller detour. A robot
 within `tol_position` and `tol_angle` of the target at a period start has arrived; its
 first-passage time is recorded and it stops.
 
@@ -101,7 +104,7 @@ def _check_common(robots, periods, kT, tol_position, tol_angle):
 
 
 def feedback(model: StrokeModel, start, target, *, periods: int, robots: int = 1, kT: float = 0.0, key=0,
-             tol_position: float = 1e-4, tol_angle: float = 1e-2, gain: float = 1.0, limit: float = 0.98,
+             tol_position: float = 1e-4, tol_angle: float = 1e-2, gain: float = 1.0, limit: float = 0.5,
              nodes: int | None = None) -> Run:
     """`robots` robots steered from `start` (a pose, or one per robot) to `target` by the
     feedback rule (module docstring) for at most `periods` periods, at thermal energy `kT` (in
