@@ -150,8 +150,8 @@ def main(argv=None):
     ax.plot(way[:, 0], way[:, 1], "k+", ms=5)
     for r in noisy[1:]:
         ax.plot(r[:, 0], r[:, 1], lw=0.4, color="tab:red", alpha=0.5)
-    ax.set_title(f"figure-eight, {n_way} waypoints: planned energy {e_plan / e_base:.2f} x baseline, "
-                 f"time {n_way * per_seg / n_base:.2f} x", fontsize=7)
+    ax.set_title(f"figure-eight, {n_way} waypoints (+); plan / baseline: energy {e_plan / e_base:.2f}, "
+                 f"time {n_way * per_seg / n_base:.2f}", fontsize=6.5)
     files += C.save_figure(fig, args.out, "figure_eight")
 
     # -- noise: success against size --------------------------------------------------------
