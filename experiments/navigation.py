@@ -102,7 +102,7 @@ def main(argv=None):
                ("plan, same time", pl.sequence.chain.poses, "tab:blue"),
                ("plan, half the time", half.sequence.chain.poses, "tab:green"),
                ("feedback (theory)", fb.poses[0, : int(fb.arrival[0]) + 1], "tab:purple")], target=tgt)
-    ax.set_title(f"plan / baseline energy: {float(pl.energy) / float(base.energy):.2f} (same time), "
+    ax.set_title(f"plan / baseline energy: {float(pl.energy) / float(base.energy):.2f} (same time),\n"
                  f"{float(half.energy) / float(base.energy):.2f} (half the time)", fontsize=7)
     files += C.save_figure(fig, args.out, "target")
 
@@ -150,8 +150,8 @@ def main(argv=None):
     ax.plot(way[:, 0], way[:, 1], "k+", ms=5)
     for r in noisy[1:]:
         ax.plot(r[:, 0], r[:, 1], lw=0.4, color="tab:red", alpha=0.5)
-    ax.set_title(f"figure-eight, {n_way} waypoints (+); plan / baseline: energy {e_plan / e_base:.2f}, "
-                 f"time {n_way * per_seg / n_base:.2f}", fontsize=6.5)
+    ax.set_title(f"figure-eight, {n_way} waypoints (+)\nplan / baseline: energy {e_plan / e_base:.2f}, "
+                 f"time {n_way * per_seg / n_base:.2f}", fontsize=7)
     files += C.save_figure(fig, args.out, "figure_eight")
 
     # -- noise: success against size --------------------------------------------------------

@@ -16,8 +16,11 @@ rotor: no translation of the centroid). The primitives:
 - `rotor+`, `rotor-`: rotation in place (about the centroid at the period starts);
 - `sideways`: straight along the body y-axis.
 
-"Fastest" means fastest among these theory strokes; the fastest straight stroke within an
-amplitude box is an optimisation problem (`trijax.optimize` with
+"Fastest" is the design (the largest of these theory strokes), not a result: at large
+amplitude the theory's cheapest stroke of a twist, moved into the family, loses speed
+(with `eps = 0.15`, RPY, `delta = 0.1` it swims `1.2e-4 L` per period, slower than the
+sideways primitive at 0.7 of the bound, `experiments/README.md`). The fastest straight
+stroke within an amplitude box is an optimisation problem (`trijax.optimize` with
 `Problem("speed", zero_rotation=True)`), whose optimum `Family.member` and `match_motion`
 bring into a family the same way.
 
