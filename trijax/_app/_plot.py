@@ -162,7 +162,7 @@ def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: i
             c = np.asarray(centroid)
             ax.plot(c[:, 0], c[:, 1], lw=0.3, color=colour, alpha=0.3)
         ax.plot(poses[:, 0], poses[:, 1], ".-", ms=2.0, lw=0.9, color=colour,
-                label=f"{label}: {len(poses) - 1} periods (dots: period starts; faint: within)")
+                label=f"{label}: {len(poses) - 1} periods")
         for j in np.unique(np.linspace(0, len(poses) - 1, glyphs).astype(int)):
             g = poses[j]
             body = np.asarray(lab_positions(sides, np.array([0.0, 0.0, g[2]])))
@@ -177,12 +177,17 @@ def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: i
         ax.plot(t[0], t[1], "kx", ms=6, label="target")
         ax.annotate("", xy=(t[0] + 0.08 * extent * np.cos(t[2]), t[1] + 0.08 * extent * np.sin(t[2])),
                     xytext=(t[0], t[1]), arrowprops=dict(arrowstyle="->", lw=0.8))
-    ax.set_aspect("equal")
+    # Framed on the period starts: within a period the centroid swings further than it
+    # advances (the faint lines run off the frame).
+    lo, hi = allp.min(axis=0) - 0.3 * extent, allp.max(axis=0) + 0.3 * extent
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("X / L")
     ax.set_ylabel("Y / L")
     ax.ticklabel_format(style="sci", scilimits=(-2, 2))
     ax.plot([], [], " ", label=f"robot drawn {shrink:.2g} x size")
-    ax.legend(fontsize=6.5, loc="best")
+    ax.legend(fontsize=6.5, loc="best", title="dots: period starts; faint: within", title_fontsize=6)
     if title:
         ax.set_title(title, fontsize=8)
     return ax
