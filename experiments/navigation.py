@@ -145,8 +145,9 @@ def main(argv=None):
     kT8 = tj.thermal_energy(robot, length=size_fig8, omega=OMEGA)
     noisy, noisy_frac = follow(kT8, 2 if quick else 4, 10)
     fig, ax = C.figure(3.0)
-    _draw(ax, [("planned (exact)", planned, "tab:blue"), ("feedback, no noise", clean[0], "tab:purple"),
-               (f"feedback, {size_fig8 * 1e6:.0f} um robot", noisy[0], "tab:red")], glyphs=2 * n_way)
+    _draw(ax, [(f"feedback, {size_fig8 * 1e6:.0f} um robot", noisy[0], "tab:red"),
+               ("planned (exact)", planned, "tab:blue"), ("feedback, no noise", clean[0], "tab:purple")],
+          glyphs=2 * n_way)
     ax.plot(way[:, 0], way[:, 1], "k+", ms=5)
     for r in noisy[1:]:
         ax.plot(r[:, 0], r[:, 1], lw=0.4, color="tab:red", alpha=0.5)
