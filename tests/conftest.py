@@ -46,6 +46,7 @@ def rng():
 _LONG_FIRST = (
     "test_experiments.py", "core/test_integrate.py", "core/test_period.py", "app/test_cli.py",
     "optim/test_compiles.py", "optim/test_optimize.py", "test_project.py", "core/test_sharding.py",
+    "app/test_cli_navigate.py", "nav/test_feedback.py", "nav/test_plan.py",
 )
 
 
