@@ -107,6 +107,31 @@ def catalogue(tmp):
     cases.append((O, ["--init", gait2, "--free-mean"], "--init"))
     add(O, "--config", [os.path.join(tmp, "missing.json"), tmp, *configs.values()])
     add(O, "--out", [a_file, unwritable])
+    # navigate (--target is required: every case gives one)
+    N, T = "navigate", ["--target", "0.001,0"]
+    cases.append((N, [], "--target"))  # missing
+    add(N, "--target", ["1,2,3,4", "1", "a,b", "1,nan", "1,inf,0", ""], extra=())
+    add(N, "--start", ["0,0", "a,b,c", "0,0,nan", ""], extra=T)
+    add(N, "--periods", ["0", "-1", "1.5", "text", HUGE_INT], extra=T)
+    add(N, "--objective", ["fastest", ""], extra=T)
+    add(N, "--base", ["1,1", "1,1,-1", "a,b,c"], extra=T)
+    add(N, "--eps", ["0", "-0.1", "0.5", "0.4", *NAN_INF_TEXT], extra=T)  # 0.4: beyond the valid triangles
+    add(N, "--turn-radius", ["0", "-1", *NAN_INF_TEXT], extra=T)
+    add(N, "--model", ["navier"], extra=T)
+    add(N, "--radius", ["0", "-1", *NAN_INF_TEXT], extra=T)
+    add(N, "--delta", ["0", "-1", *NAN_INF_TEXT], extra=T)
+    add(N, "--units", ["um,Hz", "10um"], extra=T)
+    cases.append((N, [*T, "--units", "L=100um,f=30Hz"], "--units"))  # without --feedback
+    for flag in ("--starts", "--steps", "--feedback", "--seed"):
+        add(N, flag, ["-1", "1.5", "text", HUGE_INT], extra=T)
+    add(N, "--starts", ["0"], extra=T)
+    add(N, "--steps", ["0"], extra=T)
+    cases.append((N, [*T, "--starts", "4096", "--periods", "100000"], "--periods"))  # refused with an estimate
+    for flag in ("--lr", "--learning-rate", "--tol-position", "--tol-angle"):
+        add(N, flag, ["0", "-1", *NAN_INF_TEXT], extra=T)
+    add(N, "--out", [a_file, unwritable], extra=T)
+    for flag in ("--no-plot", "--quiet"):
+        cases.append((N, [*T, f"{flag}=1"], flag))
     return cases
 
 

@@ -32,8 +32,8 @@ def test_navigate_errors_are_one_line(tmp_path, capsys):
         main(["navigate", "--target", "1,2,3,4"])
     assert e.value.code == 2
     for argv, flag in ((["--target", "0.001,0", "--eps", "0.4"], "--eps"),
-                       (["--target", "0.001,0", "--noise", "L=100um,f=30Hz"], "--noise")):
+                       (["--target", "0.001,0", "--units", "L=100um,f=30Hz"], "--units")):
         assert main(["navigate", *argv, "--out", str(tmp_path / "x")]) == 2
     errs = capsys.readouterr().err.strip().splitlines()
-    assert len(errs) == 3 and "--target" in errs[0] and "--eps" in errs[1] and "--noise" in errs[2]
+    assert len(errs) == 3 and "--target" in errs[0] and "--eps" in errs[1] and "--units" in errs[2]
     assert all(line.startswith(("trijax", "usage")) for line in errs)

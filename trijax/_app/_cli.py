@@ -698,6 +698,10 @@ def _navigate_args(nav):
                           "(default 0.15)")
     nav.add_argument("--turn-radius", type=_positive, default=0.05, help="radius of the library's turns (L, default 0.05)")
     _robot_args(nav)
+    for a in nav._actions:  # here the physical units set the temperature of the noise
+        if "--units" in a.option_strings:
+            a.help = ("thermal noise for --feedback and the open-loop plan: the robot's size and stroke frequency, e.g. "
+                      "L=200um,f=30Hz (a bare size is the sphere radius R; water at 20 C unless eta=, T= are given)")
     nav.add_argument("--starts", type=_interval(1, 4096, lo_open=False, kind=int), default=4,
                      help="starts of the planner, optimised together (default 4: the arc, the baseline, random)")
     nav.add_argument("--steps", type=_interval(1, 10**6, lo_open=False, kind=int), default=150,
@@ -710,9 +714,6 @@ def _navigate_args(nav):
     nav.add_argument("--tol-angle", type=_positive, default=1e-4, help="angle tolerance (radians, default 1e-4)")
     nav.add_argument("--feedback", type=_interval(0, 10**5, lo_open=False, kind=int), default=0,
                      help="also steer this many robots by feedback (theory-planned, executed on the full model)")
-    nav.add_argument("--noise", type=_units_type, default=None,
-                     help="thermal noise for --feedback and the open-loop plan: size and stroke frequency as --units, "
-                          "e.g. L=200um,f=30Hz (water at 20 C)")
     nav.add_argument("--out", default="runs/navigate", help="output folder")
     nav.add_argument("--no-plot", action="store_true")
     nav.add_argument("--quiet", action="store_true", help="no phase lines")
@@ -739,9 +740,9 @@ def _navigate_cmd(args):
         family = Family(robot, base=args.base, eps=args.eps)
     except ValueError as e:
         raise ValueError(f"--eps/--base/--radius: {e}") from None
-    if args.noise is not None and not args.feedback:
-        raise ValueError("--noise needs --feedback ROBOTS (the robots to simulate under noise)")
-    kT = 0.0 if args.noise is None else float(_make_units(args.noise, robot, family.gait(np.zeros((3, 1)), np.zeros((3, 1)))).kT_dimensionless)
+    if args.units is not None and not args.feedback:
+        raise ValueError("--units sets the thermal noise of --feedback ROBOTS; give --feedback too")
+    kT = 0.0 if args.units is None else float(_make_units(args.units, robot, family.gait(np.zeros((3, 1)), np.zeros((3, 1)))).kT_dimensionless)
     _refuse_if_too_big(8 * 64 * 400 * max(args.starts, 1) * (args.periods or 1), "--periods/--starts",
                        f"{args.starts} starts of {args.periods} periods")
     _check_out(args.out)
