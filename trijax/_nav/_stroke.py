@@ -14,9 +14,11 @@ with the dissipation metric `G(q0) = L L^T`, whitened coefficients `c' = L^T c`,
 `c' _|_ s'` normal to `u`, both of length `sqrt|u|`, of power `<P> = |u|`: the power is a
 norm of the wanted twist, `|2 M^-1 xi|`, homogeneous of degree one. (Higher harmonics give
 `n` times the twist for `n^2` times the power, so the first harmonic is optimal.)
-`StrokeModel.stroke` returns that stroke as a member of the family (`Family.member`), scaled
-down to the family's amplitude bound if it is beyond it; `StrokeModel.predict` is the
-theory's per-period map `exp(2 pi xi_bar)` of any member, the surrogate a planner can use.
+A member of the family is that loop passed through the base shape, centred at its own mean
+`q0 - c`, so `StrokeModel.stroke` applies the theory about that mean and iterates (8
+fixed-point steps on the mean; the loop's starting phase, which sets `c`, is chosen by a
+continuous rule); it scales the stroke into the family's amplitude bound if it is beyond
+it. `StrokeModel.predict` is the theory's per-period map `exp(2 pi xi_bar)` of any member.
 
 **Exact match** (`match_motion`). Gauss-Newton on the full model: the member whose exact
 per-period map (`trijax.net_motion`) equals a target `G*`, from a start (usually the
