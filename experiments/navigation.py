@@ -63,6 +63,10 @@ def main(argv=None):
     lib.save(args.out / "library")
     files = [C.write_table(args.out, "primitives", lib.describe())]
     steps, starts = (60, 3) if quick else (200, 6)
+    # Quick mode compiles as few programs as it can (each costs 10-20 s here): one feedback
+    # program (8 robots, 120 periods) for every feedback run, no half-time plan, the noise
+    # study reusing the first target's plan, two waypoints of the figure-eight.
+    fb_robots = 8 if quick else 1
 
     # -- targets: plan against baseline, energy and time --------------------------------
     rows = []
@@ -75,41 +79,46 @@ def main(argv=None):
         eff = tj.baseline(lib, start, tgt, straight="efficient")
         pl = tj.plan(family, start, tgt, base.periods, starts=starts, steps=steps, init=(base,), stroke_model=model,
                      **PLAN_TOL)
-        half = tj.plan(family, start, tgt, max(1, base.periods // 2), starts=starts, steps=steps,
-                       stroke_model=model, **PLAN_TOL)
+        half = None if quick else tj.plan(family, start, tgt, max(1, base.periods // 2), starts=starts, steps=steps,
+                                          stroke_model=model, **PLAN_TOL)
         arc = tj.arc_start(model, start, tgt, base.periods)
         arc_run = tj.open_loop(family, arc, start, tgt, **TOL)
-        fb = tj.feedback(model, start, tgt, periods=120, robots=1, **TOL)
+        fb = tj.feedback(model, start, tgt, periods=120, robots=fb_robots, **TOL)
         arc_end = np.asarray(arc_run.poses[0, -1])
         rows.append(dict(
             target=str(tuple(float(x) for x in tgt)), baseline_periods=base.periods,
             baseline_energy=float(base.energy), efficient_baseline_periods=eff.periods,
             efficient_baseline_energy=float(eff.energy), plan_reached=pl.reached, plan_energy=float(pl.energy),
             plan_energy_over_baseline=float(pl.energy) / float(base.energy),
-            half_periods=half.sequence.periods, half_reached=half.reached, half_energy=float(half.energy),
-            half_energy_over_baseline=float(half.energy) / float(base.energy),
+            half_periods=None if half is None else half.sequence.periods,
+            half_reached=None if half is None else half.reached,
+            half_energy=None if half is None else float(half.energy),
+            half_energy_over_baseline=None if half is None else float(half.energy) / float(base.energy),
             theory_arc_miss=float(np.hypot(arc_end[0] - tgt[0], arc_end[1] - tgt[1])),
             theory_arc_angle_miss=float(abs(arc_end[2] - tgt[2])),
             feedback_reached=bool(fb.reached[0]), feedback_periods=int(fb.arrival[0]),
             feedback_energy=float(fb.energy[0]), feedback_energy_over_baseline=float(fb.energy[0]) / float(base.energy)))
         if shown is None:
             shown = (tgt, base, pl, half, fb)
+            first_plan = pl
     files.append(C.write_table(args.out, "targets", rows))
 
     fig, ax = C.figure(3.2)
     tgt, base, pl, half, fb = shown
     _draw(ax, [("baseline", base.chain.poses, "tab:orange"),
-               ("plan, same time", pl.sequence.chain.poses, "tab:blue"),
-               ("plan, half the time", half.sequence.chain.poses, "tab:green"),
-               ("feedback (theory)", fb.poses[0, : int(fb.arrival[0]) + 1], "tab:purple")], target=tgt)
-    ax.set_title(f"plan / baseline energy: {float(pl.energy) / float(base.energy):.2f} (same time),\n"
-                 f"{float(half.energy) / float(base.energy):.2f} (half the time)", fontsize=7)
+               ("plan, same time", pl.sequence.chain.poses, "tab:blue")]
+          + ([] if half is None else [("plan, half the time", half.sequence.chain.poses, "tab:green")])
+          + [("feedback (theory)", fb.poses[0, : int(fb.arrival[0]) + 1], "tab:purple")], target=tgt)
+    ax.set_title(f"plan / baseline energy: {float(pl.energy) / float(base.energy):.2f} (same time)"
+                 + ("" if half is None else f",\n{float(half.energy) / float(base.energy):.2f} (half the time)"),
+                 fontsize=7)
     files += C.save_figure(fig, args.out, "target")
 
     # -- figure-eight ---------------------------------------------------------------------
     # Heading changes of about 2 pi / n_way per segment at most 0.03 rad per period.
     n_way, per_seg, size8 = (4, 60, 0.004) if quick else (8, 40, 0.006)
-    way = _lemniscate(n_way, size8)
+    way = _lemniscate(n_way, size8)[: 2 if quick else n_way]
+    n_way = len(way)
     pose = jnp.zeros(3)
     planned = [np.zeros((1, 3))]
     e_plan = e_base = 0.0
@@ -134,22 +143,23 @@ def main(argv=None):
         poses = jnp.zeros((robots, 3))
         paths, fractions = [np.asarray(poses)[:, None]], []
         for i, w in enumerate(way):
-            run = tj.feedback(model, poses, jnp.asarray(w), periods=150, robots=robots, kT=kT, key=key + i, **TOL)
+            run = tj.feedback(model, poses, jnp.asarray(w), periods=120 if quick else 150, robots=robots, kT=kT,
+                              key=key + i, **TOL)
             fractions.append(run.success_rate)
             paths.append(np.asarray(run.poses[:, 1:]))
             poses = run.poses[:, -1]
         return np.concatenate(paths, axis=1), fractions
 
-    clean, clean_frac = follow(0.0, 1, 0)
+    clean, clean_frac = follow(0.0, fb_robots, 0)
     size_fig8 = 100e-6
     kT8 = tj.thermal_energy(robot, length=size_fig8, omega=OMEGA)
-    noisy, noisy_frac = follow(kT8, 2 if quick else 4, 10)
+    noisy, noisy_frac = follow(kT8, 8 if quick else 4, 10)
     fig, ax = C.figure(3.0)
     _draw(ax, [(f"feedback, {size_fig8 * 1e6:.0f} um robot", noisy[0], "tab:red"),
                ("planned (exact)", planned, "tab:blue"), ("feedback, no noise", clean[0], "tab:purple")],
           glyphs=2 * n_way)
     ax.plot(way[:, 0], way[:, 1], "k+", ms=5)
-    for r in noisy[1:]:
+    for r in noisy[1:4]:  # at most four noisy robots drawn: more hide the plan
         ax.plot(r[:, 0], r[:, 1], lw=0.4, color="tab:red", alpha=0.5)
     ax.set_title(f"figure-eight, {n_way} waypoints (+)\nplan / baseline: energy {e_plan / e_base:.2f}, "
                  f"time {n_way * per_seg / n_base:.2f}", fontsize=7)
@@ -159,9 +169,7 @@ def main(argv=None):
     sizes = [20e-6, 500e-6] if quick else [20e-6, 50e-6, 100e-6, 200e-6, 500e-6]
     robots = args.robots or (8 if quick else 64)
     tgt = jnp.asarray(TARGETS[0])
-    base = tj.baseline(lib, start, tgt)
-    pl = tj.plan(family, start, tgt, base.periods, starts=starts, steps=steps, init=(base,), stroke_model=model,
-                 **PLAN_TOL)
+    pl = first_plan  # the plan of this target above
     fastest = lib.gait("fastest")
     unit = tj.period_noise(fastest, robot, 1.0)
     d_unit, dr_unit, v, _ = (float(x) for x in unit.abp())
