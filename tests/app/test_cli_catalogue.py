@@ -54,6 +54,7 @@ def catalogue(tmp):
     add(S, "--gait", [os.path.join(tmp, "missing.json"), tmp, a_file, not_json, no_gait, batch])
     add(S, "--eps", ["0", "-0.1", "1", "1.5", "1e300", *NAN_INF_TEXT])
     add(S, "--model", ["navier", ""])
+    add(S, "--spin", ["glued", ""])
     add(S, "--radius", ["0", "-1", "1e300", *NAN_INF_TEXT])
     add(S, "--delta", ["0", "-1", "1e300", *NAN_INF_TEXT])
     add(S, "--periods", ["0", "-5", "1.5", "text", "nan", HUGE_INT, "10000000"])
@@ -77,6 +78,7 @@ def catalogue(tmp):
     add(O, "--min-speed", ["0", "-1", "1e9", *NAN_INF_TEXT])
     add(O, "--tol", ["0", "-1", "2", *NAN_INF_TEXT])
     add(O, "--model", ["navier"])
+    add(O, "--spin", ["glued"])
     add(O, "--radius", ["0", "-1", "1e300", "0.6", *NAN_INF_TEXT])
     add(O, "--delta", ["0", "-1", "1e300", "0.45", *NAN_INF_TEXT])
     add(O, "--units", ["um,Hz", "10um", "0um,30Hz"])
@@ -118,6 +120,7 @@ def catalogue(tmp):
     add(N, "--eps", ["0", "-0.1", "0.5", "0.4", *NAN_INF_TEXT], extra=T)  # 0.4: beyond the valid triangles
     add(N, "--turn-radius", ["0", "-1", *NAN_INF_TEXT], extra=T)
     add(N, "--model", ["navier"], extra=T)
+    add(N, "--spin", ["glued"], extra=T)
     add(N, "--radius", ["0", "-1", *NAN_INF_TEXT], extra=T)
     add(N, "--delta", ["0", "-1", *NAN_INF_TEXT], extra=T)
     add(N, "--units", ["um,Hz", "10um"], extra=T)
