@@ -82,7 +82,7 @@ def main(argv=None):
         half = None if quick else tj.plan(family, start, tgt, max(1, base.periods // 2), starts=starts, steps=steps,
                                           stroke_model=model, **PLAN_TOL)
         arc = tj.arc_start(model, start, tgt, base.periods)
-        arc_run = tj.open_loop(family, arc, start, tgt, **TOL)
+        arc_run = tj.open_loop(family, arc, start, tgt, robots=fb_robots, **TOL)  # noise-free: all alike
         fb = tj.feedback(model, start, tgt, periods=120, robots=fb_robots, **TOL)
         arc_end = np.asarray(arc_run.poses[0, -1])
         rows.append(dict(
@@ -116,7 +116,7 @@ def main(argv=None):
 
     # -- figure-eight ---------------------------------------------------------------------
     # Heading changes of about 2 pi / n_way per segment at most 0.03 rad per period.
-    n_way, per_seg, size8 = (4, 60, 0.004) if quick else (8, 40, 0.006)
+    n_way, per_seg, size8 = (4, first_plan.sequence.periods, 0.004) if quick else (8, 40, 0.006)
     way = _lemniscate(n_way, size8)[: 2 if quick else n_way]
     n_way = len(way)
     pose = jnp.zeros(3)
