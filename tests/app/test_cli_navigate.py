@@ -11,11 +11,13 @@ from trijax._app._cli import main
 
 def test_navigate_end_to_end(tmp_path, capsys):
     out = tmp_path / "nav"
-    rc = main(["--no-compile-cache", "navigate", "--target", "0.0004,0.0001,0.02", "--periods", "8", "--starts", "2",
-               "--steps", "30", "--quiet", "--out", str(out)])
+    # The target, starts and steps of tests/nav/test_plan.py and experiments/navigation.py
+    # (the baseline's 42 periods): the plan program they compile is this one.
+    rc = main(["--no-compile-cache", "navigate", "--target", "0.002,0.001,0.3", "--starts", "3", "--steps", "60",
+               "--quiet", "--out", str(out)])
     assert rc == 0
     doc = json.loads((out / "result.json").read_text())
-    assert doc["reached"] and doc["periods"] == 8 and len(doc["gaits"]) == 8
+    assert doc["reached"] and doc["periods"] == doc["baseline"]["periods"] == len(doc["gaits"])
     assert doc["miss_position"] <= 1e-5 and doc["miss_angle"] <= 1e-4
     # The stored gaits reproduce the reached pose (an independent product of their maps).
     robot = tj.Robot(doc["robot"]["radius"], doc["robot"]["model"])

@@ -12,7 +12,9 @@ TOL = dict(tol_position=1e-5, tol_angle=1e-4)
 
 @pytest.fixture(scope="module")
 def planned(family, library, stroke_model):
-    start, target = jnp.zeros(3), jnp.array([0.0012, 0.0004, 0.05])
+    # The first target of experiments/navigation.py and of the command-line test, with their
+    # starts and steps: one compiled plan program for all three (the session's cache).
+    start, target = jnp.zeros(3), jnp.array([0.002, 0.001, 0.3])
     base = tj.baseline(library, start, target)
     p = tj.plan(family, start, target, base.periods, starts=3, steps=60, init=(base,), stroke_model=stroke_model,
                 **TOL)
