@@ -127,3 +127,17 @@ def test_collinear_validation():
         tj.random_gaits(jax.random.key(0), 4, robot=robot)
     with pytest.raises(ValueError, match="triangular robots only"):
         tj.rigid_mobility(jnp.asarray([2.0, 1.0, 1.0]), robot)
+
+
+def test_the_optimiser_runs_on_the_collinear_robot():
+    """`optimize` unchanged on the collinear robot: every start stays collinear (`k = l + m`
+    exactly, certified), the best efficiency improves, and the optimum swims along its axis
+    without turning (the 2x2 solve compiles in seconds)."""
+    robot = tj.Robot(0.05, "rpy", collinear=True)
+    space = tj.GaitSpace(robot, mean=(2.0, 1.0, 1.0), harmonics=1, eps_max=0.1)
+    res = tj.optimize(space, tj.Problem("efficiency"), tj.OptimizeConfig(starts=4, steps=10, warm_start=False))
+    tj.validate(res.gaits, robot)
+    np.testing.assert_allclose(np.asarray(res.gaits.cos[:, 0]), np.asarray(res.gaits.cos[:, 1] + res.gaits.cos[:, 2]))
+    assert res.history["best_value"][-1] > res.history["best_value"][0]
+    net = np.asarray(tj.net_motion(res.gait, robot))
+    assert abs(net[0]) > 0 and net[1] == 0.0 and net[2] == 0.0
