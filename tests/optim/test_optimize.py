@@ -260,3 +260,19 @@ def test_a_new_objective_is_one_class():
     vy = np.abs(np.asarray(tj.period_summary(res.gaits, ROBOT).mean.velocity[:, 1]))
     np.testing.assert_allclose(res.values, vy / float(res.scales.speed), rtol=1e-12)
     assert res.history["best_value"][-1] > res.history["best_value"][0]
+
+
+def test_a_bad_warm_start_is_refused_before_anything_compiles():
+    space = GaitSpace(ROBOT, harmonics=1, eps_max=0.1)
+    still = tj.Gait(np.ones(3), np.zeros((3, 1)), np.zeros((3, 1)))
+    for init, message in ((tj.stack_gaits([still, still]), "one trijax.Gait"),
+                          (tj.generic_gait(0.05).with_harmonics(2), "harmonics")):
+        compiled = []
+        listener = lambda event, duration, **kw: compiled.append(kw.get("fun_name"))  # noqa: E731
+        jax.monitoring.register_event_duration_secs_listener(listener)
+        try:
+            with pytest.raises(ValueError, match=message):
+                optimize(space, Problem("rotation"), OptimizeConfig(starts=3, steps=1), init=init)
+        finally:
+            jax.monitoring.unregister_event_duration_listener(listener)
+        assert "jit(_iterate)" not in compiled  # the step was not compiled ahead for nothing

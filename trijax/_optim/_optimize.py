@@ -528,12 +528,13 @@ def _pad(x, harmonics):
     return pad_harmonics(jnp.asarray(x, jnp.float64), harmonics)
 
 
-def _initial_params(task: Task, config: OptimizeConfig, key, init=None):
-    """Random starts; start 0 is `init` when given, the next the closed-form small-amplitude
-    optimum where the problem has one (module docstring)."""
+def _initial_params(task: Task, config: OptimizeConfig, key, init_row=None):
+    """Random starts; start 0 is `init_row` (`_init_coef` of the warm start) when given, the
+    next the closed-form small-amplitude optimum where the problem has one (module
+    docstring)."""
     space = task.space
     params = space.init(key, config.starts, scale=config.init_scale)
-    rows = [] if init is None else [_init_coef(space, init)]
+    rows = [] if init_row is None else [init_row]
     kind = task.problem.stroke()
     if config.warm_start and kind is not None and not space.free_mean:
         from .._theory._strokes import optimal_stroke
@@ -592,12 +593,15 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
     key = jax.random.PRNGKey(config.seed)
     key, sub = jax.random.split(key)
     solver = config.solver()
+    # A bad warm start is refused before anything is compiled ahead (which the error would
+    # otherwise wait for).
+    init_row = None if init is None else _init_coef(space, init)
     # The phases' steps compile on a background thread (`_ahead`) while the starts are drawn.
     ahead = {"main": _ahead.submit(_compile_step_ahead, solver, task, config.starts, key)}
     if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
         ahead["refine"] = _ahead.submit(_compile_step_ahead, solver, full, min(config.refine_top, config.starts), key)
     try:
-        params = _initial_params(task, config, sub, init)
+        params = _initial_params(task, config, sub, init_row)
         jax.block_until_ready(params)
         clock.stop()
         folder = RunFolder(checkpoint_dir, "optimize", _run_options(space, problem, config, init),
