@@ -19,3 +19,16 @@ def register(registry: dict, cls: type, what: str) -> None:
     if name in registry and registry[name].__qualname__ != cls.__qualname__:
         raise ValueError(f"{what} named {name!r} exists already ({registry[name]})")
     registry[name] = cls
+
+
+def instance(registry: dict, value, base: type, what: str, public: str):
+    """An instance of `base` from an instance, a subclass or a registered name; else a
+    `ValueError` naming the choices (`what`: "hydrodynamic model"; `public`: the class as
+    users spell it, "trijax.HydroModel")."""
+    if isinstance(value, base):
+        return value
+    if isinstance(value, type) and issubclass(value, base):
+        return value()
+    if isinstance(value, str) and value in registry:
+        return registry[value]()
+    raise ValueError(f"unknown {what} {value!r}; choose one of {tuple(registry)} or pass a {public}")

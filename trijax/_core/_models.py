@@ -73,7 +73,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._registry import register
+from .._registry import instance, register
 from .._typing import Array, Float, Positions
 
 # The spheres joined by each side, in the order (k, l, m): k = x1 - x3, l = x2 - x1,
@@ -191,14 +191,7 @@ MODELS = ("stokes", "oseen-linear", "oseen", "rpy")
 
 def as_model(model) -> HydroModel:
     """A model instance from an instance, a subclass or a registered alias (`MODELS`)."""
-    if isinstance(model, HydroModel):
-        return model
-    if isinstance(model, type) and issubclass(model, HydroModel):
-        return model()
-    if isinstance(model, str) and model in _REGISTRY:
-        return _REGISTRY[model]()
-    raise ValueError(f"unknown hydrodynamic model {model!r}; choose one of {tuple(_REGISTRY)} "
-                     "or pass a trijax.HydroModel")
+    return instance(_REGISTRY, model, HydroModel, "hydrodynamic model", "trijax.HydroModel")
 
 
 def registered_models() -> tuple[str, ...]:

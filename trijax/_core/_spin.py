@@ -25,7 +25,7 @@ from typing import ClassVar
 
 import equinox as eqx
 
-from .._registry import register
+from .._registry import instance, register
 
 _REGISTRY: dict[str, type] = {}
 _SIDE_NAMES = ("k", "l", "m")
@@ -101,10 +101,4 @@ SPIN_MODES = ("free", "body", "rod")
 
 def as_spin(spin) -> SpinMode:
     """A spin mode from an instance, a subclass or a registered name (`SPIN_MODES`)."""
-    if isinstance(spin, SpinMode):
-        return spin
-    if isinstance(spin, type) and issubclass(spin, SpinMode):
-        return spin()
-    if isinstance(spin, str) and spin in _REGISTRY:
-        return _REGISTRY[spin]()
-    raise ValueError(f"unknown spin mode {spin!r}; choose one of {tuple(_REGISTRY)} or pass a trijax.SpinMode")
+    return instance(_REGISTRY, spin, SpinMode, "spin mode", "trijax.SpinMode")
