@@ -33,29 +33,40 @@ def _towing_drag(sides, robot, velocity):
     return towing_drag(sides, robot, velocity)
 
 
+def _certify(gait, space, problem):
+    """The certification of a run's best gait: validated over the whole period, its
+    per-period summary, towing drag, the closed-form small-amplitude optimum (where the
+    problem has one) and the margins; `(summary, drag, oracle, margins)`."""
+    from .._core._period import period_summary
+    from .._core._validate import validate
+    from .._theory._strokes import optimal_stroke
+
+    robot = space.robot
+    validate(gait, robot, triangle_margin=float(space.margin))  # certified over the whole period
+    summ = period_summary(gait, robot, validate=False)  # certified just above: once is enough
+    mm = summ.mean
+    drag = float(_towing_drag(gait.mean, robot, mm.velocity)) if float(mm.speed) > 0 else float("nan")
+    kind = problem.stroke()
+    oracle = None
+    if kind is not None and not space.free_mean:
+        oracle = float(optimal_stroke(gait.mean, robot, kind, amplitude=1e-3).value)
+    return summ, drag, oracle, margins(gait, space)
+
+
 def warm_up(space, problem, figures: bool = True) -> None:
     """Compile the report's programs (certification and figures) for the gaits of `space`,
     and import matplotlib: work for a background thread (`trijax._io._ahead`) while the
     optimiser runs. Any valid gait of the space's structure compiles the same programs as
-    the result will; nothing is kept but the compiled code."""
+    the result will (`_certify` of it); nothing is kept but the compiled code."""
     import jax.numpy as jnp
 
-    from .._core._period import period_summary
-    from .._core._validate import validate
-    from .._theory._strokes import optimal_stroke
     from . import _plot
 
     params = {"coef": jnp.full((3, 2, space.harmonics), 0.1, jnp.float64)}
     if space.free_mean:
         params["shape"] = jnp.zeros(2, jnp.float64)
-    gait, robot = space.gait(params), space.robot
-    validate(gait, robot, triangle_margin=float(space.margin))
-    mm = period_summary(gait, robot, validate=False).mean
-    _towing_drag(gait.mean, robot, mm.velocity)
-    kind = problem.stroke()
-    if kind is not None and not space.free_mean:
-        optimal_stroke(gait.mean, robot, kind, amplitude=1e-3)
-    _sides(gait, np.zeros(8192))  # `margins`
+    gait = space.gait(params)
+    _certify(gait, space, problem)
     if figures:
         _sides(gait, np.zeros(400))
         _body_at_start(gait)
@@ -131,27 +142,17 @@ def write_report(out, result, space, problem, config, options, wall, plots=True,
     """`result.json`, `history.csv` (atomically) and the figures of one run in `out`; returns
     the summary table as `(label, text)` rows. `units` (a `tj.Units`) adds SI values;
     `phases` (a `Phases`) times certifying and the figures and lists every phase."""
-    from .._core._period import period_summary
-    from .._core._validate import validate
     from .._io._progress import Phases
-    from .._theory._strokes import optimal_stroke
     from ._cli import _direction, _si_rows
 
     clock = Phases(enabled=False) if phases is None else phases
     gait, robot, tol = result.gait, space.robot, float(problem.tol)
     clock.start("certify", "validating the best gait over the whole period, its quadrature, drag, "
                            "the small-amplitude optimum")
-    validate(gait, robot, triangle_margin=float(space.margin))  # certified over the whole period
-    summ = period_summary(gait, robot, validate=False)  # certified just above: once is enough
+    summ, drag, oracle, marg = _certify(gait, space, problem)
     mm = summ.mean
     speed, power = float(mm.speed), float(summ.mean_power)
-    drag = float(_towing_drag(gait.mean, robot, mm.velocity)) if speed > 0 else float("nan")
     feasible_values = result.values[result.violations <= tol]
-    kind = problem.stroke()
-    oracle = None
-    if kind is not None and not space.free_mean:
-        oracle = float(optimal_stroke(gait.mean, robot, kind, amplitude=1e-3).value)
-    marg = margins(gait, space)
     direction = _direction(mm.velocity)
     constraint_rows, constraint_doc = _constraint_rows(problem, mm, tol)
     straight = not np.isfinite(float(mm.radius))
