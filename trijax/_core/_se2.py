@@ -19,6 +19,11 @@ from .._typing import Array, Float, Motion
 PERIOD = 2.0 * jnp.pi
 
 
+def wrap_angle(a):
+    """The angle `a` brought into `(-pi, pi]`."""
+    return jnp.arctan2(jnp.sin(a), jnp.cos(a))
+
+
 def compose(g1: Motion, g2: Motion) -> Motion:
     """`g1 g2`: first `g1`, then `g2` expressed in the frame reached by `g1`."""
     c, s = jnp.cos(g1[..., 2]), jnp.sin(g1[..., 2])

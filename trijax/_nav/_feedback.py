@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._core._period import check_nodes, period_summary
-from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse, log as se2_log
+from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse, log as se2_log, wrap_angle
 from .._noise._map import _period_noise
 from .._precision import as_float64
 from .._typing import Array, Float
@@ -62,13 +62,9 @@ class Run(eqx.Module):
         return float(np.mean(np.asarray(self.arrival)[r])) if r.any() else float("nan")
 
 
-def _wrap(a):
-    return jnp.arctan2(jnp.sin(a), jnp.cos(a))
-
-
 def _arrived(pose, target, tols):
     return (jnp.hypot(pose[..., 0] - target[0], pose[..., 1] - target[1]) <= tols[0]) & (
-        jnp.abs(_wrap(pose[..., 2] - target[2])) <= tols[1])
+        jnp.abs(wrap_angle(pose[..., 2] - target[2])) <= tols[1])
 
 
 def _execute(family: Family, cos, sin, pose, root_kt, key, nodes):

@@ -42,7 +42,7 @@ import numpy as np
 import optax
 
 from .._core._period import period_summary
-from .._core._se2 import PERIOD, compose, inverse, log as se2_log
+from .._core._se2 import PERIOD, compose, inverse, log as se2_log, wrap_angle
 from .._typing import Array, Float, Motion
 from ._family import Family, chain, compose_chain
 from ._library import Sequence, _pose
@@ -71,10 +71,6 @@ class Plan(eqx.Module):
         return self.sequence.duration
 
 
-def _wrap(a):
-    return jnp.arctan2(jnp.sin(a), jnp.cos(a))
-
-
 def _end(family, raw, start):
     cos, sin = family.bounded(raw)
     s = period_summary(family.gait(cos, sin), family.robot, validate=False)
@@ -83,7 +79,7 @@ def _end(family, raw, start):
 
 def _error(end, target, tols):
     return jnp.stack([(end[0] - target[0]) / tols[0], (end[1] - target[1]) / tols[0],
-                      _wrap(end[2] - target[2]) / tols[1]])
+                      wrap_angle(end[2] - target[2]) / tols[1]])
 
 
 @functools.partial(jax.jit, static_argnames=("steps", "polish"))
@@ -118,7 +114,7 @@ def _optimise(family, raw0, start, target, tols, energy0, lr, mu, steps, polish)
         raw, _ = jax.lax.scan(newton, raw, None, length=polish)
         end, energy = _end(family, raw, start)
         e = _error(end, target, tols)
-        miss = jnp.stack([jnp.hypot(end[0] - target[0], end[1] - target[1]), jnp.abs(_wrap(end[2] - target[2]))])
+        miss = jnp.stack([jnp.hypot(end[0] - target[0], end[1] - target[1]), jnp.abs(wrap_angle(end[2] - target[2]))])
         return raw, energy, miss, jnp.max(jnp.abs(e))
 
     return jax.vmap(one_start)(raw0)
