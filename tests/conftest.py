@@ -5,6 +5,18 @@ import os
 import shutil
 import tempfile
 
+# XLA's classic CPU loop emitters, not its newer fusion emitters, for every program of the
+# suite (and of the subprocesses it starts, through the environment): the same optimised
+# HLO, emitted differently. The large elementwise fusions of the constrained-spin solves
+# and of gradients through diffrax compile several times faster this way (the spin
+# connection 30 s -> 9 s), and compilation is most of the suite's time. Users keep XLA's
+# default, which runs the per-period map faster; tests/test_project.py checks that a
+# process with the default emitters computes the same numbers. Set before JAX starts its
+# backend; a value the caller gives for the flag is kept.
+EMITTER_FLAG = "--xla_cpu_use_fusion_emitters"
+if EMITTER_FLAG not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {EMITTER_FLAG}=false").strip()
+
 import jax
 
 jax.config.update("jax_enable_x64", True)

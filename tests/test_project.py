@@ -7,6 +7,7 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -69,3 +70,42 @@ def test_cli_errors_are_one_line(cli):
         assert proc.returncode == 2
         assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
         assert "error" in proc.stderr and "Traceback" not in proc.stderr
+
+
+# The suite compiles with XLA's classic CPU emitters (tests/conftest.py); users run XLA's
+# default. The same gaits, spin modes and gradients in a process with the default emitters.
+_DEFAULT_EMITTERS = """
+import json, sys
+import jax
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp, numpy as np
+import trijax as tj
+rng = np.random.default_rng(5)
+mean = jnp.asarray(1 + 0.05 * rng.standard_normal((4, 3)))
+cos, sin = (jnp.asarray(0.04 * rng.standard_normal((4, 3, 2))) for _ in range(2))
+out = {}
+for spin in ("free", "body"):
+    robot = tj.Robot(0.1, "rpy", spin=spin)
+    out[spin] = np.asarray(tj.net_motion(tj.Gait(mean, cos, sin), robot, validate=False)).tolist()
+robot = tj.Robot(0.1, "rpy")
+loss = lambda c: jnp.sum(tj.net_motion(tj.Gait(mean, c, sin), robot, validate=False) ** 2)
+out["grad"] = np.asarray(jax.jit(jax.grad(loss))(cos)).tolist()
+print(json.dumps(out))
+"""
+
+
+def test_default_xla_emitters_compute_the_same_numbers():
+    flags = os.environ.get("XLA_FLAGS", "")
+    assert "--xla_cpu_use_fusion_emitters=false" in flags  # what this process runs with
+    env = dict(os.environ, XLA_FLAGS=" ".join(f for f in flags.split() if "fusion_emitters" not in f))
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)  # compiled afresh, not read from this suite's cache
+    proc = subprocess.Popen([sys.executable, "-c", _DEFAULT_EMITTERS], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+    ns = {}  # the same script here, while the other process compiles
+    exec(_DEFAULT_EMITTERS.replace("print(json.dumps(out))", ""), ns)
+    stdout, stderr = proc.communicate(timeout=600)
+    assert proc.returncode == 0, stderr
+    theirs = json.loads(stdout.strip().splitlines()[-1])
+    assert set(theirs) == {"free", "body", "grad"}
+    for key, ours in ns["out"].items():
+        np.testing.assert_allclose(ours, theirs[key], rtol=1e-12 if key != "grad" else 1e-10, atol=1e-16)

@@ -60,7 +60,7 @@ SHARDED = textwrap.dedent(
 def test_sharded_equals_unsharded_and_is_split(tmp_path):
     gaits = _gaits(12)
     np.savez(tmp_path / "gaits.npz", mean=gaits.mean, cos=gaits.cos, sin=gaits.sin)
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4",
+    env = dict(os.environ, XLA_FLAGS=os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4",
                JAX_PLATFORMS="cpu", PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen(
         [sys.executable, "-c", SHARDED, str(tmp_path / "gaits.npz"), str(tmp_path / "out.npz"),
