@@ -28,6 +28,7 @@ from .._core._solve import dissipation_metric, local_connection
 from .._core._guard import guard_at_nodes, guarded
 from .._core._validate import is_traced, validate as validate_gait
 from .._precision import require_float64
+from .._compile import classic_jit
 from .._typing import Array, Float
 
 
@@ -54,7 +55,7 @@ class Connection(eqx.Module):
     G: Float[Array, "... 3 3"]
 
 
-@jax.jit
+@classic_jit  # large forward-mode programs: see trijax/_compile.py
 def connection(mean, robot: Robot) -> Connection:
     """Connection, curvature and metric at mean sides `mean` (`(..., 3)`), by autodiff."""
 
