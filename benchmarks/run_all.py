@@ -3,10 +3,11 @@
 In order, in this process (compile times in fresh ones): the scipy baseline
 (`baseline_scipy.py`), the per-period map per model and batch (`bench_period.py`), its
 gradient (`bench_gradient.py`), the diffrax path (`bench_simulate.py`), the surrogate
-(`bench_surrogate.py`), compile times (`bench_compile.py`) and the per-stage profile of the
-map (`profile_period.py`). Every trijax rate is also given as a multiple of the baseline
-measured here. Ends with the table of the issue's targets, met or missed, and writes
-everything to `benchmarks/results/run_all.json`.
+(`bench_surrogate.py`), compile times (`bench_compile.py`), the per-stage profile of the
+map (`profile_period.py`) and, where SoftMobility is importable, the peer comparison
+(`bench_peer.py`; skipped with one line otherwise, `--no-peer` skips it). Every trijax rate
+is also given as a multiple of the baseline measured here. Ends with the table of the
+issue's targets, met or missed, and writes everything to `benchmarks/results/run_all.json`.
 
     python benchmarks/run_all.py [--quick]
 
@@ -25,6 +26,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import baseline_scipy  # noqa: E402
 import bench_compile  # noqa: E402
 import bench_gradient  # noqa: E402
+import bench_peer  # noqa: E402
 import bench_period  # noqa: E402
 import bench_simulate  # noqa: E402
 import bench_surrogate  # noqa: E402
@@ -39,7 +41,7 @@ def _pick(rows, **want):
     return found[0] if found else None
 
 
-def targets(base, period, gradient, simulate, surrogate, compile_rows):
+def targets(base, period, gradient, simulate, surrogate, compile_rows, peer=None):
     """`[(target, measured, met)]` for the issue's targets (RPY, 1e-9, batch 10^4)."""
     out = []
     m = _pick(period, model="rpy", variant="default N=96", batch=10_000)
@@ -65,12 +67,20 @@ def targets(base, period, gradient, simulate, surrogate, compile_rows):
     c = _pick(compile_rows, entry="net_motion")
     if c:
         out.append(("compile of net_motion < 10 s (fresh process)", f"{c['total']:.2f} s", c["total"] < 10.0))
+    first = _pick(peer["rows"], target=1e-6) if peer and not peer.get("skipped") else None
+    if first:  # the peer's throughput at its 1e-6 setting (bench_peer.py)
+        out.append((f"map >= 4000x SoftMobility at its 1e-6 setting ({first['steps']} RK4 steps)",
+                    f"{first['ratio']:.3g}x (peer {first['peer_rate']:.3g}/s, err {first['max_rel_err']:.0e})",
+                    first["ratio"] >= 4000))
+        out.append(("gradients >= 3000x SoftMobility's (same setting; its forward mode)",
+                    f"{first['grad_ratio']:.3g}x (peer {first['peer_grad_rate']:.3g}/s)", first["grad_ratio"] >= 3000))
     return out
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--no-peer", action="store_true", help="skip the SoftMobility comparison")
     p.add_argument("--out", default=RESULTS)
     args = p.parse_args(argv)
     t0 = time.perf_counter()
@@ -95,8 +105,14 @@ def main(argv=None):
     compile_rows = bench_compile.main(out)
     print()
     profile = profile_period.main(out)
+    print()
+    peer = None
+    if args.no_peer:
+        print("peer benchmark skipped (--no-peer)")
+    else:
+        peer = bench_peer.main(["--batch", "8" if args.quick else "16"] + out)  # one line if not installed
     elapsed = time.perf_counter() - t0
-    table = targets(base, period, gradient, simulate, surrogate, compile_rows)
+    table = targets(base, period, gradient, simulate, surrogate, compile_rows, peer)
     print(f"\ntargets (RPY model, 1e-9 relative accuracy, {info['cpus']} CPU cores; load average now "
           f"{os.getloadavg()[0]:.2f}, at start {info['load_average'][0]:.2f}):")
     for name, measured, met in table:
@@ -105,7 +121,7 @@ def main(argv=None):
     write_json(args.out, "run_all.json", dict(
         quick=args.quick, seconds=elapsed, baseline=base_rows, period=period, gradient=gradient,
         simulate=simulate, surrogate=surrogate, compile=compile_rows,
-        profile={k: v["stages_s"] for k, v in profile.items()},
+        profile={k: v["stages_s"] for k, v in profile.items()}, peer=peer,
         targets=[dict(target=n, measured=m, met=bool(ok)) for n, m, ok in table]))
 
 
