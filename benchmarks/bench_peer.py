@@ -210,6 +210,28 @@ def reverse_compile(steps, timeout):
     raise RuntimeError(f"reverse-mode compile failed: {res.stderr[-2000:]}")
 
 
+def step_settings(error, grid=STEP_GRID, targets=TARGETS):
+    """For each target the smallest step count found whose `error(steps)` meets it: the grid
+    until the tightest target is met, then a bisection between the last failing and first
+    passing count to 3% (the error of RK4 falls monotonically, as `n^-4`). `error` caches."""
+    for steps in grid:
+        if error(steps) <= min(targets):
+            break
+    settings = []
+    for target in targets:
+        done = {n: error(n) for n in grid if n <= steps}  # cached values
+        passing = [n for n in sorted(done) if done[n] <= target]
+        if not passing:
+            print(f"  the peer does not reach {target:.0e} within {grid[-1]} steps")
+            continue
+        lo, hi = max([n for n in done if n < passing[0]], default=passing[0]), passing[0]
+        while hi - lo > max(1, lo // 32):
+            mid = (lo + hi) // 2
+            lo, hi = (lo, mid) if error(mid) <= target else (mid, hi)
+        settings.append(dict(target=target, steps=hi, max_rel_err=error(hi)))
+    return settings
+
+
 # ---------------------------------------------------------------- the benchmark
 
 
@@ -265,21 +287,7 @@ def main(argv=None):
             print(f"  peer RK4, {steps:5d} steps per period: max rel. error {errors[steps]:.2e}", flush=True)
         return errors[steps]
 
-    for steps in STEP_GRID:
-        if error(steps) <= min(TARGETS):
-            break
-    settings = []
-    for target in TARGETS:
-        passing = [n for n in sorted(errors) if errors[n] <= target]
-        if not passing:
-            print(f"  the peer does not reach {target:.0e} within {STEP_GRID[-1]} steps")
-            continue
-        hi = passing[0]
-        lo = max([n for n in errors if n < hi], default=hi)
-        while hi - lo > max(1, lo // 32):  # bisect the step count to 3%
-            mid = (lo + hi) // 2
-            lo, hi = (lo, mid) if error(mid) <= target else (mid, hi)
-        settings.append(dict(target=target, steps=hi, max_rel_err=errors[hi]))
+    settings = step_settings(error)
     scan = [dict(steps=n, max_rel_err=errors[n]) for n in sorted(errors)]
     if not settings:
         raise RuntimeError("the peer reaches none of the accuracy settings")
