@@ -36,9 +36,10 @@ best of repeats, `jax.block_until_ready`: trijax at its default accuracy at the 
 and at 10^4 (its throughput), the peer at its batch (`--batch`, vmapped). Gradients of
 `|dZ|^2` (`dZ = dX + i dY`) w.r.t. the `6 H` Fourier coefficients: trijax `jax.grad` of the
 batch sum (`bench_gradient.functions`); the peer forward mode (`jax.jacfwd`, per gait,
-vmapped), since its reverse mode through the RK4 scan did not finish compiling in reasonable
-time (`--reverse-timeout S` tries it in a subprocess). The peer's gradients are checked
-against trijax's. Ratios are trijax/peer throughputs (trijax at 10^4).
+vmapped): an earlier measurement (issue 16) found its reverse mode through the RK4 scan did
+not finish compiling, and its forward-mode program alone compiles for minutes
+(`--reverse-timeout S` tries the reverse mode in a subprocess). The peer's gradients are
+checked against trijax's. Ratios are trijax/peer throughputs (trijax at 10^4).
 
     PYTHONPATH=.:/path/to/peer-site python benchmarks/bench_peer.py [--batch 16]
 
