@@ -183,6 +183,27 @@ def test_gradients_against_finite_differences(model, gaits):
             assert abs(float(an)) > 1e-8  # a non-trivial derivative
 
 
+
+def test_derivatives_at_a_mirror_symmetric_gait():
+    """The isosceles gait turns by zero to rounding (`delta ~ 1e-17`), where `jnp.sinc`'s
+    derivative was wrong (forward mode 1e-3 off here): forward and reverse mode against
+    central differences, for every cosine coefficient."""
+    g, model = tj.isosceles_gait(0.1), tj.Robot(ROBOT_RADIUS, "rpy")
+    assert abs(float(tj.net_motion(g, model)[2])) < 1e-15
+    w = jnp.array([1.0, -2.0, 0.5])
+    f = lambda c: jnp.dot(w, tj.net_motion(tj.Gait(g.mean, c, g.sin), model, validate=False))  # noqa: E731
+    both = jax.jit(lambda c: (jax.jacfwd(f)(c), jax.grad(f)(c)))
+    fwd, rev = both(g.cos)
+    h = 1e-6
+    fd = np.zeros(g.cos.shape)
+    for idx in np.ndindex(g.cos.shape):
+        e = np.zeros(g.cos.shape)
+        e[idx] = h
+        fd[idx] = (f(g.cos + e) - f(g.cos - e)) / (2 * h)
+    assert np.abs(fd).max() > 1e-2
+    np.testing.assert_allclose(fwd, fd, atol=1e-9 * np.abs(fd).max())
+    np.testing.assert_allclose(rev, fd, atol=1e-9 * np.abs(fd).max())
+
 def test_mean_motion_is_consistent(gaits):
     g = gaits[2]
     mm = tj.mean_motion(g, robot("rpy"))

@@ -34,7 +34,7 @@ from ._robot import Robot
 from ._se2 import MeanMotion, mean_motion_from_net
 from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over_devices, pad_rows
 from ._solve import solve_components
-from ._trig import cos_sin
+from ._trig import cos_sin, sinc
 from .._precision import require_float64
 from .._typing import Array, Float, Motion
 from ._guard import diagnose, guard, mode_for, raise_invalid
@@ -101,7 +101,7 @@ def _motion_and_mean_angle(vx, vy, omega):
     g_hat = jnp.fft.fft((c * vx - s * vy) + 1j * (s * vx + c * vy), axis=-1) / n_nodes
     shift = jnp.round(omega_bar)
     delta = omega_bar - shift
-    factor = 2.0 * jnp.pi * jnp.exp(1j * jnp.pi * delta) * jnp.sinc(delta)
+    factor = 2.0 * jnp.pi * jnp.exp(1j * jnp.pi * delta) * sinc(delta)
 
     def q(n):
         j = n + shift

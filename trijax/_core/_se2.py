@@ -14,6 +14,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax.numpy as jnp
 
+from ._trig import sinc
 from .._typing import Array, Float, Motion
 
 PERIOD = 2.0 * jnp.pi
@@ -46,7 +47,7 @@ def inverse(g: Motion) -> Motion:
 
 def _v_factor(angle):
     """`(sin a + i (1 - cos a)) / a = exp(i a/2) sinc(a / 2 pi)`, smooth at `a = 0`."""
-    return jnp.exp(0.5j * angle) * jnp.sinc(angle / (2.0 * jnp.pi))
+    return jnp.exp(0.5j * angle) * sinc(angle / (2.0 * jnp.pi))
 
 
 def exp(xi: Float[Array, "... 3"]) -> Motion:

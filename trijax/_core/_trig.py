@@ -17,6 +17,8 @@ bits); the arguments in trijax are angles of a few turns.
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jnp
 
@@ -74,3 +76,30 @@ def cos_sin(x):
 def _cos_sin_jvp(primals, tangents):
     c, s = cos_sin(primals[0])
     return (c, s), (-s * tangents[0], c * tangents[0])
+
+
+# sinc(x) = sum_k (-1)^k (pi x)^(2k) / (2k+1)!, to k = 7: for |pi x| <= 0.1 pi the first
+# omitted term is below 1e-22 of the sum.
+_SINC_SERIES = tuple((-1.0) ** k / float(math.factorial(2 * k + 1)) for k in range(8))
+_SINC_SMALL = 0.1
+
+
+def sinc(x):
+    """`sin(pi x) / (pi x)` (1 at 0), with derivatives of every order correct near 0.
+
+    `jnp.sinc` is exact at `x = 0`, but its derivative just off 0 comes from the quotient
+    rule and cancels catastrophically: `d sinc(1e-19)/dx` was -311 by forward mode and
+    `d sinc(1e-17)/dx` -12.6 by reverse mode, where the true value is `-(pi^2/3) x`. The
+    per-period map's rotation `delta` of a mirror-symmetric (straight) gait is zero to
+    rounding, exactly there. Here `|x| < 0.1` takes the Taylor series (a polynomial, whose
+    derivatives are exact) and only larger `|x|` the quotient.
+    """
+    x = jnp.asarray(x)
+    small = jnp.abs(x) < _SINC_SMALL
+    xs = jnp.where(small, 0.0, x)  # the quotient never sees a small x, nor its derivative
+    quotient = jnp.sin(jnp.pi * xs) / (jnp.pi * jnp.where(small, 1.0, xs))
+    z = (jnp.pi * jnp.where(small, x, 0.0)) ** 2
+    series = _SINC_SERIES[-1]
+    for c in reversed(_SINC_SERIES[:-1]):
+        series = c + z * series
+    return jnp.where(small, series, quotient)
