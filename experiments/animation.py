@@ -88,9 +88,7 @@ def main(argv=None):
     trails = [ax.plot([], [], color=C.SPHERE_COLOURS[i], lw=0.5, alpha=0.8,
                       label="sphere paths, last 2 periods" if i == 0 else None)[0] for i in range(3)]
     ctrail, = ax.plot([], [], "k-", lw=0.8, label="centroid")
-    rods, = ax.plot([], [], color="0.3", lw=1.2)
-    balls = [ax.add_patch(C.plt.Circle((0, 0), radius, color=C.SPHERE_COLOURS[i], alpha=0.75, lw=0))
-             for i in range(3)]
+    robot_artist = tj.draw_robot(ax, sph[0], radius)  # spheres to scale and rods (trijax's one drawing)
     label = ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top", fontsize=7)
     ax.legend(loc="lower right", fontsize=5.5, framealpha=0.8)
     ax.set_title(f"{name}: $\\varepsilon$ = {float(gait.amplitude(4096)):.2g}, $\\delta$ = {args.delta:g}, "
@@ -101,12 +99,9 @@ def main(argv=None):
         first = max(0, i - 2 * samples)
         for s in range(3):
             trails[s].set_data(sph[first: i + 1, s, 0], sph[first: i + 1, s, 1])
-            balls[s].center = tuple(sph[i, s])
         ctrail.set_data(cen[: i + 1, 0], cen[: i + 1, 1])
-        tri = np.vstack([sph[i], sph[i][:1]])
-        rods.set_data(tri[:, 0], tri[:, 1])
         label.set_text(f"t = {times[i] / (2 * np.pi):.2f} periods")
-        return [*trails, ctrail, rods, *balls, label]
+        return [*trails, ctrail, *robot_artist.move(sph[i]), label]
 
     gif = args.out / "swimming.gif"
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)

@@ -133,7 +133,7 @@ def catalogue(tmp):
     for flag in ("--lr", "--learning-rate", "--tol-position", "--tol-angle"):
         add(N, flag, ["0", "-1", *NAN_INF_TEXT], extra=T)
     add(N, "--out", [a_file, unwritable], extra=T)
-    for flag in ("--no-plot", "--quiet"):
+    for flag in ("--no-plot", "--no-animation", "--quiet"):
         cases.append((N, [*T, f"{flag}=1"], flag))
     return cases
 

@@ -12,7 +12,7 @@ from trijax._app._cli import main
 def test_navigate_end_to_end(tmp_path, capsys):
     out = tmp_path / "nav"
     # The target, starts and steps of tests/nav/test_plan.py and experiments/navigation.py
-    # (the baseline's 42 periods): the plan program they compile is this one.
+    # (the baseline's periods): the plan program they compile is this one.
     rc = main(["--no-compile-cache", "navigate", "--target", "0.002,0.001,0.3", "--starts", "3", "--steps", "60",
                "--quiet", "--out", str(out)])
     assert rc == 0
@@ -26,6 +26,18 @@ def test_navigate_end_to_end(tmp_path, capsys):
         pose = np.asarray(tj.compose_motions(pose, tj.net_motion(tj.Gait(g["mean"], g["cos"], g["sin"]), robot)))
     np.testing.assert_allclose(pose, doc["target"], atol=1e-5)
     assert doc["baseline"]["energy"] > 0 and (out / "path.png").stat().st_size > 0
+    # The animation: a GIF of the stated frames (4 per period and the end), the robot moving.
+    from PIL import Image, ImageChops
+
+    assert "path.gif" in doc["files"] and doc["animation"]["file"] == "path.gif"
+    with Image.open(out / "path.gif") as gif:
+        assert gif.n_frames == doc["animation"]["frames"] == 1 + 4 * len(doc["animation"]["periods_shown"])
+        assert gif.n_frames <= 200
+        gif.seek(0)
+        first = gif.convert("RGB")
+        gif.seek(gif.n_frames - 1)
+        last = gif.convert("RGB")
+    assert ImageChops.difference(first, last).getbbox() is not None
     assert tj.load_gait(out / "library" / "fastest.json").provenance["primitive"] == "fastest"
 
 

@@ -704,6 +704,12 @@ def _pose_type(n_min):
     return parse
 
 
+# The animation of `trijax navigate`: 4 frames per period (the shape's phases 0, pi/2, pi,
+# 3 pi/2), at most 200 frames (a longer plan shows a subset of its periods, each whole), from
+# the motion within each period sampled 16 times (one compiled integration for the figure too).
+ANIMATION_PER_PERIOD, ANIMATION_MAX_FRAMES, ANIMATION_SAMPLES, ANIMATION_FPS = 4, 200, 16, 12
+
+
 def _navigate_args(nav):
     nav.add_argument("--target", type=_pose_type(2), required=True,
                      help="target pose X,Y[,THETA] (L, radians; THETA default 0), in the lab frame")
@@ -737,7 +743,8 @@ def _navigate_args(nav):
     nav.add_argument("--feedback", type=_interval(0, 10**5, lo_open=False, kind=int), default=0,
                      help="also steer this many robots by feedback (theory-planned, executed on the full model)")
     nav.add_argument("--out", default="runs/navigate", help="output folder")
-    nav.add_argument("--no-plot", action="store_true")
+    nav.add_argument("--no-plot", action="store_true", help="no figure and no animation")
+    nav.add_argument("--no-animation", action="store_true", help="no animation (path.gif)")
     nav.add_argument("--quiet", action="store_true", help="no phase lines")
 
 
@@ -817,6 +824,21 @@ def _navigate_cmd(args):
     for k in range(seq.periods):
         per.append({"mean": np.asarray(g.mean[k]).tolist(), "cos": np.asarray(g.cos[k]).tolist(),
                     "sin": np.asarray(g.sin[k]).tolist(), "energy": float(seq.chain.energy[k])})
+    files = ["result.json", "library/"]
+    shown = None
+    if not args.no_plot:
+        from .._core._se2 import compose
+        from .._nav._frames import frames, within_periods
+
+        say("motion within the periods (diffrax, period by period)")
+        # Within each period from the identity, composed onto the chain's exact period starts.
+        within = {name: (s, within_periods(family, s.cos, s.sin, samples=ANIMATION_SAMPLES))
+                  for name, s in (("plan", seq), ("baseline", base))}
+        files += ["path.png", "path.pdf"]
+        if not args.no_animation:
+            shown = frames(family, seq.cos, seq.sin, seq.chain.poses, within["plan"][1],
+                           per_period=ANIMATION_PER_PERIOD, max_frames=ANIMATION_MAX_FRAMES)
+            files.append("path.gif")
     doc = {
         "format": "trijax-navigate-1",
         "start": start.tolist(), "target": target.tolist(),
@@ -834,6 +856,10 @@ def _navigate_cmd(args):
         "gaits": per,
         "library": lib.describe(),
         "feedback": fb,
+        "files": files,
+        "animation": None if shown is None else {
+            "file": "path.gif", "frames": shown.count, "frames_per_period": ANIMATION_PER_PERIOD,
+            "periods_shown": sorted({int(k) for k in np.asarray(shown.period)[:-1]}), "fps": ANIMATION_FPS},
     }
     atomic_write_json(os.path.join(args.out, "result.json"), doc, indent=1)
     rows = [("reached", f"{result.reached} (miss {float(result.miss[0]):.2e} L, {float(result.miss[1]):.2e} rad)"),
@@ -847,28 +873,28 @@ def _navigate_cmd(args):
         print(f"{k:<{width}}  {v}")
     if not args.no_plot:
         from . import _plot
-        from .._core._integrate import simulate
 
         say("figure")
 
-        def within(s):  # the centroid within the periods (diffrax, period by period)
-            pts, pose = [], np.asarray(start)
-            for k in range(s.periods):
-                tr = simulate(family.gait(s.cos[k], s.sin[k]), robot, periods=1, samples_per_period=16,
-                              initial_pose=pose, validate=False)
-                pts.append(np.asarray(tr.centroid))
-                pose = np.asarray(tr.poses[-1])
-            return np.concatenate(pts)
+        def centroid(name):  # the centroid within the periods
+            s, h = within[name]
+            return np.asarray(compose(s.chain.poses[:-1, None], h))[..., :2].reshape(-1, 2)
 
         plt = _plot._plt()
         fig, ax = plt.subplots(figsize=(4.2, 3.8), layout="constrained")
-        _plot.plot_navigation([("plan", seq.chain.poses, within(seq), {"color": "tab:blue"}),
-                               ("baseline", base.chain.poses, within(base), {"color": "tab:orange"})],
+        _plot.plot_navigation([("plan", seq.chain.poses, centroid("plan"), {"color": "tab:blue"}),
+                               ("baseline", base.chain.poses, centroid("baseline"), {"color": "tab:orange"})],
                               ax=ax, base=args.base, target=target,
                               title=f"energy {doc['energy_over_baseline']:.3f} x, time {doc['time_over_baseline']:.3f} x "
                                     "the baseline's")
         paths = _plot.save(fig, os.path.join(args.out, "path"), tight=False)
         print(f"figure: {paths[0]}")
+        if shown is not None:
+            say(f"animation ({shown.count} frames)")
+            gif = os.path.join(args.out, "path.gif")
+            _plot.animate_navigation(gif, shown, float(robot.radius), target=target, base=args.base, fps=ANIMATION_FPS,
+                                     title=f"plan: {seq.periods} periods to ({', '.join(f'{v:g}' for v in target)})")
+            print(f"animation: {gif}")
     print(f"result: {os.path.join(args.out, 'result.json')}")
     return 0 if result.reached else 1
 
@@ -907,8 +933,8 @@ def build_parser():
                          description="Plans a sequence of per-period gaits through one base shape from --start to "
                                      "--target with the least energy (or the fewest periods), compares it with the "
                                      "turn-swim-turn baseline of the primitives library, optionally steers robots by "
-                                     "feedback under thermal noise; writes result.json, the library's gait files and "
-                                     "a figure of the path to --out.")
+                                     "feedback under thermal noise; writes result.json, the library's gait files, "
+                                     "a figure of the path and an animation of the robot along it to --out.")
     _navigate_args(nav)
     nav.set_defaults(func=_navigate_cmd)
     return parser

@@ -33,11 +33,11 @@ def plot_trajectory(traj, radius=None, ax=None, circle=None, snapshots: int = 6,
     ax.plot(centroid[:, 0], centroid[:, 1], "k-", lw=1.2, label="centroid")
     per = (len(centroid) - 1)
     for j in np.linspace(0, per, snapshots).astype(int):
-        tri = np.vstack([spheres[j], spheres[j][:1]])
-        ax.plot(tri[:, 0], tri[:, 1], color="0.5", lw=0.8)
         if radius is not None:
-            for i in range(3):
-                ax.add_patch(plt.Circle(spheres[j, i], float(radius), color=SPHERE_COLOURS[i], alpha=0.35))
+            draw_robot(ax, spheres[j], radius, alpha=0.35, rod_colour="0.5", rod_width=0.8, zorder=1)
+        else:
+            tri = np.vstack([spheres[j], spheres[j][:1]])
+            ax.plot(tri[:, 0], tri[:, 1], color="0.5", lw=0.8)
     if circle is not None and np.isfinite(circle[1]):
         t = np.linspace(0, 2 * np.pi, 400)
         c, r = np.asarray(circle[0]), float(circle[1])
@@ -191,3 +191,120 @@ def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: i
     if title:
         ax.set_title(title, fontsize=8)
     return ax
+
+
+class RobotArtist:
+    """The robot drawn to scale on `ax` (`draw_robot`): three spheres (filled circles of
+    the spheres' radius) and the three rods between their centres. `move(spheres)` puts
+    them at new centres `(3, 2)` (an animation's update); `artists` lists what it drew."""
+
+    def __init__(self, ax, spheres, radius, colours=SPHERE_COLOURS, alpha=0.75, rod_colour="0.3", rod_width=1.2,
+                 fill=True, zorder=3):
+        plt = _plt()
+        spheres = np.asarray(spheres, float)
+        self.rods, = ax.plot([], [], color=rod_colour, lw=rod_width, zorder=zorder)
+        kw = dict(color=colours[0], alpha=alpha, lw=0) if fill else dict(fill=False, lw=0.7, ls="--", alpha=alpha)
+        self.balls = []
+        for i in range(3):
+            kw["color" if fill else "edgecolor"] = colours[i]
+            self.balls.append(ax.add_patch(plt.Circle(tuple(spheres[i]), float(radius), zorder=zorder, **kw)))
+        self.move(spheres)
+
+    @property
+    def artists(self):
+        return [self.rods, *self.balls]
+
+    def move(self, spheres):
+        spheres = np.asarray(spheres, float)
+        tri = np.vstack([spheres, spheres[:1]])
+        self.rods.set_data(tri[:, 0], tri[:, 1])
+        for ball, c in zip(self.balls, spheres):
+            ball.center = (float(c[0]), float(c[1]))
+        return self.artists
+
+
+def draw_robot(ax, spheres, radius, **style) -> RobotArtist:
+    """Draw the robot with sphere centres `spheres` `(3, 2)` and sphere radius `radius` (the
+    axes' units) on `ax`; `style`: `colours`, `alpha`, `rod_colour`, `rod_width`, `fill`
+    (False: dashed outlines, e.g. a target pose), `zorder`. Returns the `RobotArtist`."""
+    return RobotArtist(ax, spheres, radius, **style)
+
+
+def animate_navigation(path, frames, radius, target=None, base=(1.0, 1.0, 1.0), fps: int = 10, dpi: int = 100,
+                       title=None):
+    """A GIF of the robot moving through a navigation sequence: `frames`, a
+    `trijax._nav._frames.Frames` (poses and exact shapes, period by period). Two panels:
+    the robot to scale (spheres at their radius `radius`, rods; the target pose drawn as
+    dashed outlines of the base shape, the centroid's path so far), and the same path
+    zoomed in (paths are thousandths of `L`) with the period starts, the target (cross and
+    heading arrow) and the robot shrunk to a quarter of the view. Written with
+    matplotlib's Pillow writer (`path`, `.gif`); returns the number of frames."""
+    from matplotlib import animation
+
+    from .._core._geometry import lab_positions
+
+    plt = _plt()
+    spheres = np.asarray(frames.spheres)
+    poses = np.asarray(frames.poses)
+    times = np.asarray(frames.times)
+    starts = np.isclose(times, np.round(times))
+    fig, (big, zoom) = plt.subplots(1, 2, figsize=(6.4, 3.2), layout="constrained")
+    ghost = None
+    pts = spheres.reshape(-1, 2)
+    if target is not None:
+        target = np.asarray(target, float)
+        ghost = np.asarray(lab_positions(np.asarray(base, float), target))
+        pts = np.concatenate([pts, ghost])
+    lo, hi = pts.min(axis=0) - 1.3 * radius, pts.max(axis=0) + 1.3 * radius
+    big.set_xlim(lo[0], hi[0])
+    big.set_ylim(lo[1], hi[1])
+    big.set_aspect("equal")
+    big.set_xlabel("X / L")
+    big.set_ylabel("Y / L")
+    big.set_title("to scale", fontsize=8)
+    if ghost is not None:
+        draw_robot(big, ghost, radius, fill=False, alpha=0.6, rod_colour="0.6", rod_width=0.6, zorder=2)
+        big.plot([], [], "--", color="0.5", lw=0.7, label="target pose")
+    robot = draw_robot(big, spheres[0], radius)
+    big_path, = big.plot([], [], "k-", lw=0.8, label="centroid")
+    big.legend(fontsize=6, loc="lower right")
+    label = big.text(0.02, 0.97, "", transform=big.transAxes, va="top", fontsize=7)
+
+    allp = np.concatenate([poses[:, :2]] + ([target[None, :2]] if target is not None else []))
+    extent = float(max(np.ptp(allp, axis=0).max(), 1e-12))
+    lo, hi = allp.min(axis=0) - 0.3 * extent, allp.max(axis=0) + 0.3 * extent
+    zoom.set_xlim(lo[0], hi[0])
+    zoom.set_ylim(lo[1], hi[1])
+    zoom.set_aspect("equal", adjustable="box")
+    zoom.set_xlabel("X / L")
+    zoom.ticklabel_format(style="sci", scilimits=(-2, 2))
+    size = float(np.ptp(spheres[0], axis=0).max() + 2 * radius)
+    shrink = 0.25 * extent / size
+    zoom.set_title(f"zoomed: robot drawn {shrink:.2g} x size", fontsize=8)
+    if target is not None:
+        zoom.plot(target[0], target[1], "kx", ms=6, label="target")
+        zoom.annotate("", xy=(target[0] + 0.08 * extent * np.cos(target[2]), target[1] + 0.08 * extent * np.sin(target[2])),
+                      xytext=(target[0], target[1]), arrowprops=dict(arrowstyle="->", lw=0.8))
+    zoom_path, = zoom.plot([], [], "-", color="tab:blue", lw=0.6, label="centroid")
+    zoom_dots, = zoom.plot([], [], ".", color="tab:blue", ms=2.5, label="period starts")
+    small = draw_robot(zoom, spheres[0], shrink * radius, rod_width=0.8)
+    zoom.legend(fontsize=6, loc="best")
+    if title:
+        fig.suptitle(title, fontsize=8)
+    n = int(np.max(times))
+
+    def draw(i):
+        c = poses[i, :2]
+        robot.move(spheres[i])
+        big_path.set_data(poses[: i + 1, 0], poses[: i + 1, 1])
+        zoom_path.set_data(poses[: i + 1, 0], poses[: i + 1, 1])
+        done = starts[: i + 1]
+        zoom_dots.set_data(poses[: i + 1][done, 0], poses[: i + 1][done, 1])
+        small.move(c + shrink * (spheres[i] - c))
+        label.set_text(f"period {times[i]:.2f} of {n}")
+        return [*robot.artists, *small.artists, big_path, zoom_path, zoom_dots, label]
+
+    anim = animation.FuncAnimation(fig, draw, frames=len(times), blit=False)
+    anim.save(path, writer=animation.PillowWriter(fps=fps), dpi=dpi)
+    plt.close(fig)
+    return len(times)
