@@ -288,9 +288,12 @@ def animate_navigation(path, frames, radius, target=None, base=(1.0, 1.0, 1.0), 
     zoom_path, = zoom.plot([], [], "-", color="tab:blue", lw=0.6, label="centroid")
     zoom_dots, = zoom.plot([], [], ".", color="tab:blue", ms=2.5, label="period starts")
     small = draw_robot(zoom, spheres[0], shrink * radius, rod_width=0.8)
-    zoom.legend(fontsize=6, loc="best")
+    zoom.legend(fontsize=6, loc="lower right")
     if title:
         fig.suptitle(title, fontsize=8)
+    # Lay the figure out once: the constrained layout would be solved again for every frame.
+    fig.canvas.draw()
+    fig.set_layout_engine("none")
     n = int(np.max(times))
 
     def draw(i):
@@ -304,7 +307,10 @@ def animate_navigation(path, frames, radius, target=None, base=(1.0, 1.0, 1.0), 
         label.set_text(f"period {times[i]:.2f} of {n}")
         return [*robot.artists, *small.artists, big_path, zoom_path, zoom_dots, label]
 
-    anim = animation.FuncAnimation(fig, draw, frames=len(times), blit=False)
-    anim.save(path, writer=animation.PillowWriter(fps=fps), dpi=dpi)
+    writer = animation.PillowWriter(fps=fps)
+    with writer.saving(fig, path, dpi):  # one drawing per frame (FuncAnimation draws twice)
+        for i in range(len(times)):
+            draw(i)
+            writer.grab_frame()
     plt.close(fig)
     return len(times)
