@@ -24,9 +24,13 @@ def test_primitives(library, family):
         assert float(mm.radius) == pytest.approx(library.turn_radius, rel=1e-9)
         assert sign * float(mm.omega) > 0
         assert abs(float(mm.velocity[1])) < 1e-9 * float(mm.speed)  # the circle's tangent is the body x-axis
-    # The small stroke is the more efficient straight swimmer, the large one the faster.
-    assert rows["efficient"]["speed_per_power"] > rows["fastest"]["speed_per_power"]
-    assert rows["fastest"]["speed"] > rows["efficient"]["speed"]
+    # The fastest is the fastest straight swimmer of the library, faster than the sideways one
+    # too (the same family and bound), and does not turn to the matching tolerance.
+    speed = {n: np.hypot(*net[n][:2]) for n in net}
+    assert speed["fastest"] > speed["efficient"] and speed["fastest"] > speed["sideways"]
+    assert abs(net["fastest"][2]) < 1e-13 and abs(net["fastest"][1]) < 1e-13  # match_motion's tolerance
+    # (The theory's cheapest straight stroke at 0.35 of the bound is no longer the more
+    # efficient: the optimised fastest stroke has the larger speed per power, README.)
     # All members of the family, inside its bound.
     assert float(jnp.max(family.relative_amplitude(library.cos, library.sin))) < 1
     np.testing.assert_allclose(family.gait(library.cos, library.sin).sides(jnp.array([0.0]))[:, 0], 1.0, atol=1e-14)
@@ -53,3 +57,21 @@ def test_baseline_reaches_target(library):
         tj.baseline(library, start, jnp.zeros(2))
     with pytest.raises(ValueError, match="target must be finite"):
         tj.baseline(library, start, jnp.array([0.0, np.inf, 0.0]))
+
+
+def test_fastest_is_a_local_optimum(library, family):
+    """Isosceles neighbours of the fastest stroke (every side at the same 0.95 of the bound,
+    phases moved 0.05 rad within the mirror-symmetric strokes, all exactly straight) swim no
+    faster: an independent check of `fastest_straight`'s ascent (one batch of seven)."""
+    from trijax._nav._stroke import _phase_gaits
+
+    c, s = library.coefficients("fastest")
+    np.testing.assert_allclose(family.relative_amplitude(c, s), 0.95, rtol=1e-6)
+    phases = np.arctan2(np.asarray(s)[:, 0], np.asarray(c)[:, 0])
+    assert abs(phases[0] - phases[1]) < 1e-9  # isosceles: sides 1 and 2 in phase
+    h = 0.05
+    moves = np.array([[0, 0, 0], [h, h, 0], [-h, -h, 0], [0, 0, h], [0, 0, -h], [h, h, h], [-h, -h, -h]])
+    cos, sin = _phase_gaits(family, phases + moves, 0.95)
+    net = np.asarray(tj.period_summary(family.gait(cos, sin), ROBOT).net)
+    assert np.all(net[1:, 0] <= net[0, 0] * (1 + 1e-6))
+    assert np.all(np.abs(net[:, 1:]) < 1e-13)  # the mirror: straight along x, no rotation

@@ -2,27 +2,27 @@
 
 Every primitive is a member of one `Family` (all pass through its base shape at
 `tau = 0`), so any sequence of primitives is an exact product of their per-period maps.
-Each is built in two steps: the cheapest stroke of the small-amplitude theory for the
-wanted twist (`StrokeModel.stroke`, closed form), at a fraction of the family's amplitude
-bound; then `match_motion` on the full model makes its exact per-period map what the
+Each is built in two steps: a start at a fraction of the family's amplitude bound (the
+cheapest stroke of the small-amplitude theory for the wanted twist, `StrokeModel.stroke`,
+closed form; for `fastest` the full model's fastest straight stroke); then `match_motion` on the full model makes its exact per-period map what the
 primitive promises (straight: `dy = dtheta = 0`; turn: a circle of the chosen radius;
 rotor: no translation of the centroid). The primitives:
 
-- `fastest`: straight along the body x-axis at 0.95 of the bound;
-- `efficient`: the same stroke at 0.35 of the bound (speed per power is
-  amplitude-independent at second order; the higher orders favour small strokes, so the
-  smaller one is the more efficient, as the table of `Library.describe` shows);
+- `fastest`: the fastest straight stroke along the body x-axis with every side at 0.95 of
+  the bound (`fastest_straight`: an isosceles stroke improved by projected ascent on the
+  full model; with `eps = 0.15`, RPY, `delta = 0.1` it swims `2.46e-3 L` per period, ten
+  times the sideways primitive, `experiments/README.md`);
+- `efficient`: the theory's cheapest straight stroke at 0.35 of the bound (speed per power
+  is amplitude-independent at second order; the higher orders favour small strokes, as the
+  table of `Library.describe` shows);
 - `left`, `right`: circles of radius `turn_radius` (counter-clockwise, clockwise);
 - `rotor+`, `rotor-`: rotation in place (about the centroid at the period starts);
 - `sideways`: straight along the body y-axis.
 
-"Fastest" is the design (the largest of these theory strokes), not a result: at large
-amplitude the theory's cheapest stroke of a twist, moved into the family, loses speed
-(with `eps = 0.15`, RPY, `delta = 0.1` it swims `1.2e-4 L` per period, slower than the
-sideways primitive at 0.7 of the bound, `experiments/README.md`). The fastest straight
-stroke within an amplitude box is an optimisation problem (`trijax.optimize` with
-`Problem("speed", zero_rotation=True)`), whose optimum `Family.member` and `match_motion`
-bring into a family the same way.
+The other primitives start from the cheapest stroke of the small-amplitude theory for
+their twist; at large amplitude that stroke, moved into the family, loses speed (the
+theory's straight stroke at 0.95 of the bound swims only `1.2e-4 L` per period), which is
+why the fastest primitive is optimised on the full model instead.
 
 **Baseline** (`baseline`): to go from `start` to `target`, turn in place (a rotor) to
 face the target, swim straight (`fastest` or `efficient`), turn in place to the target
@@ -47,7 +47,7 @@ from .._io._gaitfile import save_gait
 from .._precision import as_float64
 from .._typing import Array, Float, Motion
 from ._family import Chain, Family, chain
-from ._stroke import StrokeModel, match_motion
+from ._stroke import StrokeModel, fastest_straight, match_motion
 
 PRIMITIVES = ("fastest", "efficient", "left", "right", "rotor+", "rotor-", "sideways")
 
@@ -125,6 +125,10 @@ def build_library(family: Family, *, turn_radius: float = 0.05, model: StrokeMod
     twists = jnp.asarray([d for _, d, _ in spec]) * 10.0
     limits = jnp.asarray([f for _, _, f in spec])[:, None]
     cos0, sin0, _ = model.stroke(twists, limits)
+    # The fastest: not the theory's cheapest stroke (slow at large amplitude) but the fastest
+    # straight stroke of the full model at that fraction of the bound (`fastest_straight`).
+    fast_cos, fast_sin, _ = fastest_straight(family, limit=spec[0][2])
+    cos0, sin0 = cos0.at[0].set(fast_cos), sin0.at[0].set(fast_sin)
     first = period_summary(family.gait(cos0, sin0), family.robot, validate=True).net
     cos, sin, res = [], [], []
     for i, (name, d, _) in enumerate(spec):

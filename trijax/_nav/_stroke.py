@@ -28,6 +28,8 @@ equations, `6H` unknowns: `d = J^T (J J^T)^-1 r`, `J` by forward-mode differenti
 
 from __future__ import annotations
 
+import math
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -197,3 +199,89 @@ def match_motion(family: Family, cos, sin, target, *, iterations: int = 12, tol:
     cos, sin = family.bounded(raw)
     final = float(jnp.max(jnp.abs(target - _net_of_raw(family, raw))))
     return cos, sin, final
+
+
+def _phase_gaits(family: Family, phases, limit):
+    """`(cos, sin)` `(..., 3, H)`: first-harmonic members with every side at `limit` of the
+    bound, side `i` oscillating as `cos(tau - phases[..., i])`."""
+    phases = jnp.asarray(phases, jnp.float64)
+    amp = limit * family.eps * family.base
+    pad = jnp.zeros(phases.shape + (family.harmonics - 1,))
+    return (jnp.concatenate([(amp * jnp.cos(phases))[..., None], pad], axis=-1),
+            jnp.concatenate([(amp * jnp.sin(phases))[..., None], pad], axis=-1))
+
+
+# Central differences in the phases (rad): truncation ~ h^2 |d^3 net|, rounding ~ 1e-16 / h.
+_PHASE_STEP = 1e-5
+
+
+def _phase_nets(family: Family, phases, limit):
+    """`(net, jac)`: the exact per-period map at `phases` and its Jacobian `(3, 3)` in them
+    by central differences, from one batch of seven members (the library's batch size: one
+    compiled kernel; forward mode is no use here, see `fastest_straight`)."""
+    h = _PHASE_STEP * np.concatenate([np.zeros((1, 3)), np.eye(3), -np.eye(3)])
+    cos, sin = _phase_gaits(family, np.asarray(phases)[None] + h, limit)
+    net = np.asarray(period_summary(family.gait(cos, sin), family.robot, validate=False).net)
+    return net[0], ((net[1:4] - net[4:7]) / (2.0 * _PHASE_STEP)).T
+
+
+def fastest_straight(family: Family, *, limit: float = 0.95, iterations: int = 30):
+    """`(cos, sin, phases)`: the fastest straight swimmer of `family` along the body x-axis
+    on the full model, every side at `limit` of the amplitude bound (the speed grows with
+    each side's amplitude, so the optimum lies on the bound: measured, `experiments/README.md`).
+
+    **Problem.** A first harmonic at fixed side amplitudes `a_i = limit eps base_i`,
+    `side_i = mean_i + a_i cos(tau - phi_i)`, has three phases; maximise the per-period
+    `dx` subject to `dy = dtheta = 0` (exact maps, `trijax.net_motion`). The phases' common
+    offset is no symmetry within a family: it sets the point of the loop at `tau = 0`,
+    hence the member's mean `base - c`.
+
+    **Starts.** The isosceles strokes: sides 1 and 2 in phase, side 3 a quarter period
+    ahead, `phi = (a, a, a + pi/2)`, seven offsets `a` over the period (or their time
+    reversals, `phi -> -phi`, which swim the other way). At second order the
+    twist is linear in the area vector `c x s`, whose components are
+    `a_j a_k sin(phi_k - phi_j)` (cyclic): largest at a quarter-period lag. For a base with
+    sides 1 and 2 equal the mirror through sphere 1 maps such a stroke onto itself, so it
+    swims exactly along the body x-axis without turning. The start with the largest
+    `|dx|`, turned to swim along `+x`, is improved.
+
+    **Ascent.** Projected steps on the constraint manifold: with `g = grad dx`, `J` the
+    Jacobian of `(dy, dtheta)` (rank one on the isosceles strokes, whose `dy` and `dtheta`
+    are both odd under the mirror) and `J^+` its pseudo-inverse, the step is
+    `-J^+ r + delta (I - J^+ J) g / |(I - J^+ J) g|`, accepted if `dx` grows and the
+    constraints stay within `1e-3 dx`, within a trust region `delta` (rad) that grows on
+    success and halves on failure (steepest ascent: 30 steps leave about `1e-6` of `dx` to
+    gain on the equilateral base, `tests/nav/test_library.py`). Derivatives by central differences: the quadrature's
+    forward- and reverse-mode derivatives are wrong at zero mean rotation to rounding
+    (`jnp.sinc`'s derivative near 0, in the per-period kernel), which is exactly where
+    these strokes are. The caller (`build_library`) then makes `dy`, `dtheta` vanish to
+    rounding with `match_motion`."""
+    if not isinstance(family, Family):
+        raise ValueError(f"fastest_straight needs a trijax.Family, got {type(family).__name__}")
+    if not (isinstance(limit, (int, float)) and 0 < limit < 1):
+        raise ValueError(f"limit must be a number in (0, 1) (a fraction of the amplitude bound), got {limit!r}")
+    offsets = 2.0 * np.pi * np.arange(7) / 7.0  # a batch of seven (one compiled kernel)
+    starts = np.stack([offsets, offsets, offsets + 0.5 * np.pi], axis=-1)
+    dx = np.asarray(period_summary(family.gait(*_phase_gaits(family, starts, limit)), family.robot,
+                                   validate=False).net)[:, 0]
+    # Time reversal (phases -> -phases) inverts the per-period map: dx -> -dx for a
+    # straight stroke, so the other sense of the lag is the reversed stroke.
+    i = int(np.argmax(np.abs(dx)))
+    phases = starts[i] * np.sign(dx[i])
+    net, jac = _phase_nets(family, phases, limit)
+    delta = 0.2
+    for _ in range(int(iterations)):
+        g, jc, r = jac[0], jac[1:], net[1:]
+        pinv = np.linalg.pinv(jc, rcond=1e-8)
+        tangent = g - pinv @ (jc @ g)
+        norm = np.linalg.norm(tangent)
+        if norm * delta <= 1e-9 * net[0]:  # the first-order gain left is below 1e-9 relative
+            break
+        trial = phases - pinv @ r + delta * tangent / norm
+        t_net, t_jac = _phase_nets(family, trial, limit)
+        if t_net[0] > net[0] and np.max(np.abs(t_net[1:])) <= 1e-3 * t_net[0]:
+            phases, net, jac, delta = trial, t_net, t_jac, min(1.5 * delta, 0.5)
+        else:
+            delta *= 0.5
+    cos, sin = _phase_gaits(family, phases, limit)
+    return cos, sin, phases
