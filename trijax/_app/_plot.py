@@ -280,7 +280,7 @@ def animate_navigation(path, frames, radius, target=None, base=(1.0, 1.0, 1.0), 
     zoom.ticklabel_format(style="sci", scilimits=(-2, 2))
     size = float(np.ptp(spheres[0], axis=0).max() + 2 * radius)
     shrink = 0.25 * extent / size
-    zoom.set_title(f"zoomed: robot drawn {shrink:.2g} x size", fontsize=8)
+    zoom.set_title(f"zoomed: robot drawn {shrink:.2g} x size", fontsize=8, loc="right")  # the left holds the axis offset (1e-3)
     if target is not None:
         zoom.plot(target[0], target[1], "kx", ms=6, label="target")
         zoom.annotate("", xy=(target[0] + 0.08 * extent * np.cos(target[2]), target[1] + 0.08 * extent * np.sin(target[2])),
