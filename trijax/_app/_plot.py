@@ -238,8 +238,8 @@ def animate_navigation(path, frames, radius, target=None, base=(1.0, 1.0, 1.0), 
     dashed outlines of the base shape, the centroid's path so far), and the same path
     zoomed in (paths are thousandths of `L`) with the period starts, the target (cross and
     heading arrow) and the robot shrunk to a quarter of the view. Written with
-    matplotlib's Pillow writer (`path`, `.gif`); returns the number of frames."""
-    from matplotlib import animation
+    Pillow (`path`, `.gif`); returns the number of frames."""
+    from PIL import Image
 
     from .._core._geometry import lab_positions
 
@@ -248,7 +248,7 @@ def animate_navigation(path, frames, radius, target=None, base=(1.0, 1.0, 1.0), 
     poses = np.asarray(frames.poses)
     times = np.asarray(frames.times)
     starts = np.isclose(times, np.round(times))
-    fig, (big, zoom) = plt.subplots(1, 2, figsize=(6.4, 3.2), layout="constrained")
+    fig, (big, zoom) = plt.subplots(1, 2, figsize=(6.4, 3.2), dpi=dpi, layout="constrained")
     ghost = None
     pts = spheres.reshape(-1, 2)
     if target is not None:
@@ -307,10 +307,21 @@ def animate_navigation(path, frames, radius, target=None, base=(1.0, 1.0, 1.0), 
         label.set_text(f"period {times[i]:.2f} of {n}")
         return [*robot.artists, *small.artists, big_path, zoom_path, zoom_dots, label]
 
-    writer = animation.PillowWriter(fps=fps)
-    with writer.saving(fig, path, dpi):  # one drawing per frame (FuncAnimation draws twice)
-        for i in range(len(times)):
-            draw(i)
-            writer.grab_frame()
+    # The axes, ticks, legends and titles (most of the drawing time: text) are drawn once;
+    # each frame restores that background and draws only what moves, then reads the canvas.
+    moving = draw(0)
+    for a in moving:
+        a.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for i in range(len(times)):
+        draw(i)
+        canvas.restore_region(background)
+        for a in moving:
+            a.axes.draw_artist(a)
+        images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())).convert("RGB"))
     plt.close(fig)
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     return len(times)
