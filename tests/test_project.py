@@ -96,7 +96,8 @@ print(json.dumps(out))
 
 def test_default_xla_emitters_compute_the_same_numbers():
     flags = os.environ.get("XLA_FLAGS", "")
-    assert "--xla_cpu_use_fusion_emitters=false" in flags  # what this process runs with
+    if "--xla_cpu_use_fusion_emitters=false" not in flags:  # the caller chose the emitters
+        pytest.skip("this process does not run the classic emitters (XLA_FLAGS given by the caller)")
     env = dict(os.environ, XLA_FLAGS=" ".join(f for f in flags.split() if "fusion_emitters" not in f))
     env.pop("JAX_COMPILATION_CACHE_DIR", None)  # compiled afresh, not read from this suite's cache
     proc = subprocess.Popen([sys.executable, "-c", _DEFAULT_EMITTERS], stdout=subprocess.PIPE,
