@@ -251,10 +251,10 @@ def fastest_straight(family: Family, *, limit: float = 0.95, iterations: int = 3
     `-J^+ r + delta (I - J^+ J) g / |(I - J^+ J) g|`, accepted if `dx` grows and the
     constraints stay within `1e-3 dx`, within a trust region `delta` (rad) that grows on
     success and halves on failure (steepest ascent: 30 steps leave about `1e-6` of `dx` to
-    gain on the equilateral base, `tests/nav/test_library.py`). Derivatives by central differences: the quadrature's
-    forward- and reverse-mode derivatives are wrong at zero mean rotation to rounding
-    (`jnp.sinc`'s derivative near 0, in the per-period kernel), which is exactly where
-    these strokes are. The caller (`build_library`) then makes `dy`, `dtheta` vanish to
+    gain on the equilateral base, `tests/nav/test_library.py`). Derivatives by central differences (chosen while the
+    per-period kernel used `jnp.sinc`, whose derivative was wrong at zero mean rotation to
+    rounding, exactly where these strokes are; the kernel's own `sinc` has fixed that, and
+    autodiff would now serve). The caller (`build_library`) then makes `dy`, `dtheta` vanish to
     rounding with `match_motion`."""
     if not isinstance(family, Family):
         raise ValueError(f"fastest_straight needs a trijax.Family, got {type(family).__name__}")

@@ -51,7 +51,7 @@ from .._core._period import _antiderivative_matrix, _over_batch, check_nodes, mo
 from .._core._robot import Robot
 from .._core._se2 import PERIOD, compose, inverse, log as se2_log
 from .._core._solve import solve_components
-from .._core._trig import cos_sin
+from .._core._trig import cos_sin, sinc
 from .._core._validate import is_traced, validate as validate_gait
 from .._precision import as_float64, require_float64
 from .._typing import Array, Float, Motion
@@ -133,7 +133,7 @@ def _one_gait(gait: Gait, robot: Robot, nodes: int):
     def e(n):  # E(Omega_bar + n, tau_j), (N nodes, N modes)
         a = omega_bar + n[None, :]
         t = tau[:, None]
-        return t * jnp.exp(0.5j * a * t) * jnp.sinc(a * t / (2.0 * np.pi))
+        return t * jnp.exp(0.5j * a * t) * sinc(a * t / (2.0 * np.pi))
 
     nyq = freq == -(nodes // 2)
     weights = jnp.where(nyq[None, :], 0.5 * (e(freq) + e(-freq)), e(freq))
