@@ -134,6 +134,28 @@ def save(fig, path_stem, tight: bool = True):
     return paths
 
 
+def _path_extent(points, target):
+    """`(points and target, their extent)`: what a navigation view is framed on."""
+    allp = np.concatenate([np.asarray(points)[:, :2]] + ([np.asarray(target)[None, :2]] if target is not None else []))
+    return allp, float(max(np.ptp(allp, axis=0).max(), 1e-12))
+
+
+def _frame_path(ax, allp, extent, target):
+    """The target pose (a cross and a heading arrow) and the frame of a navigation view:
+    equal axes around `allp` with a margin of 0.3 `extent`, lengths in `L`."""
+    if target is not None:
+        t = np.asarray(target, float)
+        ax.plot(t[0], t[1], "kx", ms=6, label="target")
+        ax.annotate("", xy=(t[0] + 0.08 * extent * np.cos(t[2]), t[1] + 0.08 * extent * np.sin(t[2])),
+                    xytext=(t[0], t[1]), arrowprops=dict(arrowstyle="->", lw=0.8))
+    lo, hi = allp.min(axis=0) - 0.3 * extent, allp.max(axis=0) + 0.3 * extent
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("X / L")
+    ax.ticklabel_format(style="sci", scilimits=(-2, 2))
+
+
 def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: int = 8, title=None):
     """Paths of navigation runs and the robot drawn along them.
 
@@ -148,9 +170,7 @@ def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: i
     plt = _plt()
     if ax is None:
         _, ax = plt.subplots(figsize=(4.0, 3.6))
-    allp = np.concatenate([np.asarray(p)[:, :2] for _, p, _, _ in paths]
-                          + ([np.asarray(target)[None, :2]] if target is not None else []))
-    extent = float(max(np.ptp(allp, axis=0).max(), 1e-12))
+    allp, extent = _path_extent(np.concatenate([np.asarray(p)[:, :2] for _, p, _, _ in paths]), target)
     sides = np.asarray(base, float)
     body = np.asarray(lab_positions(sides, np.zeros(3)))
     size = float(np.ptp(body, axis=0).max())
@@ -172,20 +192,10 @@ def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: i
             ax.plot(tri[:, 0], tri[:, 1], color=colour, lw=0.6)
             for i in range(3):
                 ax.plot(*pts[i], "o", ms=1.5, color=SPHERE_COLOURS[i])
-    if target is not None:
-        t = np.asarray(target, float)
-        ax.plot(t[0], t[1], "kx", ms=6, label="target")
-        ax.annotate("", xy=(t[0] + 0.08 * extent * np.cos(t[2]), t[1] + 0.08 * extent * np.sin(t[2])),
-                    xytext=(t[0], t[1]), arrowprops=dict(arrowstyle="->", lw=0.8))
     # Framed on the period starts: within a period the centroid swings further than it
     # advances (the faint lines run off the frame).
-    lo, hi = allp.min(axis=0) - 0.3 * extent, allp.max(axis=0) + 0.3 * extent
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("X / L")
+    _frame_path(ax, allp, extent, target)
     ax.set_ylabel("Y / L")
-    ax.ticklabel_format(style="sci", scilimits=(-2, 2))
     ax.plot([], [], " ", label=f"robot drawn {shrink:.2g} x size")
     ax.legend(fontsize=6.5, loc="best", title="dots: period starts; faint: within", title_fontsize=6)
     if title:
@@ -270,21 +280,11 @@ def animate_navigation(path, frames, radius, target=None, base=(1.0, 1.0, 1.0), 
     big.legend(fontsize=6, loc="lower right")
     label = big.text(0.02, 0.97, "", transform=big.transAxes, va="top", fontsize=7)
 
-    allp = np.concatenate([poses[:, :2]] + ([target[None, :2]] if target is not None else []))
-    extent = float(max(np.ptp(allp, axis=0).max(), 1e-12))
-    lo, hi = allp.min(axis=0) - 0.3 * extent, allp.max(axis=0) + 0.3 * extent
-    zoom.set_xlim(lo[0], hi[0])
-    zoom.set_ylim(lo[1], hi[1])
-    zoom.set_aspect("equal", adjustable="box")
-    zoom.set_xlabel("X / L")
-    zoom.ticklabel_format(style="sci", scilimits=(-2, 2))
+    allp, extent = _path_extent(poses, target)
     size = float(np.ptp(spheres[0], axis=0).max() + 2 * radius)
     shrink = 0.25 * extent / size
     zoom.set_title(f"zoomed: robot drawn {shrink:.2g} x size", fontsize=8, loc="right")  # the left holds the axis offset (1e-3)
-    if target is not None:
-        zoom.plot(target[0], target[1], "kx", ms=6, label="target")
-        zoom.annotate("", xy=(target[0] + 0.08 * extent * np.cos(target[2]), target[1] + 0.08 * extent * np.sin(target[2])),
-                      xytext=(target[0], target[1]), arrowprops=dict(arrowstyle="->", lw=0.8))
+    _frame_path(zoom, allp, extent, target)
     zoom_path, = zoom.plot([], [], "-", color="tab:blue", lw=0.6, label="centroid")
     zoom_dots, = zoom.plot([], [], ".", color="tab:blue", ms=2.5, label="period starts")
     small = draw_robot(zoom, spheres[0], shrink * radius, rod_width=0.8)
