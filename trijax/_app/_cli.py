@@ -749,10 +749,9 @@ def _navigate_args(nav):
 
 
 def _navigate_cmd(args):
-    import time
-
     import numpy as np
 
+    from .._io._progress import Phases
     from .._io._runfolder import atomic_write_json
     from .._nav._family import Family
     from .._nav._feedback import feedback, open_loop
@@ -760,9 +759,7 @@ def _navigate_cmd(args):
     from .._nav._plan import plan, stretch
     from .._nav._stroke import StrokeModel
 
-    def say(text):
-        if not args.quiet:
-            print(f"[{time.perf_counter() - _STARTED:7.1f} s] {text}", file=sys.stderr)
+    clock = Phases(enabled=not args.quiet, t0=_STARTED)
 
     robot = _make_robot(args)
     try:
@@ -776,13 +773,13 @@ def _navigate_cmd(args):
                        f"{args.starts} starts of {args.periods} periods")
     _check_out(args.out)
     start, target = np.asarray(args.start), np.asarray(args.target)
-    say(f"library of primitives (R = {float(robot.radius):.4g} L, {robot.model.name}, base {args.base}, eps {args.eps:g})")
+    clock.start("library", f"primitives (R = {float(robot.radius):.4g} L, {robot.model.name}, base {args.base}, eps {args.eps:g})")
     model = StrokeModel(family)
     lib = build_library(family, turn_radius=args.turn_radius, model=model)
     lib.save(os.path.join(args.out, "library"))
     base = baseline(lib, start, target)
-    say(f"baseline: {', '.join(f'{n} x {k}' for n, k in base.legs)} = {base.periods} periods, energy "
-        f"{float(base.energy):.4g}")
+    clock.stop(f"baseline {', '.join(f'{n} x {k}' for n, k in base.legs)} = {base.periods} periods, energy "
+               f"{float(base.energy):.4g}")
     n = args.periods or base.periods
     options = dict(starts=args.starts, steps=args.steps, learning_rate=args.learning_rate, tol_position=args.tol_position,
                    tol_angle=args.tol_angle, key=args.seed, stroke_model=model)
@@ -795,21 +792,21 @@ def _navigate_cmd(args):
         tried = {}
         result = None
         for k in counts:
-            say(f"planning {k} periods")
+            clock.start("plan", f"{k} periods")
             result = plan(family, start, target, k, init=starts_for(k), **options)
             tried[k] = result.reached
             if result.reached:
                 break
     else:
-        say(f"planning {n} periods ({args.starts} starts x {args.steps} steps)")
+        clock.start("plan", f"{n} periods ({args.starts} starts x {args.steps} steps)")
         result = plan(family, start, target, n, init=starts_for(n), **options)
         tried = {n: result.reached}
     seq = result.sequence
-    say(f"plan: reached {result.reached}, miss {float(result.miss[0]):.2e} L, {float(result.miss[1]):.2e} rad, energy "
-        f"{float(seq.energy):.4g} ({float(seq.energy) / float(base.energy):.3f} of the baseline's)")
+    clock.stop(f"reached {result.reached}, miss {float(result.miss[0]):.2e} L, {float(result.miss[1]):.2e} rad, energy "
+               f"{float(seq.energy):.4g} ({float(seq.energy) / float(base.energy):.3f} of the baseline's)")
     fb = None
     if args.feedback:
-        say(f"feedback: {args.feedback} robots" + (f", kT = {kT:.3g}" if kT else ", no noise"))
+        clock.start("feedback", f"{args.feedback} robots" + (f", kT = {kT:.3g}" if kT else ", no noise"))
         tol = dict(tol_position=max(args.tol_position, 1e-12), tol_angle=args.tol_angle)
         run = feedback(model, start, target, periods=max(4 * n, 20), robots=args.feedback, kT=kT, key=args.seed, **tol)
         ol = open_loop(family, seq, start, target, robots=args.feedback, kT=kT, key=args.seed, **tol)
@@ -818,7 +815,7 @@ def _navigate_cmd(args):
               "mean_energy_of_arrived": float(np.mean(np.asarray(run.energy)[np.asarray(run.reached)]))
               if run.success_rate else None,
               "open_loop_success_rate": ol.success_rate}
-        say(f"feedback: {run.success_rate:.0%} arrived (open loop {ol.success_rate:.0%})")
+        clock.stop(f"{run.success_rate:.0%} arrived (open loop {ol.success_rate:.0%})")
     per = []
     g = family.gait(seq.cos, seq.sin)
     for k in range(seq.periods):
@@ -830,7 +827,7 @@ def _navigate_cmd(args):
         from .._core._se2 import compose
         from .._nav._frames import frames, within_periods
 
-        say("motion within the periods (diffrax, period by period)")
+        clock.start("within", "motion within the periods (diffrax, period by period)")
         # Within each period from the identity, composed onto the chain's exact period starts.
         within = {name: (s, within_periods(family, s.cos, s.sin, samples=ANIMATION_SAMPLES))
                   for name, s in (("plan", seq), ("baseline", base))}
@@ -868,13 +865,14 @@ def _navigate_cmd(args):
             ("energy / baseline", f"{doc['energy_over_baseline']:.4f}"), ("time / baseline", f"{doc['time_over_baseline']:.4f}")]
     if fb:
         rows.append(("feedback arrived", f"{fb['success_rate']:.0%} of {fb['robots']} (open loop {fb['open_loop_success_rate']:.0%})"))
+    clock.stop()  # the motion within the periods, if computed
     width = max(len(k) for k, _ in rows)
     for k, v in rows:
         print(f"{k:<{width}}  {v}")
     if not args.no_plot:
         from . import _plot
 
-        say("figure")
+        clock.start("figure", "path.png, path.pdf")
 
         def centroid(name):  # the centroid within the periods
             s, h = within[name]
@@ -888,12 +886,14 @@ def _navigate_cmd(args):
                               title=f"energy {doc['energy_over_baseline']:.3f} x, time {doc['time_over_baseline']:.3f} x "
                                     "the baseline's")
         paths = _plot.save(fig, os.path.join(args.out, "path"), tight=False)
+        clock.stop()
         print(f"figure: {paths[0]}")
         if shown is not None:
-            say(f"animation ({shown.count} frames)")
+            clock.start("animation", f"path.gif, {shown.count} frames")
             gif = os.path.join(args.out, "path.gif")
             _plot.animate_navigation(gif, shown, float(robot.radius), target=target, base=args.base, fps=ANIMATION_FPS,
                                      title=f"plan: {seq.periods} periods to ({', '.join(f'{v:g}' for v in target)})")
+            clock.stop()
             print(f"animation: {gif}")
     print(f"result: {os.path.join(args.out, 'result.json')}")
     return 0 if result.reached else 1
