@@ -29,8 +29,10 @@ def test_primitives(library, family):
     speed = {n: np.hypot(*net[n][:2]) for n in net}
     assert speed["fastest"] > speed["efficient"] and speed["fastest"] > speed["sideways"]
     assert abs(net["fastest"][2]) < 1e-13 and abs(net["fastest"][1]) < 1e-13  # match_motion's tolerance
-    # (The theory's cheapest straight stroke at 0.35 of the bound is no longer the more
-    # efficient: the optimised fastest stroke has the larger speed per power, README.)
+    # The efficient one has the largest speed per power of every primitive that translates.
+    per_power = {n: r["speed_per_power"] for n, r in rows.items()}
+    assert per_power["efficient"] == max(per_power.values())
+    assert per_power["efficient"] > per_power["fastest"] > per_power["sideways"]
     # All members of the family, inside its bound.
     assert float(jnp.max(family.relative_amplitude(library.cos, library.sin))) < 1
     np.testing.assert_allclose(family.gait(library.cos, library.sin).sides(jnp.array([0.0]))[:, 0], 1.0, atol=1e-14)
@@ -59,19 +61,26 @@ def test_baseline_reaches_target(library):
         tj.baseline(library, start, jnp.array([0.0, np.inf, 0.0]))
 
 
-def test_fastest_is_a_local_optimum(library, family):
-    """Isosceles neighbours of the fastest stroke (every side at the same 0.95 of the bound,
-    phases moved 0.05 rad within the mirror-symmetric strokes, all exactly straight) swim no
-    faster: an independent check of `fastest_straight`'s ascent (one batch of seven)."""
-    from trijax._nav._stroke import _phase_gaits
+@pytest.mark.parametrize("name", ["fastest", "efficient"])
+def test_straight_primitives_are_local_optima(library, family, name):
+    """Neighbours of the fastest (efficient) stroke that stay straight and within the bound
+    swim no faster (no more efficiently): the isosceles strokes (phases moved 0.05 rad
+    with sides 1 and 2 kept in phase: mirror-symmetric, so straight along x) and strokes
+    of smaller amplitude. An independent check of `straight_stroke`'s ascent (one batch of
+    seven, computed afresh)."""
+    from trijax._nav._stroke import _straight_members
 
-    c, s = library.coefficients("fastest")
+    c, s = library.coefficients(name)
     np.testing.assert_allclose(family.relative_amplitude(c, s), 0.95, rtol=1e-6)
     phases = np.arctan2(np.asarray(s)[:, 0], np.asarray(c)[:, 0])
     assert abs(phases[0] - phases[1]) < 1e-9  # isosceles: sides 1 and 2 in phase
     h = 0.05
-    moves = np.array([[0, 0, 0], [h, h, 0], [-h, -h, 0], [0, 0, h], [0, 0, -h], [h, h, h], [-h, -h, -h]])
-    cos, sin = _phase_gaits(family, phases + moves, 0.95)
-    net = np.asarray(tj.period_summary(family.gait(cos, sin), ROBOT).net)
-    assert np.all(net[1:, 0] <= net[0, 0] * (1 + 1e-6))
+    moves = np.zeros((7, 6))
+    moves[1:5, :3] = [[h, h, 0], [-h, -h, 0], [0, 0, h], [0, 0, -h]]
+    moves[5, 3:], moves[6, 5] = -h, -h  # every side smaller; side 3 smaller
+    params = np.concatenate([phases, np.full(3, 0.95)]) + moves
+    summ = tj.period_summary(family.gait(*_straight_members(family, params)), ROBOT)
+    net, power = np.asarray(summ.net), np.asarray(summ.mean_power)
+    score = net[:, 0] if name == "fastest" else net[:, 0] / power
+    assert np.all(score[1:] <= score[0] * (1 + 1e-6))
     assert np.all(np.abs(net[:, 1:]) < 1e-13)  # the mirror: straight along x, no rotation

@@ -2,27 +2,29 @@
 
 Every primitive is a member of one `Family` (all pass through its base shape at
 `tau = 0`), so any sequence of primitives is an exact product of their per-period maps.
-Each is built in two steps: a start at a fraction of the family's amplitude bound (the
-cheapest stroke of the small-amplitude theory for the wanted twist, `StrokeModel.stroke`,
-closed form; for `fastest` the full model's fastest straight stroke); then `match_motion` on the full model makes its exact per-period map what the
-primitive promises (straight: `dy = dtheta = 0`; turn: a circle of the chosen radius;
-rotor: no translation of the centroid). The primitives:
+Each is built in two steps: a start at a fraction of the family's amplitude bound (for the
+straight primitives the full model's optimal straight stroke, `straight_stroke`; for the
+others the cheapest stroke of the small-amplitude theory for the wanted twist,
+`StrokeModel.stroke`, closed form); then `match_motion` on the full model makes its exact
+per-period map what the primitive promises (straight: `dy = dtheta = 0`; turn: a circle of
+the chosen radius; rotor: no translation of the centroid). The primitives:
 
-- `fastest`: the fastest straight stroke along the body x-axis with every side at 0.95 of
-  the bound (`fastest_straight`: an isosceles stroke improved by projected ascent on the
-  full model; with `eps = 0.15`, RPY, `delta = 0.1` it swims `2.46e-3 L` per period, ten
-  times the sideways primitive, `experiments/README.md`);
-- `efficient`: the theory's cheapest straight stroke at 0.35 of the bound (speed per power
-  is amplitude-independent at second order; the higher orders favour small strokes, as the
-  table of `Library.describe` shows);
+- `fastest`: the fastest first-harmonic straight stroke along the body x-axis, every side
+  at most 0.95 of the bound (`straight_stroke(objective="speed")`: with `eps = 0.15`, RPY,
+  `delta = 0.1` it swims `2.46e-3 L` per period, ten times the sideways primitive,
+  `experiments/README.md`);
+- `efficient`: the straight stroke of the largest speed per mean power, `dx / (2 pi <P>)`,
+  under the same bound (`straight_stroke(objective="efficiency")`); speed per power grows
+  with the amplitude (measured), so it too lies on the bound, a little slower than the
+  fastest and a little more efficient;
 - `left`, `right`: circles of radius `turn_radius` (counter-clockwise, clockwise);
 - `rotor+`, `rotor-`: rotation in place (about the centroid at the period starts);
 - `sideways`: straight along the body y-axis.
 
-The other primitives start from the cheapest stroke of the small-amplitude theory for
-their twist; at large amplitude that stroke, moved into the family, loses speed (the
-theory's straight stroke at 0.95 of the bound swims only `1.2e-4 L` per period), which is
-why the fastest primitive is optimised on the full model instead.
+The theory's cheapest straight stroke, moved into the family, is far from both straight
+optima at large amplitude (at 0.95 of the bound it swims only `1.2e-4 L` per period, and
+at 0.35 of the bound its speed per power is 0.42 of the efficient primitive's), which is
+why the straight primitives are optimised on the full model instead.
 
 **Baseline** (`baseline`): to go from `start` to `target`, turn in place (a rotor) to
 face the target, swim straight (`fastest` or `efficient`), turn in place to the target
@@ -47,7 +49,7 @@ from .._io._gaitfile import save_gait
 from .._precision import as_float64
 from .._typing import Array, Float, Motion
 from ._family import Chain, Family, chain
-from ._stroke import StrokeModel, fastest_straight, match_motion
+from ._stroke import StrokeModel, match_motion, straight_stroke
 
 PRIMITIVES = ("fastest", "efficient", "left", "right", "rotor+", "rotor-", "sideways")
 
@@ -117,7 +119,7 @@ def build_library(family: Family, *, turn_radius: float = 0.05, model: StrokeMod
     model = StrokeModel(family) if model is None else model
     r = float(turn_radius)
     # (name, theory twist direction, fraction of the bound)
-    spec = [("fastest", (1.0, 0.0, 0.0), 0.95), ("efficient", (1.0, 0.0, 0.0), 0.35),
+    spec = [("fastest", (1.0, 0.0, 0.0), 0.95), ("efficient", (1.0, 0.0, 0.0), 0.95),
             ("left", (1.0, 0.0, 1.0 / r), 0.7), ("right", (1.0, 0.0, -1.0 / r), 0.7),
             ("rotor+", (0.0, 0.0, 1.0), 0.7), ("rotor-", (0.0, 0.0, -1.0), 0.7), ("sideways", (0.0, 1.0, 0.0), 0.7)]
     # A wanted twist far beyond the bound: the stroke is the one of that direction, scaled
@@ -125,10 +127,11 @@ def build_library(family: Family, *, turn_radius: float = 0.05, model: StrokeMod
     twists = jnp.asarray([d for _, d, _ in spec]) * 10.0
     limits = jnp.asarray([f for _, _, f in spec])[:, None]
     cos0, sin0, _ = model.stroke(twists, limits)
-    # The fastest: not the theory's cheapest stroke (slow at large amplitude) but the fastest
-    # straight stroke of the full model at that fraction of the bound (`fastest_straight`).
-    fast_cos, fast_sin, _ = fastest_straight(family, limit=spec[0][2])
-    cos0, sin0 = cos0.at[0].set(fast_cos), sin0.at[0].set(fast_sin)
+    # The straight ones: not the theory's cheapest stroke (slow and wasteful at large
+    # amplitude) but the full model's optimal straight strokes (`straight_stroke`).
+    for i, objective in ((0, "speed"), (1, "efficiency")):
+        c, s, _ = straight_stroke(family, objective, limit=spec[i][2])
+        cos0, sin0 = cos0.at[i].set(c), sin0.at[i].set(s)
     first = period_summary(family.gait(cos0, sin0), family.robot, validate=True).net
     cos, sin, res = [], [], []
     for i, (name, d, _) in enumerate(spec):

@@ -201,87 +201,107 @@ def match_motion(family: Family, cos, sin, target, *, iterations: int = 12, tol:
     return cos, sin, final
 
 
-def _phase_gaits(family: Family, phases, limit):
-    """`(cos, sin)` `(..., 3, H)`: first-harmonic members with every side at `limit` of the
-    bound, side `i` oscillating as `cos(tau - phases[..., i])`."""
-    phases = jnp.asarray(phases, jnp.float64)
-    amp = limit * family.eps * family.base
+def _straight_members(family: Family, params):
+    """`(cos, sin)` `(..., 3, H)`: the first-harmonic members of the parameters `params`
+    `(..., 6)`: side `i` oscillates as `f_i eps base_i cos(tau - phi_i)`, `params =
+    (phi_1, phi_2, phi_3, f_1, f_2, f_3)` (phases in rad, amplitudes as fractions of the
+    bound)."""
+    params = jnp.asarray(params, jnp.float64)
+    phases, frac = params[..., :3], params[..., 3:]
+    amp = frac * family.eps * family.base
     pad = jnp.zeros(phases.shape + (family.harmonics - 1,))
     return (jnp.concatenate([(amp * jnp.cos(phases))[..., None], pad], axis=-1),
             jnp.concatenate([(amp * jnp.sin(phases))[..., None], pad], axis=-1))
 
 
-# Central differences in the phases (rad): truncation ~ h^2 |d^3 net|, rounding ~ 1e-16 / h.
-_PHASE_STEP = 1e-5
+def _motion_and_power(family: Family, params):
+    summ = period_summary(family.gait(*_straight_members(family, params)), family.robot, validate=False)
+    return jnp.concatenate([summ.net, summ.mean_power[..., None]], axis=-1)
 
 
-def _phase_nets(family: Family, phases, limit):
-    """`(net, jac)`: the exact per-period map at `phases` and its Jacobian `(3, 3)` in them
-    by central differences, from one batch of seven members (the library's batch size: one
-    compiled kernel; forward mode is no use here, see `fastest_straight`)."""
-    h = _PHASE_STEP * np.concatenate([np.zeros((1, 3)), np.eye(3), -np.eye(3)])
-    cos, sin = _phase_gaits(family, np.asarray(phases)[None] + h, limit)
-    net = np.asarray(period_summary(family.gait(cos, sin), family.robot, validate=False).net)
-    return net[0], ((net[1:4] - net[4:7]) / (2.0 * _PHASE_STEP)).T
+@jax.jit
+def _motion_and_power_jac(family: Family, params):
+    """`(v, J)`: `v = (dx, dy, dtheta, <P>)` of one member and `J = dv/dparams` `(4, 6)`,
+    forward mode (exact also at zero mean rotation, where these strokes are: `_trig.sinc`)."""
+    return _motion_and_power(family, params), jax.jacfwd(lambda p: _motion_and_power(family, p))(params)
 
 
-def fastest_straight(family: Family, *, limit: float = 0.95, iterations: int = 30):
-    """`(cos, sin, phases)`: the fastest straight swimmer of `family` along the body x-axis
-    on the full model, every side at `limit` of the amplitude bound (the speed grows with
-    each side's amplitude, so the optimum lies on the bound: measured, `experiments/README.md`).
+STRAIGHT_OBJECTIVES = ("speed", "efficiency")
 
-    **Problem.** A first harmonic at fixed side amplitudes `a_i = limit eps base_i`,
-    `side_i = mean_i + a_i cos(tau - phi_i)`, has three phases; maximise the per-period
-    `dx` subject to `dy = dtheta = 0` (exact maps, `trijax.net_motion`). The phases' common
-    offset is no symmetry within a family: it sets the point of the loop at `tau = 0`,
-    hence the member's mean `base - c`.
+
+def _objective(kind, v, jac):
+    """The objective and its gradient: `dx` (speed) or `dx / <P>` (efficiency)."""
+    if kind == "speed":
+        return v[0], jac[0]
+    return v[0] / v[3], (jac[0] * v[3] - v[0] * jac[3]) / v[3] ** 2
+
+
+def straight_stroke(family: Family, objective: str = "speed", *, limit: float = 0.95, iterations: int = 150):
+    """`(cos, sin, params)`: the fastest (`objective="speed"`, largest per-period `dx`) or
+    the most efficient (`"efficiency"`, largest speed per mean power `dx / (2 pi <P>)`)
+    first-harmonic straight swimmer of `family` along its body x-axis, on the full model,
+    every side's amplitude at most `limit` of the bound. `params`: see `_straight_members`.
+
+    **Problem.** Maximise the objective over the six parameters (phases `phi_i`, amplitude
+    fractions `f_i` in `[limit/20, limit]`) subject to `dy = dtheta = 0` (exact per-period
+    maps, `trijax.net_motion`). The phases' common offset is no symmetry within a family:
+    it sets the point of the loop at `tau = 0`, hence the member's mean `base - c`. Both
+    optima put every amplitude on the bound (measured: speed and speed per power both grow
+    with the amplitude, `experiments/README.md` section 12), which the active set finds, not
+    assumes.
 
     **Starts.** The isosceles strokes: sides 1 and 2 in phase, side 3 a quarter period
-    ahead, `phi = (a, a, a + pi/2)`, seven offsets `a` over the period (or their time
-    reversals, `phi -> -phi`, which swim the other way). At second order the
-    twist is linear in the area vector `c x s`, whose components are
-    `a_j a_k sin(phi_k - phi_j)` (cyclic): largest at a quarter-period lag. For a base with
-    sides 1 and 2 equal the mirror through sphere 1 maps such a stroke onto itself, so it
-    swims exactly along the body x-axis without turning. The start with the largest
-    `|dx|`, turned to swim along `+x`, is improved.
+    ahead, `phi = (a, a, a + pi/2)`, seven offsets `a` over the period, every side at
+    `limit`. At second order the twist is linear in the area vector `c x s`, whose
+    components are `a_j a_k sin(phi_k - phi_j)` (cyclic): largest at a quarter-period lag.
+    For a base with sides 1 and 2 equal the mirror through sphere 1 maps such a stroke onto
+    itself, so it swims exactly along the body x-axis without turning. The start with the
+    best objective, turned to swim along `+x` (time reversal, `phi -> -phi`, inverts the
+    per-period map), is improved.
 
-    **Ascent.** Projected steps on the constraint manifold: with `g = grad dx`, `J` the
-    Jacobian of `(dy, dtheta)` (rank one on the isosceles strokes, whose `dy` and `dtheta`
-    are both odd under the mirror) and `J^+` its pseudo-inverse, the step is
-    `-J^+ r + delta (I - J^+ J) g / |(I - J^+ J) g|`, accepted if `dx` grows and the
-    constraints stay within `1e-3 dx`, within a trust region `delta` (rad) that grows on
-    success and halves on failure (steepest ascent: 30 steps leave about `1e-6` of `dx` to
-    gain on the equilateral base, `tests/nav/test_library.py`). Derivatives by central differences (chosen while the
-    per-period kernel used `jnp.sinc`, whose derivative was wrong at zero mean rotation to
-    rounding, exactly where these strokes are; the kernel's own `sinc` has fixed that, and
-    autodiff would now serve). The caller (`build_library`) then makes `dy`, `dtheta` vanish to
-    rounding with `match_motion`."""
+    **Ascent.** Projected steps on the constraint manifold: with `g` the objective's
+    gradient, `J` the Jacobian of `(dy, dtheta)` (both in forward mode), restricted to the
+    parameters not held at a bound (an amplitude at `limit` whose gradient pushes outwards
+    is held), and `J^+` its pseudo-inverse, the step is `-J^+ r + delta (I - J^+ J) g /
+    |(I - J^+ J) g|`, accepted if the objective grows and the constraints stay within
+    `1e-3 dx`, within a trust region `delta` that grows on success and halves on failure,
+    until the first-order gain left in one step is below `1e-10` relative. The caller
+    (`build_library`) then makes `dy`, `dtheta` vanish to rounding with `match_motion`."""
     if not isinstance(family, Family):
-        raise ValueError(f"fastest_straight needs a trijax.Family, got {type(family).__name__}")
+        raise ValueError(f"straight_stroke needs a trijax.Family, got {type(family).__name__}")
+    if objective not in STRAIGHT_OBJECTIVES:
+        raise ValueError(f"objective must be one of {STRAIGHT_OBJECTIVES}, got {objective!r}")
     if not (isinstance(limit, (int, float)) and 0 < limit < 1):
         raise ValueError(f"limit must be a number in (0, 1) (a fraction of the amplitude bound), got {limit!r}")
-    offsets = 2.0 * np.pi * np.arange(7) / 7.0  # a batch of seven (one compiled kernel)
-    starts = np.stack([offsets, offsets, offsets + 0.5 * np.pi], axis=-1)
-    dx = np.asarray(period_summary(family.gait(*_phase_gaits(family, starts, limit)), family.robot,
-                                   validate=False).net)[:, 0]
-    # Time reversal (phases -> -phases) inverts the per-period map: dx -> -dx for a
-    # straight stroke, so the other sense of the lag is the reversed stroke.
-    i = int(np.argmax(np.abs(dx)))
-    phases = starts[i] * np.sign(dx[i])
-    net, jac = _phase_nets(family, phases, limit)
+    lower, upper = limit / 20.0, float(limit)
+    offsets = 2.0 * np.pi * np.arange(7) / 7.0  # a batch of seven (the library's kernel)
+    starts = np.stack([offsets, offsets, offsets + 0.5 * np.pi] + [np.full(7, upper)] * 3, axis=-1)
+    v0 = np.asarray(_motion_and_power(family, starts))
+    score = np.abs(v0[:, 0]) / (v0[:, 3] if objective == "efficiency" else 1.0)
+    i = int(np.argmax(score))
+    params = starts[i].copy()
+    params[:3] *= np.sign(v0[i, 0])
+    v, jac = map(np.asarray, _motion_and_power_jac(family, params))
+    value, grad = _objective(objective, v, jac)
     delta = 0.2
     for _ in range(int(iterations)):
-        g, jc, r = jac[0], jac[1:], net[1:]
+        frac = params[3:]
+        held = ((frac >= upper - 1e-12) & (grad[3:] > 0)) | ((frac <= lower + 1e-12) & (grad[3:] < 0))
+        free = np.concatenate([np.ones(3, bool), ~held])
+        jc, g = jac[1:3][:, free], grad[free]
         pinv = np.linalg.pinv(jc, rcond=1e-8)
         tangent = g - pinv @ (jc @ g)
         norm = np.linalg.norm(tangent)
-        if norm * delta <= 1e-9 * net[0]:  # the first-order gain left is below 1e-9 relative
+        if norm * delta <= 1e-10 * abs(value):
             break
-        trial = phases - pinv @ r + delta * tangent / norm
-        t_net, t_jac = _phase_nets(family, trial, limit)
-        if t_net[0] > net[0] and np.max(np.abs(t_net[1:])) <= 1e-3 * t_net[0]:
-            phases, net, jac, delta = trial, t_net, t_jac, min(1.5 * delta, 0.5)
+        trial = params.copy()
+        trial[free] += -pinv @ v[1:3] + delta * tangent / norm
+        trial[3:] = np.clip(trial[3:], lower, upper)
+        t_v, t_jac = map(np.asarray, _motion_and_power_jac(family, trial))
+        t_value, t_grad = _objective(objective, t_v, t_jac)
+        if t_value > value and np.max(np.abs(t_v[1:3])) <= 1e-3 * t_v[0]:
+            params, v, jac, value, grad, delta = trial, t_v, t_jac, t_value, t_grad, min(1.5 * delta, 0.5)
         else:
             delta *= 0.5
-    cos, sin = _phase_gaits(family, phases, limit)
-    return cos, sin, phases
+    cos, sin = _straight_members(family, params)
+    return cos, sin, params
