@@ -79,8 +79,9 @@ def main(argv=None):
         eff = tj.baseline(lib, start, tgt, straight="efficient")
         pl = tj.plan(family, start, tgt, base.periods, starts=starts, steps=steps, init=(base,), stroke_model=model,
                      **PLAN_TOL)
-        half = None if quick else tj.plan(family, start, tgt, max(1, base.periods // 2), starts=starts, steps=steps,
-                                          stroke_model=model, **PLAN_TOL)
+        n_half = max(1, base.periods // 2)
+        half = None if quick else tj.plan(family, start, tgt, n_half, starts=starts, steps=steps,
+                                          init=_fitted(lib, start, tgt, n_half), stroke_model=model, **PLAN_TOL)
         arc = tj.arc_start(model, start, tgt, base.periods)
         arc_run = tj.open_loop(family, arc, start, tgt, robots=fb_robots, **TOL)  # noise-free: all alike
         fb = tj.feedback(model, start, tgt, periods=120, robots=fb_robots, **TOL)
@@ -105,13 +106,14 @@ def main(argv=None):
 
     fig, ax = C.figure(3.2)
     tgt, base, pl, half, fb = shown
-    _draw(ax, [("baseline", base.chain.poses, "tab:orange"),
-               ("plan, same time", pl.sequence.chain.poses, "tab:blue")]
-          + ([] if half is None else [("plan, half the time", half.sequence.chain.poses, "tab:green")])
-          + [("feedback (theory)", fb.poses[0, : int(fb.arrival[0]) + 1], "tab:purple")], target=tgt)
-    ax.set_title(f"plan / baseline energy: {float(pl.energy) / float(base.energy):.2f} (same time)"
-                 + ("" if half is None else f",\n{float(half.energy) / float(base.energy):.2f} (half the time)"),
-                 fontsize=7)
+    tj.plot_navigation([("baseline", base.chain.poses, None, {"color": "tab:orange"}),
+                        ("plan, same time", pl.sequence.chain.poses, None, {"color": "tab:blue"})]
+                       + ([] if half is None else [("plan, half the time", half.sequence.chain.poses, None,
+                                                    {"color": "tab:green"})])
+                       + [("feedback (theory)", fb.poses[0, : int(fb.arrival[0]) + 1], None, {"color": "tab:purple"})],
+                       ax=ax, target=tgt,
+                       title=f"plan / baseline energy: {float(pl.energy) / float(base.energy):.2f} (same time)"
+                       + ("" if half is None else f",\n{float(half.energy) / float(base.energy):.2f} (half the time)"))
     files += C.save_figure(fig, args.out, "target")
 
     # -- figure-eight ---------------------------------------------------------------------
@@ -129,7 +131,8 @@ def main(argv=None):
         b = tj.baseline(lib, pose, w)
         e_base += float(b.energy)
         n_base += b.periods
-        pl8 = tj.plan(family, pose, w, per_seg, starts=starts, steps=steps, stroke_model=model, **PLAN_TOL)
+        pl8 = tj.plan(family, pose, w, per_seg, starts=starts, steps=steps, init=_fitted(lib, pose, w, per_seg),
+                      stroke_model=model, **PLAN_TOL)
         seg_ok &= pl8.reached
         e_plan += float(pl8.energy)
         planned.append(np.asarray(pl8.sequence.chain.poses[1:]))
@@ -155,14 +158,14 @@ def main(argv=None):
     kT8 = tj.thermal_energy(robot, length=size_fig8, omega=OMEGA)
     noisy, noisy_frac = follow(kT8, 8 if quick else 4, 10)
     fig, ax = C.figure(3.0)
-    _draw(ax, [(f"feedback, {size_fig8 * 1e6:.0f} um robot", noisy[0], "tab:red"),
-               ("planned (exact)", planned, "tab:blue"), ("feedback, no noise", clean[0], "tab:purple")],
-          glyphs=2 * n_way)
+    tj.plot_navigation([(f"feedback, {size_fig8 * 1e6:.0f} um robot", noisy[0], None, {"color": "tab:red"}),
+                        ("planned (exact)", planned, None, {"color": "tab:blue"}),
+                        ("feedback, no noise", clean[0], None, {"color": "tab:purple"})], ax=ax, glyphs=2 * n_way,
+                       title=f"figure-eight, {n_way} waypoints (+)\nplan / baseline: energy {e_plan / e_base:.2f}, "
+                       f"time {n_way * per_seg / n_base:.2f}")
     ax.plot(way[:, 0], way[:, 1], "k+", ms=5)
     for r in noisy[1:4]:  # at most four noisy robots drawn: more hide the plan
         ax.plot(r[:, 0], r[:, 1], lw=0.4, color="tab:red", alpha=0.5)
-    ax.set_title(f"figure-eight, {n_way} waypoints (+)\nplan / baseline: energy {e_plan / e_base:.2f}, "
-                 f"time {n_way * per_seg / n_base:.2f}", fontsize=7)
     files += C.save_figure(fig, args.out, "figure_eight")
 
     # -- noise: success against size --------------------------------------------------------
@@ -214,32 +217,13 @@ def main(argv=None):
     return C.write_summary(args, summary)
 
 
-def _draw(ax, paths, target=None, glyphs=8):
-    """Paths of period-start poses, `[(label, poses, colour)]`, with the robot drawn (its base
-    shape, shrunk to a tenth of the paths' extent: at its own size it would cover them) at
-    `glyphs` period starts along each."""
-    allp = np.concatenate([np.asarray(p)[:, :2] for _, p, _ in paths])
-    extent = max(float(np.ptp(allp, axis=0).max()), 1e-12)
-    body = np.asarray(tj.lab_positions(jnp.ones(3), jnp.zeros(3)))
-    shrink = 0.1 * extent / float(np.ptp(body, axis=0).max())
-    for label, poses, colour in paths:
-        poses = np.asarray(poses)
-        ax.plot(poses[:, 0], poses[:, 1], "-", lw=0.7, color=colour, label=f"{label} ({len(poses) - 1} periods)")
-        for j in np.unique(np.linspace(0, len(poses) - 1, glyphs).astype(int)):
-            pts = np.asarray(tj.lab_positions(jnp.ones(3), jnp.asarray([0.0, 0.0, poses[j, 2]])))
-            pts = poses[j, :2] + shrink * (pts - pts.mean(axis=0))
-            ax.fill(pts[:, 0], pts[:, 1], color=colour, alpha=0.25, lw=0)
-            for i in range(3):
-                ax.plot(*pts[i], "o", ms=1.8, color=C.SPHERE_COLOURS[i])
-    if target is not None:
-        t = np.asarray(target)
-        ax.plot(t[0], t[1], "kx", ms=6, label="target")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("X / L")
-    ax.set_ylabel("Y / L")
-    ax.ticklabel_format(style="sci", scilimits=(-2, 2))
-    ax.plot([], [], " ", label=f"robot drawn {shrink:.1e} x size")
-    ax.legend(fontsize=5.5, loc="best")
+def _fitted(lib, start, target, periods):
+    """The baseline fitted into `periods` periods as a start of the plan (`tj.baseline`),
+    or none where the amplitude bound does not allow it."""
+    try:
+        return (tj.baseline(lib, start, target, periods=periods),)
+    except ValueError:
+        return ()
 
 
 if __name__ == "__main__":

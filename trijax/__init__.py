@@ -156,4 +156,4 @@ from ._nav._library import (
 )
 from ._nav._plan import Plan as Plan, arc_start as arc_start, plan as plan, plan_fewest as plan_fewest
 from ._nav._feedback import Run as Run, feedback as feedback, open_loop as open_loop
-from ._app._plot import draw_robot as draw_robot
+from ._app._plot import draw_robot as draw_robot, plot_navigation as plot_navigation

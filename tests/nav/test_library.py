@@ -19,6 +19,13 @@ def test_primitives(library, family):
     assert net["sideways"][1] > 0 and abs(net["sideways"][0]) < 1e-12 * net["sideways"][1]
     for name, sign in (("rotor+", 1), ("rotor-", -1)):
         assert sign * net[name][2] > 0 and np.hypot(*net[name][:2]) < 1e-12 * abs(net[name][2])
+    # The two rotors are one stroke run forwards and backwards (time reversal: the opposite
+    # turn at the same power); their theory starts have a degenerate phase, which the
+    # stroke model breaks by a fixed rule, not by rounding (which once made them differ by
+    # 5e-5 in power and 0.0335 against 0.0281 rad between XLA's two CPU emitters).
+    assert net["rotor+"][2] == pytest.approx(-net["rotor-"][2], rel=1e-12)
+    assert float(summ.mean_power[library.index("rotor+")]) == pytest.approx(
+        float(summ.mean_power[library.index("rotor-")]), rel=1e-12)
     for name, sign in (("left", 1), ("right", -1)):
         mm = tj.mean_motion_from_net(jnp.asarray(net[name]))
         assert float(mm.radius) == pytest.approx(library.turn_radius, rel=1e-9)
@@ -59,6 +66,32 @@ def test_baseline_reaches_target(library):
         tj.baseline(library, start, jnp.zeros(2))
     with pytest.raises(ValueError, match="target must be finite"):
         tj.baseline(library, start, jnp.array([0.0, np.inf, 0.0]))
+
+
+def test_baseline_in_a_given_number_of_periods(library, family):
+    """Fitted into fewer periods than its legs need, the turns go faster (strokes scaled up
+    within the bound) and the end is still exact; into more, idle periods follow that cost
+    nothing; into too few, a ValueError."""
+    start, target = jnp.zeros(3), jnp.array([0.0008, -0.0006, -0.9])
+    natural = tj.baseline(library, start, target)
+    assert natural.periods > 24 and [n for n, _ in natural.legs] == ["rotor-", "fastest", "rotor-"]
+    fitted = tj.baseline(library, start, target, periods=24)
+    assert fitted.periods == 24 and sum(n for _, n in fitted.legs) == 24
+    np.testing.assert_allclose(fitted.chain.end, target, rtol=0, atol=1e-12)
+    amp = np.asarray(family.relative_amplitude(fitted.cos, fitted.sin))
+    rotor = float(family.relative_amplitude(*library.coefficients("rotor-")))
+    assert rotor < amp[0] < 1 and amp[-1] > rotor  # both turns faster than the primitive
+    padded = tj.baseline(library, start, target, periods=natural.periods + 6)
+    assert padded.legs[-1] == ("idle", 6) and padded.periods == natural.periods + 6
+    # Each leg's period matched to 1e-13 (match_motion's tolerance): the end to periods x that.
+    np.testing.assert_allclose(padded.chain.end, target, rtol=0, atol=natural.periods * 1e-13)
+    assert float(padded.energy) == pytest.approx(float(natural.energy), rel=1e-12)
+    with pytest.raises(ValueError, match="too few"):
+        tj.baseline(library, start, target, periods=2)
+    with pytest.raises(ValueError, match="within the family's amplitude bound"):
+        tj.baseline(library, start, target, periods=8)  # 0.1 rad per period: beyond the bound
+    with pytest.raises(ValueError, match="periods must be a positive integer"):
+        tj.baseline(library, start, target, periods=0)
 
 
 @pytest.mark.parametrize("name", ["fastest", "efficient"])

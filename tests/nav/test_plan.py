@@ -43,6 +43,18 @@ def test_new_target_does_not_recompile(planned, family, stroke_model):
     assert p.reached
 
 
+def test_plan_from_the_fitted_baseline(planned, family, library, stroke_model):
+    """A large turn in few periods (the same 24-period program): the baseline fitted into
+    them is among the starts, and the plan reaches the target spending no more than it."""
+    start, _, base, _ = planned
+    target = jnp.array([0.0008, -0.0006, -0.9])
+    fitted = tj.baseline(library, start, target, periods=base.periods)
+    p = tj.plan(family, start, target, base.periods, starts=3, steps=60, init=(fitted,), stroke_model=stroke_model,
+                **TOL)
+    assert p.reached
+    assert float(p.energy) <= float(fitted.energy) * (1 + 1e-9)
+
+
 def test_plan_rejects_bad_input(family, stroke_model):
     with pytest.raises(ValueError, match="target must be a pose"):
         tj.plan(family, jnp.zeros(3), jnp.zeros(4), 3, stroke_model=stroke_model)

@@ -756,7 +756,7 @@ def _navigate_cmd(args):
     from .._nav._family import Family
     from .._nav._feedback import feedback, open_loop
     from .._nav._library import baseline, build_library
-    from .._nav._plan import plan, stretch
+    from .._nav._plan import plan
     from .._nav._stroke import StrokeModel
 
     clock = Phases(enabled=not args.quiet, t0=_STARTED)
@@ -784,8 +784,11 @@ def _navigate_cmd(args):
     options = dict(starts=args.starts, steps=args.steps, learning_rate=args.learning_rate, tol_position=args.tol_position,
                    tol_angle=args.tol_angle, key=args.seed, stroke_model=model)
 
-    def starts_for(k):
-        return (stretch(base, k, family),) if k >= base.periods else ()
+    def starts_for(k):  # the baseline fitted into k periods, where the bound allows
+        try:
+            return (baseline(lib, start, target, periods=k),)
+        except ValueError:
+            return ()
 
     if args.objective == "time":
         counts = sorted({max(1, round(n * f)) for f in (0.25, 0.5, 0.75, 1.0)})

@@ -197,7 +197,9 @@ def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: i
     _frame_path(ax, allp, extent, target)
     ax.set_ylabel("Y / L")
     ax.plot([], [], " ", label=f"robot drawn {shrink:.2g} x size")
-    ax.legend(fontsize=6.5, loc="best", title="dots: period starts; faint: within", title_fontsize=6)
+    within = any(c is not None for _, _, c, _ in paths)
+    ax.legend(fontsize=6.5, loc="best", title="dots: period starts" + ("; faint: within" if within else ""),
+              title_fontsize=6)
     if title:
         ax.set_title(title, fontsize=8)
     return ax

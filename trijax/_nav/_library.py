@@ -178,29 +178,41 @@ def _wrap(a):
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def _leg(library: Library, name: str, target_net, amount: float, per_period: float):
-    """`(cos, sin, periods)`: whole periods of `name` rescaled to move `amount` in total."""
-    n = max(1, math.ceil(abs(amount) / abs(per_period) - 1e-12))
+def _leg(library: Library, name: str, target_net, amount: float, per_period: float, periods: int):
+    """`(cos, sin)` `(periods, 3, H)`: whole periods of `name` rescaled so that `periods` of
+    them move `amount` in total (motion ~ amplitude^2), matched exactly on the full model."""
     c, s = library.coefficients(name)
-    f = math.sqrt(abs(amount) / n / abs(per_period))  # motion ~ amplitude^2
-    c, s, miss = match_motion(library.family, f * c, f * s, jnp.asarray(target_net) / n)
+    f = math.sqrt(abs(amount) / periods / abs(per_period))
+    c, s, miss = match_motion(library.family, f * c, f * s, jnp.asarray(target_net) / periods)
     if miss > 1e-10:
-        raise ValueError(f"baseline: the {name} leg could not be matched (miss {miss:.2e})")
-    return c, s, n
+        raise ValueError(f"baseline: the {name} leg cannot be done in {periods} periods within the family's "
+                         f"amplitude bound (miss {miss:.2e}); allow more periods")
+    return jnp.broadcast_to(c, (periods,) + c.shape), jnp.broadcast_to(s, (periods,) + s.shape)
 
 
-def baseline(library: Library, start, target, *, straight: str = "fastest") -> Sequence:
+def baseline(library: Library, start, target, *, straight: str = "fastest", periods: int | None = None) -> Sequence:
     """Turn in place to face the target, swim straight, turn to the target heading (module
-    docstring). `start`, `target`: poses `(x, y, theta)`."""
+    docstring). `start`, `target`: poses `(x, y, theta)`.
+
+    Each leg takes the fewest whole periods of its primitive (rescaled to land exactly).
+    With `periods` (an integer), the sequence has exactly that many periods: if that is
+    more than the fewest, idle periods (the base shape held: no motion, no energy) follow;
+    if fewer, the two turns are done faster, their periods shared in proportion to their
+    angles, their strokes scaled up towards the amplitude bound (a `ValueError` when the
+    bound does not allow it). A plan of `periods` periods takes it as a start (`tj.plan`'s
+    `init`): from the constant-twist arc alone, a large turn in few periods converges to
+    wide loops that cost more (`experiments/README.md` section 12)."""
     start = _pose(start, "start")
     target = _pose(target, "target")
     if straight not in ("fastest", "efficient"):
         raise ValueError(f"straight must be 'fastest' or 'efficient', got {straight!r}")
+    if periods is not None and (isinstance(periods, bool) or not isinstance(periods, (int, np.integer)) or periods < 1):
+        raise ValueError(f"periods must be a positive integer or None, got {periods!r}")
     rel = np.asarray(compose(inverse(start), target))  # target in the start frame
     dist = math.hypot(rel[0], rel[1])
     phi = math.atan2(rel[1], rel[0]) if dist > 0 else 0.0
     turn2 = _wrap(float(rel[2]) - phi)
-    legs, parts = [], []
+    legs = []  # (name, amount, net, per period of the primitive, fewest periods)
     for name, amount, net in (
             ("rotor+" if phi > 0 else "rotor-", phi, (0.0, 0.0, phi)),
             (straight, dist, (dist, 0.0, 0.0)),
@@ -209,12 +221,32 @@ def baseline(library: Library, start, target, *, straight: str = "fastest") -> S
             continue
         prim = np.asarray(library.nets[library.index(name)])
         per = prim[0] if name == straight else prim[2]
-        c, s, n = _leg(library, name, net, amount, per)
-        parts.append((jnp.broadcast_to(c, (n,) + c.shape), jnp.broadcast_to(s, (n,) + s.shape)))
-        legs.append((name, n))
+        legs.append((name, amount, net, per, max(1, math.ceil(abs(amount) / abs(per) - 1e-12))))
+    counts = [leg[4] for leg in legs]
+    idle = 0
+    if periods is not None:
+        fewest = sum(counts)
+        if periods >= fewest:
+            idle = periods - fewest
+        else:
+            turns = [k for k, leg in enumerate(legs) if leg[0] != straight]
+            budget = periods - sum(counts[k] for k in range(len(legs)) if k not in turns)
+            if budget < len(turns) or not turns:
+                raise ValueError(f"baseline: {periods} periods are too few for its {len(legs)} legs (the "
+                                 f"straight leg alone takes {fewest - sum(counts[k] for k in turns)}); allow more")
+            angles = np.array([abs(legs[k][1]) for k in turns])
+            share = np.maximum(1, np.floor(budget * angles / angles.sum()).astype(int))
+            share[int(np.argmax(angles))] += budget - int(share.sum())
+            for k, n in zip(turns, share):
+                counts[k] = int(n)
+    parts = [_leg(library, name, net, amount, per, n) for (name, amount, net, per, _), n in zip(legs, counts)]
+    if idle or not parts:
+        zero = jnp.zeros((max(idle, 0 if parts else 1),) + library.cos.shape[1:])
+        parts.append((zero, zero))
     cos = jnp.concatenate([p[0] for p in parts])
     sin = jnp.concatenate([p[1] for p in parts])
-    return Sequence(cos=cos, sin=sin, chain=chain(library.family, cos, sin, start), legs=tuple(legs))
+    named = tuple((leg[0], n) for leg, n in zip(legs, counts)) + ((("idle", idle),) if idle else ())
+    return Sequence(cos=cos, sin=sin, chain=chain(library.family, cos, sin, start), legs=named)
 
 
 def _pose(pose, name):

@@ -186,13 +186,3 @@ def plan_fewest(family: Family, start, target, periods, **options):
         if result.reached:
             break
     return result, tried
-
-
-def stretch(sequence: Sequence, periods: int, family: Family):
-    """`(cos, sin)` of `periods` periods: `sequence` followed by idle periods (zero stroke:
-    the base shape held, no motion, no energy), to use a shorter sequence as a start."""
-    n = sequence.cos.shape[0]
-    if n > periods:
-        raise ValueError(f"the sequence has {n} periods, more than {periods}")
-    pad = jnp.zeros((periods - n,) + sequence.cos.shape[1:])
-    return jnp.concatenate([sequence.cos, pad]), jnp.concatenate([sequence.sin, pad])

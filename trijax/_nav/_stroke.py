@@ -134,7 +134,9 @@ def _cheapest(whiten, m, twist, fam, limit, ref):
     u = 2.0 * jnp.linalg.solve(m, twist[..., None])[..., 0]
     size = jnp.linalg.norm(u, axis=-1, keepdims=True)
     unit = jnp.where(size > 0, u / jnp.where(size > 0, size, 1.0), jnp.array([0.0, 0.0, 1.0]))
-    trial = jnp.eye(3)[jnp.argmin(jnp.abs(unit), axis=-1)]
+    # Ties (components equal to 1e-9, as for a rotor of the equilateral robot, whose area
+    # vector is along (1, 1, 1)) go to the first axis, not to the last bit of rounding.
+    trial = jnp.eye(3)[jnp.argmin(jnp.abs(unit) + 1e-9 * jnp.arange(3.0), axis=-1)]
     a = jnp.cross(unit, trial)
     a = a / jnp.linalg.norm(a, axis=-1, keepdims=True)
     b = jnp.cross(unit, a)  # a x b = unit
@@ -148,9 +150,14 @@ def _cheapest(whiten, m, twist, fam, limit, ref):
     wa = jnp.einsum("...ij,...j->...i", whiten, a)
     wb = jnp.einsum("...ij,...j->...i", whiten, b)
     q00, q11, q01 = (jnp.sum(x * y, axis=-1, keepdims=True) for x, y in ((wa, wa), (wb, wb), (wa, wb)))
-    phi_minor = 0.5 * jnp.arctan2(2.0 * q01, q00 - q11) + 0.5 * jnp.pi
+    # A loop that is a circle in shape space to 1e-9 (again the equilateral rotor) has no
+    # minor axis: take phase 0 there rather than the angle of two rounding errors.
+    round_loop = jnp.hypot(2.0 * q01, q00 - q11) <= 1e-9 * (q00 + q11)
+    phi_minor = jnp.where(round_loop, 0.0, 0.5 * jnp.arctan2(2.0 * q01, q00 - q11) + 0.5 * jnp.pi)
     minor = jnp.cos(phi_minor) * wa + jnp.sin(phi_minor) * wb
-    phi_minor = phi_minor + jnp.where(jnp.sum(minor, axis=-1, keepdims=True) >= 0, 0.0, jnp.pi)
+    total = jnp.sum(minor, axis=-1, keepdims=True)  # zero to rounding for the rotor: no flip then
+    flip = total < -1e-9 * jnp.linalg.norm(minor, axis=-1, keepdims=True)
+    phi_minor = phi_minor + jnp.where(flip, jnp.pi, 0.0)
     ra, rb = jnp.sum(wa * ref, axis=-1, keepdims=True), jnp.sum(wb * ref, axis=-1, keepdims=True)
     has_ref = jnp.sum(ref * ref, axis=-1, keepdims=True) > 0
     phi = jnp.where(has_ref, jnp.arctan2(rb, ra), phi_minor)
