@@ -111,7 +111,7 @@ def main(argv=None):
                        + ([] if half is None else [("plan, half the time", half.sequence.chain.poses, None,
                                                     {"color": "tab:green"})])
                        + [("feedback (theory)", fb.poses[0, : int(fb.arrival[0]) + 1], None, {"color": "tab:purple"})],
-                       ax=ax, target=tgt,
+                       ax=ax, target=tgt, shrink=0.08, glyphs=6,
                        title=f"plan / baseline energy: {float(pl.energy) / float(base.energy):.2f} (same time)"
                        + ("" if half is None else f",\n{float(half.energy) / float(base.energy):.2f} (half the time)"))
     files += C.save_figure(fig, args.out, "target")
@@ -157,16 +157,19 @@ def main(argv=None):
     size_fig8 = 100e-6
     kT8 = tj.thermal_energy(robot, length=size_fig8, omega=OMEGA)
     noisy, noisy_frac = follow(kT8, 8 if quick else 4, 10)
-    fig, ax = C.figure(3.0)
-    tj.plot_navigation([(f"feedback, {size_fig8 * 1e6:.0f} um robot", noisy[0], None, {"color": "tab:red"}),
-                        ("planned (exact)", planned, None, {"color": "tab:blue"}),
-                        ("feedback, no noise", clean[0], None, {"color": "tab:purple"})], ax=ax, glyphs=2 * n_way,
+    fig, ax = C.figure(3.6)
+    thin = {"marker": "", "lw": 0.5, "glyphs": 0}
+    tj.plot_navigation([(f"feedback, {size_fig8 * 1e6:.0f} um robot", noisy[0], None, dict(thin, color="tab:red")),
+                        ("feedback, no noise", clean[0], None, dict(thin, color="tab:purple")),
+                        ("planned (exact)", planned, None, {"color": "tab:blue", "marker": "", "lw": 1.0})],
+                       ax=ax, glyphs=n_way + 1, shrink=0.06,
+                       legend=dict(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=6),
                        title=f"figure-eight, {n_way} waypoints (+)\nplan / baseline: energy {e_plan / e_base:.2f}, "
                        f"time {n_way * per_seg / n_base:.2f}")
     ax.plot(way[:, 0], way[:, 1], "k+", ms=5)
     for r in noisy[1:4]:  # at most four noisy robots drawn: more hide the plan
-        ax.plot(r[:, 0], r[:, 1], lw=0.4, color="tab:red", alpha=0.5)
-    files += C.save_figure(fig, args.out, "figure_eight")
+        ax.plot(r[:, 0], r[:, 1], lw=0.3, color="tab:red", alpha=0.4)
+    files += C.save_figure(fig, args.out, "figure_eight", tight=True)  # the legend below the axes
 
     # -- noise: success against size --------------------------------------------------------
     sizes = [20e-6, 500e-6] if quick else [20e-6, 50e-6, 100e-6, 200e-6, 500e-6]

@@ -90,6 +90,12 @@ for spin in ("free", "body"):
 robot = tj.Robot(0.1, "rpy")
 loss = lambda c: jnp.sum(tj.net_motion(tj.Gait(mean, c, sin), robot, validate=False) ** 2)
 out["grad"] = np.asarray(jax.jit(jax.grad(loss))(cos)).tolist()
+# The theory strokes the navigation library starts from (its seven twist directions): the
+# rotor's has a degenerate phase, once broken by rounding, hence by the emitters.
+model = tj.StrokeModel(tj.Family(tj.Robot.from_delta(0.1, "rpy"), eps=0.15))
+twists = 10.0 * jnp.array([[1, 0, 0], [1, 0, 20], [1, 0, -20], [0, 0, 1], [0, 0, -1], [0, 1, 0], [1, 1, 1.0]])
+c, s, _ = model.stroke(twists, jnp.full((7, 1), 0.7))
+out["stroke"] = np.concatenate([np.asarray(c), np.asarray(s)]).tolist()
 print(json.dumps(out))
 """
 
@@ -107,6 +113,7 @@ def test_default_xla_emitters_compute_the_same_numbers():
     stdout, stderr = proc.communicate(timeout=600)
     assert proc.returncode == 0, stderr
     theirs = json.loads(stdout.strip().splitlines()[-1])
-    assert set(theirs) == {"free", "body", "grad"}
+    assert set(theirs) == {"free", "body", "grad", "stroke"}
     for key, ours in ns["out"].items():
-        np.testing.assert_allclose(ours, theirs[key], rtol=1e-12 if key != "grad" else 1e-10, atol=1e-16)
+        np.testing.assert_allclose(ours, theirs[key], rtol=1e-12 if key in ("free", "body") else 1e-10,
+                                   atol=1e-16 if key != "stroke" else 1e-14)

@@ -43,16 +43,23 @@ def test_new_target_does_not_recompile(planned, family, stroke_model):
     assert p.reached
 
 
-def test_plan_from_the_fitted_baseline(planned, family, library, stroke_model):
-    """A large turn in few periods (the same 24-period program): the baseline fitted into
-    them is among the starts, and the plan reaches the target spending no more than it."""
+@pytest.mark.parametrize("target", [(0.0008, -0.0006, -0.9), (0.0025, 0.0, 0.0)])
+def test_plan_from_the_fitted_baseline(planned, family, library, stroke_model, target):
+    """The baseline fitted into the plan's periods (the same 24-period program) is among the
+    starts, and the plan reaches the target spending no more than it: for a large turn
+    (the turns sped up), and straight ahead (two periods of the fastest primitive and idle
+    ones), where the optimiser's descent from the baseline ends above the baseline itself
+    (0.151 against 0.150), so that the plan returns the baseline as given."""
     start, _, base, _ = planned
-    target = jnp.array([0.0008, -0.0006, -0.9])
+    target = jnp.asarray(target)
     fitted = tj.baseline(library, start, target, periods=base.periods)
     p = tj.plan(family, start, target, base.periods, starts=3, steps=60, init=(fitted,), stroke_model=stroke_model,
                 **TOL)
     assert p.reached
-    assert float(p.energy) <= float(fitted.energy) * (1 + 1e-9)
+    assert float(p.energy) <= float(fitted.energy) * (1 + 1e-12)
+    if p.as_given:
+        np.testing.assert_array_equal(p.sequence.cos, fitted.cos)
+        np.testing.assert_allclose(p.sequence.chain.end, target, rtol=0, atol=1e-5)
 
 
 def test_plan_rejects_bad_input(family, stroke_model):

@@ -156,15 +156,19 @@ def _frame_path(ax, allp, extent, target):
     ax.ticklabel_format(style="sci", scilimits=(-2, 2))
 
 
-def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: int = 8, title=None):
+def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: int = 8, title=None,
+                    shrink: float = 0.25, legend=None):
     """Paths of navigation runs and the robot drawn along them.
 
     `paths`: `[(label, poses (T + 1, 3) at the period starts, centroid (S, 2) or None
-    within the periods, style)]`. The robot (its base shape: every period starts there) is
-    drawn at `glyphs` period starts, shrunk so that it spans a quarter of the path (the paths
-    are thousandths of a body length: at its own size the robot would cover them); the
-    shrink factor is in the legend. `target`: the target pose, drawn as a cross and an
-    arrow."""
+    within the periods, style)]`; `style`: `color`, and optionally `marker` (at the period
+    starts, default `"."`; `""` for none), `lw`, `alpha`, and `glyphs` (this path's robot
+    count, default `glyphs`; 0 for none). The robot (its base shape: every period starts
+    there) is drawn at evenly spaced period starts, shrunk so that it spans `shrink` of the
+    paths' extent (the paths are thousandths of a body length: at its own size the robot
+    would cover them); the shrink factor is in the legend. `target`: the target pose, drawn
+    as a cross and an arrow. `legend`: keyword arguments of the legend (default: best
+    place, inside)."""
     from .._core._geometry import lab_positions
 
     plt = _plt()
@@ -174,19 +178,21 @@ def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: i
     sides = np.asarray(base, float)
     body = np.asarray(lab_positions(sides, np.zeros(3)))
     size = float(np.ptp(body, axis=0).max())
-    shrink = 0.25 * extent / size
+    factor = shrink * extent / size
     for label, poses, centroid, style in paths:
         poses = np.asarray(poses)
         colour = style.get("color", "k")
         if centroid is not None:
             c = np.asarray(centroid)
             ax.plot(c[:, 0], c[:, 1], lw=0.3, color=colour, alpha=0.3)
-        ax.plot(poses[:, 0], poses[:, 1], ".-", ms=2.0, lw=0.9, color=colour,
-                label=f"{label}: {len(poses) - 1} periods")
-        for j in np.unique(np.linspace(0, len(poses) - 1, glyphs).astype(int)):
+        marker = style.get("marker", ".")
+        ax.plot(poses[:, 0], poses[:, 1], marker + "-", ms=2.0, lw=style.get("lw", 0.9), color=colour,
+                alpha=style.get("alpha", 1.0), label=f"{label}: {len(poses) - 1} periods")
+        n_glyphs = style.get("glyphs", glyphs)
+        for j in np.unique(np.linspace(0, len(poses) - 1, n_glyphs).astype(int)) if n_glyphs else ():
             g = poses[j]
             body = np.asarray(lab_positions(sides, np.array([0.0, 0.0, g[2]])))
-            pts = g[:2] + shrink * (body - body.mean(axis=0))
+            pts = g[:2] + factor * (body - body.mean(axis=0))
             ax.fill(pts[:, 0], pts[:, 1], color=colour, alpha=0.3, lw=0)
             tri = np.vstack([pts, pts[:1]])
             ax.plot(tri[:, 0], tri[:, 1], color=colour, lw=0.6)
@@ -196,10 +202,11 @@ def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: i
     # advances (the faint lines run off the frame).
     _frame_path(ax, allp, extent, target)
     ax.set_ylabel("Y / L")
-    ax.plot([], [], " ", label=f"robot drawn {shrink:.2g} x size")
+    ax.plot([], [], " ", label=f"robot drawn {factor:.2g} x size")
     within = any(c is not None for _, _, c, _ in paths)
-    ax.legend(fontsize=6.5, loc="best", title="dots: period starts" + ("; faint: within" if within else ""),
-              title_fontsize=6)
+    dots = any(st.get("marker", ".") for _, _, _, st in paths)
+    heading = "; ".join(([] if not dots else ["dots: period starts"]) + (["faint: within"] if within else []))
+    ax.legend(**dict(dict(fontsize=6.5, loc="best", title=heading or None, title_fontsize=6), **(legend or {})))
     if title:
         ax.set_title(title, fontsize=8)
     return ax

@@ -52,7 +52,9 @@ from ._stroke import StrokeModel
 class Plan(eqx.Module):
     """The result of `plan`: the best `sequence`, whether it reaches the target within
     tolerance (`reached`), the end pose's miss `(position, angle)`, and per start the
-    energy and miss after polishing (`start_energy`, `start_miss` `(S, 2)`)."""
+    energy and miss after polishing (`start_energy`, `start_miss` `(S, 2)`); `best` the
+    start it came from, and `as_given` whether it is that start itself (a sequence passed
+    as `init` that reaches the target and that no optimised start beat)."""
 
     sequence: Sequence
     target: Motion
@@ -61,6 +63,7 @@ class Plan(eqx.Module):
     start_energy: Float[Array, "S"]
     start_miss: Float[Array, "S 2"]
     best: int
+    as_given: bool = False
 
     @property
     def energy(self):
@@ -170,8 +173,22 @@ def plan(family: Family, start, target, periods: int, *, starts: int = 4, steps:
     best = int(np.argmin(np.where(ok, e, np.inf))) if ok.any() else int(np.argmin(np.asarray(err)))
     cos, sin = family.bounded(raw[best])
     ch_ = chain(family, cos, sin, start)
-    return Plan(sequence=Sequence(cos=cos, sin=sin, chain=ch_), target=target, reached=bool(ok[best]),
-                miss=miss[best], start_energy=energy, start_miss=miss, best=best)
+    result = Plan(sequence=Sequence(cos=cos, sin=sin, chain=ch_), target=target, reached=bool(ok[best]),
+                  miss=miss[best], start_energy=energy, start_miss=miss, best=best)
+    # A sequence given as `init` is a candidate as it is: the optimiser's descent from it
+    # may end higher than it started (the penalty's path), and the plan must never be worse
+    # than a start that already reaches the target.
+    tols = np.array([tol_position, tol_angle])
+    for i, (c, si) in enumerate(seqs[1:], start=1):
+        given = chain(family, c, si, start)
+        m = np.asarray(_error(given.end, target, jnp.asarray(tols)))
+        if np.max(np.abs(m)) <= 1.0 and (not result.reached or float(jnp.sum(given.energy)) < float(result.energy)):
+            end = np.asarray(given.end)
+            result = Plan(sequence=Sequence(cos=jnp.asarray(c), sin=jnp.asarray(si), chain=given), target=target,
+                          reached=True, miss=jnp.array([math.hypot(end[0] - target[0], end[1] - target[1]),
+                                                        abs(float(wrap_angle(end[2] - target[2])))]),
+                          start_energy=energy, start_miss=miss, best=i, as_given=True)
+    return result
 
 
 def plan_fewest(family: Family, start, target, periods, **options):
