@@ -51,9 +51,12 @@ def targets(base, period, gradient, simulate, surrogate, compile_rows, peer=None
                     f"{m['rate']:.3g}/s, err {m['max_rel_err']:.0e}", m["rate"] >= 1e5 and ok))
         out.append(("per-period map >= 2000x the scipy baseline",
                     f"{m['vs_scipy']:.3g}x (scipy {base['rpy']:.3g} gaits/s)", m["vs_scipy"] >= 2000 and ok))
-    g = _pick(gradient, batch=10_000)
-    if g:
-        out.append(("gradient <= 3x the forward pass (batch 1e4)", f"{g['ratio']:.2f}x", g["ratio"] <= 3.0))
+        out.append(("per-period map >= 1e6 gait-periods/s (issue 16; rpy, H = 2, batch 1e4, default N)",
+                    f"{m['rate']:.3g}/s, err {m['max_rel_err']:.0e}", m["rate"] >= 1e6 and ok))
+    for batch in (256, 10_000):
+        g = _pick(gradient, batch=batch)
+        if g:
+            out.append((f"gradient <= 3x the forward pass (batch {batch})", f"{g['ratio']:.2f}x", g["ratio"] <= 3.0))
     out.append(("surrogate >= 1e7 gaits/s (batch 1e6)", f"{surrogate['rate']:.3g}/s", surrogate["rate"] >= 1e7))
     fast = [r for r in simulate if r["model"] == "rpy" and r["batch"] == 10_000 and r["max_rel_err"] <= TARGET_ACCURACY]
     if fast:
@@ -94,7 +97,7 @@ def main(argv=None):
     big = "1,100,10000" if args.quick else "1,100,10000,100000"
     period = bench_period.main(["--batches", big] + out, base=base)
     print()
-    gradient = bench_gradient.main(["--batches", "10000"] + out, base=base)
+    gradient = bench_gradient.main(["--batches", "256,10000"] + out, base=base)
     print()
     simulate = bench_simulate.main(
         ["--batches", "1,100,10000" if args.quick else "1,100,10000,100000"]

@@ -196,14 +196,16 @@ def main(argv=None):
     ax.errorbar(pe, [r["feedback_success"] for r in noise_rows], yerr=[r["feedback_se"] for r in noise_rows],
                 marker="o", label="feedback (theory-planned)")
     ax.plot(pe, [r["open_loop_success"] for r in noise_rows], "s--", label="open-loop plan (exact)")
-    for r in noise_rows:
-        ax.annotate(f"{r['L_um']:.0f} um", (r["Peclet"], r["feedback_success"]), fontsize=6, xytext=(3, -8),
-                    textcoords="offset points")
+    for r in noise_rows:  # labels above the points near 0, below those near 1
+        up = r["feedback_success"] < 0.5
+        ax.annotate(f"{r['L_um']:.0f} um", (r["Peclet"], r["feedback_success"]), fontsize=6,
+                    xytext=(-4, 7 if up else -11), textcoords="offset points")
     ax.set_xscale("log")
+    ax.margins(x=0.12)
     ax.set_xlabel("Peclet number V L / D of the fastest primitive")
     ax.set_ylabel(f"reached within {TOL['tol_position']:g} L")
     ax.set_ylim(-0.05, 1.05)
-    ax.legend()
+    ax.legend(loc="center right")
     files += C.save_figure(fig, args.out, "success_vs_peclet")
 
     summary = dict(
