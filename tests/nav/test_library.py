@@ -92,6 +92,9 @@ def test_baseline_in_a_given_number_of_periods(library, family):
         tj.baseline(library, start, target, periods=8)  # 0.1 rad per period: beyond the bound
     with pytest.raises(ValueError, match="periods must be a positive integer"):
         tj.baseline(library, start, target, periods=0)
+    here = tj.baseline(library, start, start, periods=5)  # at the target already: idle only
+    assert here.legs == (("idle", 5),) and float(here.energy) == 0.0
+    np.testing.assert_array_equal(here.chain.end, start)
 
 
 @pytest.mark.parametrize("name", ["fastest", "efficient"])

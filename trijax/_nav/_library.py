@@ -223,7 +223,7 @@ def baseline(library: Library, start, target, *, straight: str = "fastest", peri
         per = prim[0] if name == straight else prim[2]
         legs.append((name, amount, net, per, max(1, math.ceil(abs(amount) / abs(per) - 1e-12))))
     counts = [leg[4] for leg in legs]
-    idle = 0
+    idle = 0 if legs else 1  # at the target already: one idle period (or `periods` of them)
     if periods is not None:
         fewest = sum(counts)
         if periods >= fewest:
@@ -240,8 +240,8 @@ def baseline(library: Library, start, target, *, straight: str = "fastest", peri
             for k, n in zip(turns, share):
                 counts[k] = int(n)
     parts = [_leg(library, name, net, amount, per, n) for (name, amount, net, per, _), n in zip(legs, counts)]
-    if idle or not parts:
-        zero = jnp.zeros((max(idle, 0 if parts else 1),) + library.cos.shape[1:])
+    if idle:
+        zero = jnp.zeros((idle,) + library.cos.shape[1:])
         parts.append((zero, zero))
     cos = jnp.concatenate([p[0] for p in parts])
     sin = jnp.concatenate([p[1] for p in parts])

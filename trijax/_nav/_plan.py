@@ -137,7 +137,9 @@ def plan(family: Family, start, target, periods: int, *, starts: int = 4, steps:
          init=(), init_scale: float = 0.3, polish: int = 6, mu=(1e-2, 1e2), stroke_model: StrokeModel | None = None) -> Plan:
     """Plan `periods` periods of `family`'s gaits from `start` to `target` (poses
     `(x, y, theta)`) with the least energy (module docstring). `init`: sequences (a
-    `Sequence` or `(cos, sin)` of `periods` periods) used as extra starts; `stroke_model`:
+    `Sequence` or `(cos, sin)` of `periods` periods) used as extra starts, and each also a
+    candidate as it is (a reaching `init` is never beaten by a worse plan; for the baseline,
+    `tj.baseline(..., periods=periods)`); `stroke_model`:
     the theory used for the arc start (built from `family` if not given)."""
     if not isinstance(family, Family):
         raise ValueError(f"plan needs a trijax.Family, got {type(family).__name__}")
