@@ -146,7 +146,7 @@ from ._nav._family import (
     continuity_gap as continuity_gap,
     transition as transition,
 )
-from ._nav._stroke import StrokeModel as StrokeModel, match_motion as match_motion
+from ._nav._stroke import StrokeModel as StrokeModel, match_motion as match_motion, straight_stroke as straight_stroke
 from ._nav._library import (
     PRIMITIVES as PRIMITIVES,
     Library as Library,

@@ -172,9 +172,18 @@ def chain(family: Family, cos, sin, start=(0.0, 0.0, 0.0), *, check: bool = True
     """The exact motion of `N` consecutive periods of the members `(cos[k], sin[k])`
     (`(N, 3, H)`) from the pose `start` (module docstring: a product of per-period maps).
     Differentiable in `cos`, `sin` and `start`."""
-    summary = period_summary(family.gait(cos, sin), family.robot, check=check, validate=False)
+    # Padded with idle periods (zero strokes: the base shape held, whose per-period map is
+    # exactly the identity and whose energy is exactly zero) to a power of two, or a
+    # multiple of 256: chains of 17 to 32 periods share one compiled kernel and one scan
+    # instead of compiling each length anew; the results are sliced back, unchanged.
+    n = cos.shape[0]
+    size = 1 << max(0, n - 1).bit_length() if n <= 256 else 256 * -(-n // 256)
+    pad = [(0, size - n)] + [(0, 0)] * (cos.ndim - 1)
+    summary = period_summary(family.gait(jnp.pad(cos, pad), jnp.pad(sin, pad)), family.robot, check=check,
+                             validate=False)
     start = jnp.asarray(start, jnp.float64)
-    return Chain(poses=compose_chain(start, summary.net), nets=summary.net, energy=PERIOD * summary.mean_power)
+    nets = summary.net[:n]
+    return Chain(poses=compose_chain(start, summary.net)[: n + 1], nets=nets, energy=PERIOD * summary.mean_power[:n])
 
 
 class Transition(eqx.Module):
