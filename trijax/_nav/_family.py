@@ -158,6 +158,7 @@ class Chain(eqx.Module):
         return self.poses[..., -1, :]
 
 
+@jax.jit  # one compiled scan per length, not one per call (an eager scan traces its body anew)
 def compose_chain(start, nets) -> jax.Array:
     """Poses at the period starts, `start G_1 ... G_k` for `k = 0..N` (`nets` `(N, 3)`)."""
     def step(g, net):

@@ -13,8 +13,10 @@ the chosen radius; rotor: no translation of the centroid). The primitives:
   at most 0.95 of the bound (`straight_stroke(objective="speed")`: with `eps = 0.15`, RPY,
   `delta = 0.1` it swims `2.46e-3 L` per period, ten times the sideways primitive,
   `experiments/README.md`);
-- `efficient`: the straight stroke of the largest speed per mean power, `dx / (2 pi <P>)`,
-  under the same bound (`straight_stroke(objective="efficiency")`); speed per power grows
+- `efficient`: the first-harmonic straight stroke of the largest speed per mean power,
+  `dx / (2 pi <P>)`, under the same bound (`straight_stroke(objective="efficiency")`; in a
+  family of more harmonics, higher ones could do better at this amplitude, as
+  `experiments/README.md` finding 7 measured without the family constraint); speed per power grows
   with the amplitude (measured), so it too lies on the bound, a little slower than the
   fastest and a little more efficient;
 - `left`, `right`: circles of radius `turn_radius` (counter-clockwise, clockwise);
