@@ -80,6 +80,11 @@ def _end(family, raw, start):
     return compose_chain(start, s.net)[-1], jnp.sum(PERIOD * s.mean_power)
 
 
+def _miss(end, target):
+    """`(position, angle)` distance of the pose `end` from `target`."""
+    return jnp.stack([jnp.hypot(end[0] - target[0], end[1] - target[1]), jnp.abs(wrap_angle(end[2] - target[2]))])
+
+
 def _error(end, target, tols):
     return jnp.stack([(end[0] - target[0]) / tols[0], (end[1] - target[1]) / tols[0],
                       wrap_angle(end[2] - target[2]) / tols[1]])
@@ -117,7 +122,7 @@ def _optimise(family, raw0, start, target, tols, energy0, lr, mu, steps, polish)
         raw, _ = jax.lax.scan(newton, raw, None, length=polish)
         end, energy = _end(family, raw, start)
         e = _error(end, target, tols)
-        miss = jnp.stack([jnp.hypot(end[0] - target[0], end[1] - target[1]), jnp.abs(wrap_angle(end[2] - target[2]))])
+        miss = _miss(end, target)
         return raw, energy, miss, jnp.max(jnp.abs(e))
 
     return jax.vmap(one_start)(raw0)
@@ -167,8 +172,8 @@ def plan(family: Family, start, target, periods: int, *, starts: int = 4, steps:
     raw0 = jnp.stack(raws)
     # Energy scale: the arc's (full model).
     energy0 = _end(family, raw0[0], start)[1]
-    raw, energy, miss, err = _optimise(family, raw0, start, target,
-                                       jnp.array([tol_position, tol_angle]), energy0, jnp.asarray(learning_rate),
+    tols = jnp.array([tol_position, tol_angle])
+    raw, energy, miss, err = _optimise(family, raw0, start, target, tols, energy0, jnp.asarray(learning_rate),
                                        jnp.asarray(mu, jnp.float64), int(steps), int(polish))
     ok = np.asarray(err) <= 1.0
     e = np.asarray(energy)
@@ -180,16 +185,13 @@ def plan(family: Family, start, target, periods: int, *, starts: int = 4, steps:
     # A sequence given as `init` is a candidate as it is: the optimiser's descent from it
     # may end higher than it started (the penalty's path), and the plan must never be worse
     # than a start that already reaches the target.
-    tols = np.array([tol_position, tol_angle])
     for i, (c, si) in enumerate(seqs[1:], start=1):
         given = chain(family, c, si, start)
-        m = np.asarray(_error(given.end, target, jnp.asarray(tols)))
-        if np.max(np.abs(m)) <= 1.0 and (not result.reached or float(jnp.sum(given.energy)) < float(result.energy)):
-            end = np.asarray(given.end)
+        reaches = float(jnp.max(jnp.abs(_error(given.end, target, tols)))) <= 1.0
+        if reaches and (not result.reached or float(jnp.sum(given.energy)) < float(result.energy)):
             result = Plan(sequence=Sequence(cos=jnp.asarray(c), sin=jnp.asarray(si), chain=given), target=target,
-                          reached=True, miss=jnp.array([math.hypot(end[0] - target[0], end[1] - target[1]),
-                                                        abs(float(wrap_angle(end[2] - target[2])))]),
-                          start_energy=energy, start_miss=miss, best=i, as_given=True)
+                          reached=True, miss=_miss(given.end, target), start_energy=energy, start_miss=miss, best=i,
+                          as_given=True)
     return result
 
 

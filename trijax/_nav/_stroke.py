@@ -104,8 +104,8 @@ class StrokeModel(eqx.Module):
             return c, s, scale
 
         c, s, scale = jax.lax.fori_loop(0, self.iterations, refine, (ref, ref, ref[..., 0]))
-        pad = [(0, 0)] * c.ndim + [(0, fam.harmonics - 1)]
-        return jnp.pad(c[..., None], pad), jnp.pad(s[..., None], pad), scale
+        h = fam.harmonics
+        return _fourier.pad_harmonics(c[..., None], h), _fourier.pad_harmonics(s[..., None], h), scale
 
     def twist_of(self, cos, sin) -> jax.Array:
         """The theory's mean twist of the member `(cos, sin)`, about its own mean."""
@@ -216,9 +216,9 @@ def _straight_members(family: Family, params):
     params = jnp.asarray(params, jnp.float64)
     phases, frac = params[..., :3], params[..., 3:]
     amp = frac * family.eps * family.base
-    pad = jnp.zeros(phases.shape + (family.harmonics - 1,))
-    return (jnp.concatenate([(amp * jnp.cos(phases))[..., None], pad], axis=-1),
-            jnp.concatenate([(amp * jnp.sin(phases))[..., None], pad], axis=-1))
+    h = family.harmonics
+    return (_fourier.pad_harmonics((amp * jnp.cos(phases))[..., None], h),
+            _fourier.pad_harmonics((amp * jnp.sin(phases))[..., None], h))
 
 
 def _motion_and_power(family: Family, params):
