@@ -46,7 +46,7 @@ import numpy as np
 
 from .._core._gait import Gait
 from .._core._period import period_summary
-from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse
+from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse, wrap_angle
 from .._io._gaitfile import save_gait
 from .._precision import as_float64
 from .._typing import Array, Float, Motion
@@ -176,10 +176,6 @@ class Sequence(eqx.Module):
         return PERIOD * self.cos.shape[0]
 
 
-def _wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def _leg(library: Library, name: str, target_net, amount: float, per_period: float, periods: int):
     """`(cos, sin)` `(periods, 3, H)`: whole periods of `name` rescaled so that `periods` of
     them move `amount` in total (motion ~ amplitude^2), matched exactly on the full model."""
@@ -213,7 +209,7 @@ def baseline(library: Library, start, target, *, straight: str = "fastest", peri
     rel = np.asarray(compose(inverse(start), target))  # target in the start frame
     dist = math.hypot(rel[0], rel[1])
     phi = math.atan2(rel[1], rel[0]) if dist > 0 else 0.0
-    turn2 = _wrap(float(rel[2]) - phi)
+    turn2 = float(wrap_angle(float(rel[2]) - phi))
     legs = []  # (name, amount, net, per period of the primitive, fewest periods)
     for name, amount, net in (
             ("rotor+" if phi > 0 else "rotor-", phi, (0.0, 0.0, phi)),
