@@ -5,17 +5,23 @@ import os
 import shutil
 import tempfile
 
-# XLA's classic CPU loop emitters, not its newer fusion emitters, for every program of the
-# suite (and of the subprocesses it starts, through the environment): the same optimised
-# HLO, emitted differently. The large elementwise fusions of the constrained-spin solves
-# and of gradients through diffrax compile several times faster this way (the spin
-# connection 30 s -> 9 s), and compilation is most of the suite's time. Users keep XLA's
-# default, which runs the per-period map faster; tests/test_project.py checks that a
-# process with the default emitters computes the same numbers. Set before JAX starts its
-# backend; a value the caller gives for the flag is kept.
-EMITTER_FLAG = "--xla_cpu_use_fusion_emitters"
-if EMITTER_FLAG not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {EMITTER_FLAG}=false").strip()
+# Compilation is most of the suite's time, so every program of the suite (and of the
+# subprocesses it starts, through the environment) is compiled cheaply:
+# - XLA's classic CPU loop emitters, not its newer fusion emitters: the same optimised HLO,
+#   emitted differently. The large elementwise fusions of the constrained-spin solves and
+#   of gradients through diffrax compile several times faster (the spin connection
+#   30 s -> 9 s).
+# - LLVM at optimisation level 0 (XLA's HLO passes still run): compilation 30-60% shorter,
+#   the programs 1-2.5x slower, the suite a quarter shorter. Programs of different shapes
+#   (a batch against its rows, two chunkings of one sweep) then round differently in the
+#   last bits, so tests that compare two such programs allow rounding, not bit equality.
+# Users keep XLA's defaults, which run faster; tests/test_project.py checks that a process
+# with the defaults computes the same numbers. Set before JAX starts its backend; a value
+# the caller gives for either flag is kept.
+SUITE_XLA_FLAGS = {"--xla_cpu_use_fusion_emitters": "false", "--xla_backend_optimization_level": "0"}
+for _flag, _value in SUITE_XLA_FLAGS.items():
+    if _flag not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {_flag}={_value}").strip()
 
 import jax
 

@@ -72,8 +72,9 @@ def test_cli_errors_are_one_line(cli):
         assert "error" in proc.stderr and "Traceback" not in proc.stderr
 
 
-# The suite compiles with XLA's classic CPU emitters (tests/conftest.py); users run XLA's
-# default. The same gaits, spin modes and gradients in a process with the default emitters.
+# The suite compiles with XLA's classic CPU emitters and LLVM at level 0 (tests/conftest.py);
+# users run XLA's defaults. The same gaits, spin modes and gradients in a process with the
+# defaults.
 _DEFAULT_EMITTERS = """
 import json, sys
 import jax
@@ -104,7 +105,9 @@ def test_default_xla_emitters_compute_the_same_numbers():
     flags = os.environ.get("XLA_FLAGS", "")
     if "--xla_cpu_use_fusion_emitters=false" not in flags:  # the caller chose the emitters
         pytest.skip("this process does not run the classic emitters (XLA_FLAGS given by the caller)")
-    env = dict(os.environ, XLA_FLAGS=" ".join(f for f in flags.split() if "fusion_emitters" not in f))
+    # The other process runs XLA's defaults: the suite's two flags (tests/conftest.py) removed.
+    suite = ("--xla_cpu_use_fusion_emitters", "--xla_backend_optimization_level")
+    env = dict(os.environ, XLA_FLAGS=" ".join(f for f in flags.split() if not f.startswith(suite)))
     env.pop("JAX_COMPILATION_CACHE_DIR", None)  # compiled afresh, not read from this suite's cache
     proc = subprocess.Popen([sys.executable, "-c", _DEFAULT_EMITTERS], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)

@@ -366,7 +366,7 @@ def test_sweep_whose_function_fails_leaves_nothing_that_blocks_the_corrected_rer
         tj.sweep(wrong, gaits, ROBOT, tmp_path / "s", progress=False, name="f", chunk=2)
     assert not (tmp_path / "s").exists()
     out = tj.sweep(tj.summary_fields("net"), gaits, ROBOT, tmp_path / "s", progress=False, name="f", chunk=2)
-    np.testing.assert_array_equal(out["net"][0], np.asarray(tj.net_motion(GOOD, ROBOT)))
+    np.testing.assert_allclose(out["net"][0], np.asarray(tj.net_motion(GOOD, ROBOT)), rtol=1e-13, atol=1e-17)
 
 
 KILLED_RUN = textwrap.dedent("""

@@ -136,11 +136,12 @@ def test_batched_gait_equals_vmap_equals_loop():
     vm = np.asarray(jax.vmap(tj.net_motion, in_axes=(0, None))(batch, r))
     # (The batch was validated above; validating each gait again would change no number.)
     loop = np.array([np.asarray(tj.net_motion(tj.Gait(np.ones(3), c[i], s[i]), r, validate=False)) for i in range(n)])
-    np.testing.assert_allclose(direct, loop, rtol=1e-12, atol=1e-18)
-    np.testing.assert_allclose(vm, loop, rtol=1e-12, atol=1e-18)
+    # (atol: rounding of the smallest components, 1e-15 of the motion's scale, ~1e-2.)
+    np.testing.assert_allclose(direct, loop, rtol=1e-12, atol=1e-17)
+    np.testing.assert_allclose(vm, loop, rtol=1e-12, atol=1e-17)
     # Leading batch axes of any rank.
     two = tj.Gait(np.ones((10, 100, 3)), c.reshape(10, 100, 3, HARMONICS), s.reshape(10, 100, 3, HARMONICS))
-    np.testing.assert_allclose(np.asarray(tj.net_motion(two, r)).reshape(n, 3), loop, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(np.asarray(tj.net_motion(two, r)).reshape(n, 3), loop, rtol=1e-12, atol=1e-17)
 
 
 def test_no_recompilation(gaits):

@@ -39,7 +39,9 @@ def test_unchecked_gives_nan_in_every_output_of_the_bad_rows_only():
     for x in (s.net, s.mean_power, s.mean_angle, s.error, s.mean.speed, s.mean.omega, s.velocity_mean_axes):
         x = np.asarray(x)
         assert np.isnan(x[2:]).all() and np.isfinite(x[:2]).all()
-    np.testing.assert_array_equal(np.asarray(s.net[0]), np.asarray(tj.net_motion(good, ROBOT)))
+    # The good rows are the good gait's numbers, to the rounding of a program of another
+    # shape (tests/conftest.py).
+    np.testing.assert_allclose(np.asarray(s.net[0]), np.asarray(tj.net_motion(good, ROBOT)), rtol=1e-13, atol=1e-17)
 
 
 def test_eager_kernel_has_no_host_callback():

@@ -54,8 +54,8 @@ def test_sweep_equals_direct_evaluation(gaits, tmp_path):
 
     fields = tj.sweep(tj.summary_fields("net", "mean.omega"), chunk_gaits, ROBOT, tmp_path / "f",
                       count=COUNT, chunk=CHUNK, progress=False)
-    np.testing.assert_array_equal(fields["net"], out["net"])
-    np.testing.assert_array_equal(fields["mean.omega"], out["omega"])
+    np.testing.assert_allclose(fields["net"], out["net"], rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(fields["mean.omega"], out["omega"], rtol=1e-13, atol=1e-16)
 
 
 def test_interrupted_sweep_resumes_to_the_same_result(gaits, tmp_path, capsys):
