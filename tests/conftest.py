@@ -11,8 +11,8 @@ import tempfile
 #   emitted differently. The large elementwise fusions of the constrained-spin solves and
 #   of gradients through diffrax compile several times faster (the spin connection
 #   30 s -> 9 s).
-# - LLVM at optimisation level 0 (XLA's HLO passes still run): compilation 30-60% shorter,
-#   the programs 1-2.5x slower, the suite a quarter shorter. Programs of different shapes
+# - LLVM at optimisation level 0 (XLA's HLO passes still run): compilation a third to a half
+#   shorter, the programs up to 2.5x slower, the whole suite about a sixth shorter. Programs of different shapes
 #   (a batch against its rows, two chunkings of one sweep) then round differently in the
 #   last bits, so tests that compare two such programs allow rounding, not bit equality.
 # Users keep XLA's defaults, which run faster; tests/test_project.py checks that a process
