@@ -124,6 +124,41 @@ def test_default_nodes_reach_1e9_at_8_harmonics_and_40_percent():
         assert abs(net[2] - ref[2]) < 1e-9 * abs(ref[2])
 
 
+def _near_limit_gaits():
+    """Three gaits whose side `k` comes down to `2R (1 + gap)` (near contact) and three whose
+    `k + l - m` comes down to `margin` (near a degenerate triangle; validation accepts
+    down to 0.003), padded to the suite's harmonics."""
+    cos, sin = np.zeros((6, 3, 2)), np.zeros((6, 3, 2))
+    mean = np.ones((6, 3))
+    for i, gap in enumerate((0.1, 0.02, 0.005)):
+        cos[i, 0, 0] = 1 - 2 * ROBOT_RADIUS * (1 + gap)
+        sin[i, 1, 0] = sin[i, 2, 1] = 0.05
+    for i, margin in enumerate((0.1, 0.03, 0.01), start=3):
+        mean[i, 2] = 1.4
+        cos[i, 2, 0] = 0.6 - margin
+        sin[i, 0, 1], sin[i, 1, 1] = 0.02, -0.01
+    return tj.Gait(mean, cos, sin).with_harmonics(HARMONICS)
+
+
+def test_error_estimate_flags_slow_convergence_near_degenerate_triangles():
+    """The README's advice: where `|net(N) - net(N/2)|` is at most 1e-6 of the motion, the
+    result is good to 1e-9; near a degenerate triangle the default can miss 1e-9, and then
+    the estimate says so. More nodes converge (spectrally, more slowly)."""
+    g, r = _near_limit_gaits(), robot("rpy")
+    ref = np.asarray(tj.net_motion(g, r, nodes=2048))
+    scale = np.abs(ref).max(axis=-1)
+    for n in (None, 256):
+        net, est = (np.asarray(x) for x in tj.net_motion_and_error(g, r, nodes=n))
+        err = np.abs(net - ref).max(axis=-1) / scale
+        flagged = est.max(axis=-1) / scale > 1e-6
+        assert np.all(flagged | (err < 1e-9)), (n, err, flagged)
+        if n == 256:
+            assert np.all(err < 1e-9), err
+    # Near contact the default is as accurate as anywhere else.
+    net = np.asarray(tj.net_motion(g, r))
+    assert np.all(np.abs(net - ref).max(axis=-1)[:3] / scale[:3] < 1e-12)
+
+
 def test_batched_gait_equals_vmap_equals_loop():
     rng = np.random.default_rng(11)
     n = 1000
