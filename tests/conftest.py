@@ -12,9 +12,10 @@ import tempfile
 #   of gradients through diffrax compile several times faster (the spin connection
 #   30 s -> 9 s).
 # - LLVM at optimisation level 0 (XLA's HLO passes still run): compilation a third to a half
-#   shorter, the programs up to 2.5x slower, the whole suite about a sixth shorter. Programs of different shapes
-#   (a batch against its rows, two chunkings of one sweep) then round differently in the
-#   last bits, so tests that compare two such programs allow rounding, not bit equality.
+#   shorter, the programs up to 2.5x slower, the whole suite about a sixth shorter.
+#   Programs of different shapes (a batch against its rows, two chunkings of one sweep) then
+#   round differently in the last bits, so tests that compare two such programs allow
+#   rounding, not bit equality.
 # Users keep XLA's defaults, which run faster; tests/test_project.py checks that a process
 # with the defaults computes the same numbers. Set before JAX starts its backend; a value
 # the caller gives for either flag is kept.

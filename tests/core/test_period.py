@@ -147,16 +147,15 @@ def test_error_estimate_flags_slow_convergence_near_degenerate_triangles():
     g, r = _near_limit_gaits(), robot("rpy")
     ref = np.asarray(tj.net_motion(g, r, nodes=2048))
     scale = np.abs(ref).max(axis=-1)
+    err = {}
     for n in (None, 256):
         net, est = (np.asarray(x) for x in tj.net_motion_and_error(g, r, nodes=n))
-        err = np.abs(net - ref).max(axis=-1) / scale
+        err[n] = np.abs(net - ref).max(axis=-1) / scale
         flagged = est.max(axis=-1) / scale > 1e-6
-        assert np.all(flagged | (err < 1e-9)), (n, err, flagged)
-        if n == 256:
-            assert np.all(err < 1e-9), err
+        assert np.all(flagged | (err[n] < 1e-9)), (n, err[n], flagged)
+    assert np.all(err[256] < 1e-9), err[256]
     # Near contact the default is as accurate as anywhere else.
-    net = np.asarray(tj.net_motion(g, r))
-    assert np.all(np.abs(net - ref).max(axis=-1)[:3] / scale[:3] < 1e-12)
+    assert np.all(err[None][:3] < 1e-12), err[None]
 
 
 def test_batched_gait_equals_vmap_equals_loop():
