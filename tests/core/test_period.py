@@ -125,37 +125,56 @@ def test_default_nodes_reach_1e9_at_8_harmonics_and_40_percent():
 
 
 def _near_limit_gaits():
-    """Three gaits whose side `k` comes down to `2R (1 + gap)` (near contact) and three whose
-    `k + l - m` comes down to `margin` (near a degenerate triangle; validation accepts
-    down to 0.003), padded to the suite's harmonics."""
-    cos, sin = np.zeros((6, 3, 2)), np.zeros((6, 3, 2))
-    mean = np.ones((6, 3))
+    """Three gaits whose side `k` comes down to `2R (1 + gap)` (near contact) and four whose
+    `k + l - m` comes down to `margin` (near a degenerate triangle; the last is 1.2 times
+    the least margin `trijax.validate` accepts, 0.001 of the mean perimeter 3.4), padded to
+    the suite's harmonics."""
+    margins = (0.1, 0.03, 0.01, 0.0042)
+    cos, sin = np.zeros((3 + len(margins), 3, 2)), np.zeros((3 + len(margins), 3, 2))
+    mean = np.ones((3 + len(margins), 3))
     for i, gap in enumerate((0.1, 0.02, 0.005)):
         cos[i, 0, 0] = 1 - 2 * ROBOT_RADIUS * (1 + gap)
         sin[i, 1, 0] = sin[i, 2, 1] = 0.05
-    for i, margin in enumerate((0.1, 0.03, 0.01), start=3):
+    for i, margin in enumerate(margins, start=3):
         mean[i, 2] = 1.4
         cos[i, 2, 0] = 0.6 - margin
         sin[i, 0, 1], sin[i, 1, 1] = 0.02, -0.01
     return tj.Gait(mean, cos, sin).with_harmonics(HARMONICS)
 
 
-def test_error_estimate_flags_slow_convergence_near_degenerate_triangles():
-    """The README's advice: where `|net(N) - net(N/2)|` is at most 1e-6 of the motion, the
-    result is good to 1e-9; near a degenerate triangle the default can miss 1e-9, and then
-    the estimate says so. More nodes converge (spectrally, more slowly)."""
+def test_default_refines_near_degenerate_triangles():
+    """Near a degenerate triangle the default node count converges slowly (an error of
+    1e-3 at the validation limit); where the estimate `|net(N) - net(N/2)|` exceeds 1e-6
+    of the motion the default evaluates again on 8 times the nodes, and every gait that
+    `trijax.validate` accepts is good to 1e-9. With `nodes` given there is no refinement."""
     g, r = _near_limit_gaits(), robot("rpy")
+    tj.validate(g, r)
     ref = np.asarray(tj.net_motion(g, r, nodes=2048))
     scale = np.abs(ref).max(axis=-1)
-    err = {}
-    for n in (None, 256):
-        net, est = (np.asarray(x) for x in tj.net_motion_and_error(g, r, nodes=n))
-        err[n] = np.abs(net - ref).max(axis=-1) / scale
-        flagged = est.max(axis=-1) / scale > 1e-6
-        assert np.all(flagged | (err[n] < 1e-9)), (n, err[n], flagged)
-    assert np.all(err[256] < 1e-9), err[256]
-    # Near contact the default is as accurate as anywhere else.
-    assert np.all(err[None][:3] < 1e-12), err[None]
+    fixed, est = (np.asarray(x) for x in tj.net_motion_and_error(g, r, nodes=tj.default_nodes(HARMONICS)))
+    fixed_err = np.abs(fixed - ref).max(axis=-1) / scale
+    flagged = est.max(axis=-1) / scale > 1e-6
+    # The fixed default misses 1e-9 near degeneracy, and the estimate says so.
+    assert np.all(fixed_err[-2:] > 1e-8), fixed_err
+    assert np.all(flagged | (fixed_err < 1e-9)), (fixed_err, flagged)
+    # Near contact the fixed default is as accurate as anywhere else.
+    assert np.all(fixed_err[:3] < 1e-12), fixed_err
+    # The default refines.
+    net, est = (np.asarray(x) for x in tj.net_motion_and_error(g, r))
+    err = np.abs(net - ref).max(axis=-1) / scale
+    assert np.all(err < 1e-9), err
+    assert np.all(est.max(axis=-1) / scale <= 1e-6), est
+    # Under jit refinement is asked for (`refine=True`), inside the program: one gait
+    # alone, and its derivative through the refined branch (forward mode, whose transpose
+    # is reverse mode) against central differences of the refined value.
+    w = jnp.array([1.0, -2.0, 0.5])
+    f = jax.jit(lambda c: jnp.dot(w, tj.net_motion(tj.Gait(g.mean[6], c, g.sin[6]), r, refine=True)))
+    d = jnp.asarray(np.random.default_rng(2).normal(size=g.cos[6].shape))
+    value, slope = jax.jit(lambda c: jax.jvp(f, (c,), (d,)))(g.cos[6])
+    assert abs(float(value) - float(w @ ref[6])) < 1e-9 * scale[6]
+    h = 1e-5
+    fd = (f(g.cos[6] + h * d) - f(g.cos[6] - h * d)) / (2 * h)
+    np.testing.assert_allclose(float(slope), float(fd), rtol=1e-6)
 
 
 def test_batched_gait_equals_vmap_equals_loop():

@@ -27,6 +27,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from equinox.internal import unvmap_any
 
 from . import _fourier
 from ._gait import Gait
@@ -79,6 +80,23 @@ def _antiderivative_matrix(nodes: int) -> np.ndarray:
     return a - a[:, :1]
 
 
+# Up to this many nodes the antiderivative is a matrix product; above it, two FFTs (the
+# matrix, `N^2` numbers, is a constant of the program: 8 MB at 1024 nodes).
+MATRIX_NODES = 512
+
+
+def _antiderivative(x):
+    """`theta_rel` of zero-mean samples `x` `(..., N)` (`_antiderivative_matrix`)."""
+    n_nodes = x.shape[-1]
+    if n_nodes <= MATRIX_NODES:
+        return x @ _antiderivative_matrix(n_nodes)
+    freq = np.fft.fftfreq(n_nodes, d=1.0 / n_nodes)
+    keep = (freq != 0) & (freq != -(n_nodes // 2))
+    mult = np.where(keep, 1.0 / (1j * np.where(keep, freq, 1.0)), 0.0)
+    a = jnp.fft.ifft(jnp.fft.fft(x, axis=-1) * mult, axis=-1).real
+    return a - a[..., :1]
+
+
 def motion_from_twist(vx, vy, omega) -> Motion:
     """The exact rigid motion over a period from the twist on `N` equispaced nodes (even `N`)."""
     return _motion_and_mean_angle(vx, vy, omega)[0]
@@ -96,7 +114,7 @@ def _motion_and_mean_angle(vx, vy, omega):
     n_nodes = omega.shape[-1]
     freq = np.fft.fftfreq(n_nodes, d=1.0 / n_nodes)
     omega_bar = jnp.mean(omega, axis=-1, keepdims=True)
-    theta = (omega - omega_bar) @ _antiderivative_matrix(n_nodes)
+    theta = _antiderivative(omega - omega_bar)
     c, s = cos_sin(theta)  # vectorised; libm's cos and sin are scalar calls on the CPU
     g_hat = jnp.fft.fft((c * vx - s * vy) + 1j * (s * vx + c * vy), axis=-1) / n_nodes
     shift = jnp.round(omega_bar)
@@ -140,24 +158,59 @@ class PeriodSummary(eqx.Module):
         return self.mean.speed / self.mean_power
 
 
-def _one_period(gait: Gait, robot: Robot, nodes: int):
-    """The per-period quantities of one gait, `(net, mean_power, mean_angle, error)`, and
-    its run-time `Diagnosis` (`_guard`: the sides at the nodes and a finite result)."""
+# Refinement of the default quadrature (`period_summary`): where the estimate exceeds
+# `REFINE_RTOL` of the motion (or `REFINE_ATOL`, for gaits that barely move), the gait is
+# evaluated again on `REFINE_FACTOR` times the nodes. Both numbers are empirical, from the
+# table near degenerate triangles (README, "Per-period map"): estimates up to 4e-6 of the
+# motion came with errors up to 3.3e-10, estimates from 4e-3 with errors from 8.7e-6; and 8
+# times the default reaches 3.4e-12 at 1.2 times the least margin `trijax.validate` accepts.
+REFINE_RTOL = 1e-6
+REFINE_ATOL = 1e-13
+REFINE_FACTOR = 8
+
+
+def _quadrature(gait: Gait, robot: Robot, nodes: int):
+    """`(net, mean_power, mean_angle, error)` of one gait on `nodes` nodes, and its sides
+    there."""
     sides, rates = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, nodes)
     out = solve_components(sides, rates, robot)
     twist, power = out[0], out[2]
     net, angle = _motion_and_mean_angle(*twist)
     coarse = motion_from_twist(*(x[..., ::2] for x in twist))
-    out = (net, jnp.mean(power, axis=-1), angle, jnp.abs(net - coarse))
-    return out, diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=(net,), collinear=robot.collinear)
+    return (net, jnp.mean(power, axis=-1), angle, jnp.abs(net - coarse)), sides
 
 
-def _summary(gait: Gait, robot: Robot, nodes: int, mode: str):
+def needs_more_nodes(net, error, xp=jnp):
+    """Per gait: is the estimate `|net(N) - net(N/2)|` above `REFINE_RTOL` of the motion
+    (largest component) and above `REFINE_ATOL`? (`xp=np` on the host.)"""
+    if xp is jnp:
+        net, error = jax.lax.stop_gradient((net, error))
+    scale = xp.max(xp.abs(net), axis=-1)
+    return xp.max(error, axis=-1) > xp.maximum(REFINE_RTOL * scale, REFINE_ATOL)
+
+
+def _one_period(gait: Gait, robot: Robot, nodes: int, refine: bool):
+    """The per-period quantities of one gait, `(net, mean_power, mean_angle, error)`, and
+    its run-time `Diagnosis` (`_guard`: the sides at the nodes and a finite result).
+
+    `refine`: where `needs_more_nodes`, evaluate again on `REFINE_FACTOR * nodes` nodes.
+    Under `vmap` (the chunks of `_over_batch`, or a caller's) the whole batch is refined
+    when one of its gaits needs it: a `lax.cond` on a per-gait predicate would compute both
+    branches for every gait."""
+    out, sides = _quadrature(gait, robot, nodes)
+    if refine:
+        more = unvmap_any(needs_more_nodes(out[0], out[3]))
+        finer = jax.checkpoint(lambda g, r: _quadrature(g, r, REFINE_FACTOR * nodes)[0])
+        out = jax.lax.cond(more, lambda: finer(gait, robot), lambda: out)
+    return out, diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=(out[0],), collinear=robot.collinear)
+
+
+def _summary(gait: Gait, robot: Robot, nodes: int, mode: str, refine: bool = False):
     """The one per-period kernel: the full `PeriodSummary` of a (batched) gait, every
     output guarded (`_guard.guard`: `mode` `"raise"`, `"nan"` or `"flag"`), and the
     per-gait `Diagnosis`. Callers that need only some fields select them inside their
     `jit`, and XLA drops the rest; the guard's checked scalar stays in every field."""
-    (net, power, angle, error), diag = _over_batch(lambda g: _one_period(g, robot, nodes), gait)
+    (net, power, angle, error), diag = _over_batch(lambda g: _one_period(g, robot, nodes, refine), gait)
     net, power, angle, error = guard((net, power, angle, error), diag, mode, robot.radius, nodes)
     summary = PeriodSummary(net=net, mean_power=power, mean_angle=angle, error=error, mean=mean_motion_from_net(net))
     return summary, diag
@@ -215,20 +268,59 @@ def _mean(s: PeriodSummary):
     return s.mean
 
 
-@functools.partial(jax.jit, static_argnames=("nodes", "mode", "select"))
-def _evaluate(gait: Gait, robot: Robot, nodes: int, mode: str, select):
-    summary, diag = _summary(gait, robot, nodes, mode)
+@functools.partial(jax.jit, static_argnames=("nodes", "mode", "select", "refine"))
+def _evaluate(gait: Gait, robot: Robot, nodes: int, mode: str, select, refine: bool = False):
+    summary, diag = _summary(gait, robot, nodes, mode, refine)
     return select(summary), diag
 
 
-def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select):
-    """The public entry points' one path: validation, the kernel, the run-time guard."""
+def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, refine):
+    """The public entry points' one path: validation, the kernel (refined where its
+    estimate asks for it), the run-time guard."""
+    traced = is_traced(gait, robot)
+    refine = (nodes is None and not traced) if refine is None else bool(refine)
     nodes = _prepare(gait, robot, nodes, validate)
     mode = mode_for(check, gait, robot)
-    out, diag = _evaluate(gait, robot, nodes, mode, select)
+    if refine and not traced and jax.process_count() == 1:
+        # Concrete gaits are refined row by row on the host: the finer program is compiled
+        # only when some gait needs it, and only those gaits pay for it.
+        (out, net, error), diag = _evaluate(gait, robot, nodes, mode, _with_estimate(select))
+        out, diag = _refine_rows(gait, robot, nodes, mode, select, out, diag, net, error)
+    else:
+        out, diag = _evaluate(gait, robot, nodes, mode, select, refine)
     if mode == "flag":
         raise_invalid(local_part(gait), robot, jax.tree_util.tree_map(local_part, diag), nodes)
     return out
+
+
+@functools.lru_cache(maxsize=None)
+def _with_estimate(select):
+    """`select`, and the net motion and its estimate (one function per `select`: a static
+    argument of `_evaluate`)."""
+    return lambda s: (select(s), s.net, s.error)
+
+
+def _refine_rows(gait: Gait, robot: Robot, nodes: int, mode: str, select, out, diag, net, error):
+    """`out` (`select` of the summary) and `diag`, with the rows that `needs_more_nodes`
+    evaluated again on `REFINE_FACTOR * nodes` nodes (those rows padded to a power of two,
+    so that few programs are compiled)."""
+    flagged = needs_more_nodes(np.asarray(net), np.asarray(error), xp=np)
+    if not flagged.any():
+        return out, diag
+    finer = REFINE_FACTOR * nodes
+    batch = gait.batch_shape
+    if not batch:
+        return _evaluate(gait, robot, finer, mode, select)
+    rows = np.flatnonzero(flagged.reshape(-1))
+    padded = np.concatenate([rows, np.full((1 << (len(rows) - 1).bit_length()) - len(rows), rows[-1])])
+    sub = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[padded], flatten_batch(gait, len(batch)))
+    fine = _evaluate(sub, robot, finer, mode, select)
+
+    def put(x, y):
+        flat = jnp.asarray(x).reshape((-1,) + x.shape[len(batch):])
+        return flat.at[rows].set(y[: len(rows)]).reshape(x.shape)
+
+    return jax.tree_util.tree_map(put, (out, diag), fine)
 
 
 def _prepare(gait: Gait, robot: Robot, nodes, validate: bool) -> int:
@@ -244,7 +336,8 @@ def _prepare(gait: Gait, robot: Robot, nodes, validate: bool) -> int:
 
 
 def period_summary(
-    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True
+    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True,
+    refine: bool | None = None,
 ) -> PeriodSummary:
     """Net motion, its error estimate, mean power `<P>`, the mean orientation and the exact
     mean motion of a gait, from one quadrature (module docstring).
@@ -252,6 +345,17 @@ def period_summary(
     - `nodes`: quadrature nodes (a multiple of 4, default `default_nodes(H)`); the map
       converges spectrally in it, and `error = |net(N) - net(N/2)|` estimates its error
       conservatively.
+    - `refine` (default: called eagerly without `nodes`): where `error` exceeds
+      `REFINE_RTOL` (1e-6) of the motion's largest component (and 1e-13), evaluate the
+      gait again on `REFINE_FACTOR` (8) times the nodes; every field, `error` included, is
+      then that evaluation's. Slow convergence comes near degenerate triangles; refined,
+      every gait that `trijax.validate` accepts is accurate to 1e-9 (README,
+      "Per-period map"). Called eagerly, only those gaits are evaluated again, by a second
+      program compiled when first needed. Under `jit`/`vmap`/`grad` refinement is not the
+      default: the program would hold both node counts, about twice the compile time
+      (forward and gradient), and the fixed default misses 1e-9 only near degenerate
+      triangles, where its `error` says so. `refine=True` there refines each chunk
+      (`CHUNK` gaits, or the whole of a caller's `vmap`) that holds such a gait.
     - `validate`: called eagerly, certify the gait over the whole period first
       (`trijax.validate`, a `ValueError` naming the problem). Traced values cannot be
       validated when tracing; `validate=False` skips it for gaits known to be valid.
@@ -262,35 +366,40 @@ def period_summary(
       time (a quadrature node), from every field (`_guard`). `check=False` instead gives
       NaN in every output of an invalid gait's row, for masked sweeps.
     """
-    return _run(gait, robot, nodes, bool(check), validate, _all)
+    return _run(gait, robot, nodes, bool(check), validate, _all, refine)
 
 
 def net_motion(
-    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True
+    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True,
+    refine: bool | None = None,
 ) -> Motion:
     """Rigid motion `(dX, dY, dtheta)` of the robot over one period of `gait`.
 
     The robot starts at `X = 0`, `theta = 0` at `tau = 0`; the result is in that starting
     frame (x-axis from the centroid to sphere 1 at `tau = 0`). Batched gaits give
-    `(..., 3)`. `nodes`, `validate`, `check` as for `period_summary`, of which this is the
-    `net` field (the other fields are not computed).
+    `(..., 3)`. `nodes`, `refine`, `validate`, `check` as for `period_summary`, of which
+    this is the `net` field.
     """
-    return _run(gait, robot, nodes, bool(check), validate, _net)
+    return _run(gait, robot, nodes, bool(check), validate, _net, refine)
 
 
 def net_motion_and_error(
-    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True
+    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True,
+    refine: bool | None = None,
 ):
-    """`(net_motion, error)` where `error = |net(N) - net(N/2)|` componentwise.
+    """`(net_motion, error)` where `error = |net(N) - net(N/2)|` componentwise (`N` the
+    nodes of the returned result: `REFINE_FACTOR` times more where it was refined).
 
     For a spectrally converging quadrature this bounds the error of the `N/2`-node result and
     therefore, very conservatively, of the returned `N`-node result.
     """
-    return _run(gait, robot, nodes, bool(check), validate, _net_and_error)
+    return _run(gait, robot, nodes, bool(check), validate, _net_and_error, refine)
 
 
 def mean_motion(
-    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True
+    gait: Gait, robot: Robot, *, nodes: int | None = None, check: bool = True, validate: bool = True,
+    refine: bool | None = None,
 ) -> MeanMotion:
-    """Exact mean twist, circle centre and radius of `gait` (see `trijax.MeanMotion`)."""
-    return _run(gait, robot, nodes, bool(check), validate, _mean)
+    """Exact mean twist, circle centre and radius of `gait` (see `trijax.MeanMotion`);
+    arguments as for `period_summary`."""
+    return _run(gait, robot, nodes, bool(check), validate, _mean, refine)

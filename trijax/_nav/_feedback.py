@@ -71,7 +71,7 @@ def _execute(family: Family, cos, sin, pose, root_kt, key, nodes):
     """One period of the gaits `(cos, sin)` (`(R, 3, H)`) from `pose` `(R, 3)` on the full model."""
     gait = family.gait(cos, sin)
     noise = _period_noise(gait, family.robot, jnp.asarray(1.0), nodes)
-    power = period_summary(gait, family.robot, validate=False, check=False).mean_power
+    power = period_summary(gait, family.robot, validate=False, check=False, refine=False).mean_power
     z = jax.random.normal(key, pose.shape)
     eta = root_kt * jnp.einsum("...ij,...j->...i", noise.cholesky, z)
     return compose(compose(pose, se2_exp(eta)), noise.net), PERIOD * power

@@ -172,7 +172,7 @@ def _cheapest(whiten, m, twist, fam, limit, ref):
 
 def _net_of_raw(family: Family, raw):
     cos, sin = family.bounded(raw)
-    return period_summary(family.gait(cos, sin), family.robot, validate=False).net
+    return period_summary(family.gait(cos, sin), family.robot, validate=False, refine=False).net  # in a descent
 
 
 @jax.jit
@@ -222,7 +222,8 @@ def _straight_members(family: Family, params):
 
 
 def _motion_and_power(family: Family, params):
-    summ = period_summary(family.gait(*_straight_members(family, params)), family.robot, validate=False)
+    summ = period_summary(family.gait(*_straight_members(family, params)), family.robot, validate=False,
+                          refine=False)  # in a descent
     return jnp.concatenate([summ.net, summ.mean_power[..., None]], axis=-1)
 
 

@@ -47,7 +47,7 @@ import numpy as np
 
 from .._core import _fourier
 from .._core._gait import Gait
-from .._core._period import _antiderivative_matrix, _over_batch, check_nodes, motion_from_twist
+from .._core._period import _antiderivative, _over_batch, check_nodes, motion_from_twist
 from .._core._robot import Robot
 from .._core._se2 import PERIOD, compose, inverse, log as se2_log
 from .._core._solve import solve_components
@@ -125,7 +125,7 @@ def _one_gait(gait: Gait, robot: Robot, nodes: int):
     net = motion_from_twist(vx, vy, om)
     tau = 2.0 * np.pi * np.arange(nodes) / nodes
     omega_bar = jnp.mean(om)
-    theta_p = (om - omega_bar) @ _antiderivative_matrix(nodes)
+    theta_p = _antiderivative(om - omega_bar)
     g = jnp.exp(1j * theta_p) * (vx + 1j * vy)
     g_hat = jnp.fft.fft(g) / nodes
     freq = np.fft.fftfreq(nodes, d=1.0 / nodes)

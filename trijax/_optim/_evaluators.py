@@ -60,7 +60,12 @@ class Evaluator(eqx.Module):
 
 
 class FullEvaluator(Evaluator):
-    """The full model: `period_summary` with `nodes` quadrature nodes (default for `H`)."""
+    """The full model: `period_summary` with `nodes` quadrature nodes (default for `H`).
+
+    Without refinement (`period_summary`'s `refine`): the optimiser's steps need the
+    gradient, which the fixed default gives to far better than the step's own accuracy,
+    and refining in the program would double its compile time; the report evaluates the
+    optimum with refinement."""
 
     name: ClassVar[str] = "full"
     nodes: int | None = eqx.field(static=True, default=None)
@@ -77,7 +82,7 @@ class FullEvaluator(Evaluator):
         # The space's gaits are valid by construction, and the report certifies the result;
         # the in-program check (a host callback) would keep the compiled step out of JAX's
         # persistent cache.
-        s = period_summary(gait, robot, nodes=self.nodes, validate=False, check=False)
+        s = period_summary(gait, robot, nodes=self.nodes, validate=False, check=False, refine=False)
         return Measures(velocity=s.mean.velocity, omega=s.mean.omega, speed=s.mean.speed, power=s.mean_power)
 
 

@@ -109,7 +109,7 @@ def _as_dict(out) -> dict:
 
 
 @functools.lru_cache(maxsize=32)
-def _evaluator(fn, nodes, check):
+def _evaluator(fn, nodes, refine, check):
     """The jitted chunk evaluation, cached so that rerunning a sweep does not recompile:
     `(results, diagnosis)`. With `check`, the guard flags invalid gaits (NaN in all their
     outputs) and the host refuses the chunk before writing it (`sweep`); no host callback,
@@ -117,7 +117,7 @@ def _evaluator(fn, nodes, check):
 
     @jax.jit
     def evaluate(g, r):
-        summary, diag = _summary(g, r, nodes, "flag" if check else "nan")
+        summary, diag = _summary(g, r, nodes, "flag" if check else "nan", refine)
         return _as_dict(fn(summary)), diag
 
     return evaluate
@@ -161,7 +161,9 @@ def sweep(
       `def efficiency(s): return {"eta": s.speed_per_power}`.
     - `gaits`: a batched `Gait`, or a function `chunk_index -> Gait` giving the gaits of a
       chunk (`min(chunk, count - chunk_index * chunk)` of them; then `count` is required).
-    - `nodes`: as for `net_motion` (checked before anything is written).
+    - `nodes`: as for `net_motion` (checked before anything is written); without it the
+      default node count, refined as `period_summary` refines it under `jit` (chunk by
+      chunk inside the program).
     - `check`: a gait invalid at a node stops the sweep with a `ValueError` naming its index
       in the sweep, the side and the time, before its chunk is written (the chunks before
       it stay, and a rerun resumes after them); `check=False` gives NaN in every output of
@@ -232,6 +234,7 @@ def sweep(
 
     first = gaits_of(0)
     harmonics = first.harmonics
+    refine = nodes is None  # the default refines, as for `period_summary`
     nodes = check_nodes(nodes, harmonics)  # before anything is written
     options = {
         "function": fname,
@@ -243,6 +246,7 @@ def sweep(
         **robot.structure_options(),  # spin mode, collinear: only where not the default
         "harmonics": harmonics,
         "nodes": nodes,
+        "refine": refine,
         "check": bool(check),
         # A chunk function is fingerprinted by its first chunk only.
         "gaits": source or "chunk0:" + _fingerprint(first),
@@ -250,18 +254,18 @@ def sweep(
     folder = _runfolder.RunFolder(path, KIND, options, claims=(CHUNK_PREFIX,))
     with folder.open(resume):
         try:
-            _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes, check, validate, progress,
-                 on_chunk)
+            _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes, refine, check, validate,
+                 progress, on_chunk)
         except BaseException:
             folder.discard_if_empty()  # a start that failed leaves nothing to block the corrected rerun
             raise
     return load_sweep(path) if load else None
 
 
-def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes, check, validate, progress,
+def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes, refine, check, validate, progress,
          on_chunk):
     """The chunks of `sweep` not yet on disk, computed and written."""
-    evaluate = _evaluator(fn, nodes, bool(check))
+    evaluate = _evaluator(fn, nodes, refine, bool(check))
     sizes = [min(chunk, count - i * chunk) for i in range(chunks)]
     todo = []
     for i in range(chunks):
