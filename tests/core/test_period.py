@@ -164,9 +164,11 @@ def test_default_refines_near_degenerate_triangles():
     err = np.abs(net - ref).max(axis=-1) / scale
     assert np.all(err < 1e-9), err
     assert np.all(est.max(axis=-1) / scale <= 1e-6), est
-    # Under jit refinement is asked for (`refine=True`), inside the program: one gait
-    # alone, and its derivative through the refined branch (forward mode, whose transpose
+    # Under jit refinement is asked for (`refine=True`), inside the program: the batch (one
+    # chunk, refined whole), one gait alone, and its derivative through the refined branch (forward mode, whose transpose
     # is reverse mode) against central differences of the refined value.
+    jitted = np.asarray(jax.jit(lambda gg: tj.net_motion(gg, r, refine=True))(g))
+    assert np.all(np.abs(jitted - ref).max(axis=-1) / scale < 1e-9)
     w = jnp.array([1.0, -2.0, 0.5])
     f = jax.jit(lambda c: jnp.dot(w, tj.net_motion(tj.Gait(g.mean[6], c, g.sin[6]), r, refine=True)))
     d = jnp.asarray(np.random.default_rng(2).normal(size=g.cos[6].shape))

@@ -48,7 +48,8 @@ def default_nodes(harmonics: int) -> int:
 
     From the convergence study (`benchmarks/quadrature_convergence.py`, README): this reaches
     1e-9 relative accuracy for gaits up to 8 harmonics with side amplitudes up to 40% of the
-    mean side whose triangle inequalities keep a margin of 5% of the mean perimeter.
+    mean side whose triangle inequalities keep a margin of 5% of the mean perimeter. Below
+    that margin, `period_summary`'s refinement (`refine`) keeps 1e-9.
     """
     return int(max(64, 32 * (harmonics + 1)))
 
@@ -283,9 +284,10 @@ def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, r
     mode = mode_for(check, gait, robot)
     if refine and not traced and jax.process_count() == 1:
         # Concrete gaits are refined row by row on the host: the finer program is compiled
-        # only when some gait needs it, and only those gaits pay for it.
-        (out, net, error), diag = _evaluate(gait, robot, nodes, mode, _with_estimate(select))
-        out, diag = _refine_rows(gait, robot, nodes, mode, select, out, diag, net, error)
+        # only when some gait needs it, and only those gaits pay for it. The whole summary
+        # (one program for every entry point: the estimate is most of what `select` drops).
+        summary, diag = _refine_rows(gait, robot, nodes, mode, *_evaluate(gait, robot, nodes, mode, _all))
+        out = select(summary)
     else:
         out, diag = _evaluate(gait, robot, nodes, mode, select, refine)
     if mode == "flag":
@@ -293,34 +295,27 @@ def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, r
     return out
 
 
-@functools.lru_cache(maxsize=None)
-def _with_estimate(select):
-    """`select`, and the net motion and its estimate (one function per `select`: a static
-    argument of `_evaluate`)."""
-    return lambda s: (select(s), s.net, s.error)
-
-
-def _refine_rows(gait: Gait, robot: Robot, nodes: int, mode: str, select, out, diag, net, error):
-    """`out` (`select` of the summary) and `diag`, with the rows that `needs_more_nodes`
-    evaluated again on `REFINE_FACTOR * nodes` nodes (those rows padded to a power of two,
-    so that few programs are compiled)."""
-    flagged = needs_more_nodes(np.asarray(net), np.asarray(error), xp=np)
+def _refine_rows(gait: Gait, robot: Robot, nodes: int, mode: str, summary: PeriodSummary, diag):
+    """`summary` and `diag`, with the rows that `needs_more_nodes` evaluated again on
+    `REFINE_FACTOR * nodes` nodes (those rows padded to a power of two, so that few
+    programs are compiled)."""
+    flagged = needs_more_nodes(np.asarray(summary.net), np.asarray(summary.error), xp=np)
     if not flagged.any():
-        return out, diag
+        return summary, diag
     finer = REFINE_FACTOR * nodes
     batch = gait.batch_shape
     if not batch:
-        return _evaluate(gait, robot, finer, mode, select)
+        return _evaluate(gait, robot, finer, mode, _all)
     rows = np.flatnonzero(flagged.reshape(-1))
     padded = np.concatenate([rows, np.full((1 << (len(rows) - 1).bit_length()) - len(rows), rows[-1])])
     sub = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[padded], flatten_batch(gait, len(batch)))
-    fine = _evaluate(sub, robot, finer, mode, select)
+    fine = _evaluate(sub, robot, finer, mode, _all)
 
     def put(x, y):
         flat = jnp.asarray(x).reshape((-1,) + x.shape[len(batch):])
         return flat.at[rows].set(y[: len(rows)]).reshape(x.shape)
 
-    return jax.tree_util.tree_map(put, (out, diag), fine)
+    return jax.tree_util.tree_map(put, (summary, diag), fine)
 
 
 def _prepare(gait: Gait, robot: Robot, nodes, validate: bool) -> int:
