@@ -106,6 +106,8 @@ def test_spectral_convergence(gaits):
     fit = np.exp(intercept + slope * nodes)
     assert np.all(np.abs(np.log(err / fit)) < 2.5), err
     assert np.abs(np.asarray(tj.net_motion(g, r, nodes=128)) - ref).max() < 1e-14
+    # Above 512 nodes the antiderivative is two FFTs instead of a matrix: the same numbers.
+    assert np.abs(np.asarray(tj.net_motion(g, r, nodes=1024)) - ref).max() < 1e-14
     # The built-in estimate |net(N) - net(N/2)| bounds the error of the N/2-node result.
     for n in (32, 48, 64):
         est = net_and_error(n)[1]
