@@ -78,14 +78,20 @@ def _execute(family: Family, cos, sin, pose, root_kt, key, nodes):
 
 
 @functools.partial(jax.jit, static_argnames=("nodes",))
-def _feedback_step(model: StrokeModel, pose, done, target, tols, gain, limit, root_kt, key, nodes):
+def _feedback_step(model: StrokeModel, pose, done, arrival, energy, t, target, tols, gain, limit, root_kt, key,
+                   nodes):
+    """Period `t + 1` of `feedback`, and its bookkeeping (arrivals, energy, whether all have
+    arrived), in one program: the host loop dispatches one call per period."""
     wanted = gain * se2_log(compose(inverse(pose), target[None])) / PERIOD
     wanted = jnp.where(done[:, None], 0.0, wanted)
     cos, sin, _ = model._stroke(wanted, limit)
-    new, energy = _execute(model.family, cos, sin, pose, root_kt, key, nodes)
+    new, spent = _execute(model.family, cos, sin, pose, root_kt, jax.random.fold_in(key, t), nodes)
     new = jnp.where(done[:, None], pose, new)
-    energy = jnp.where(done, 0.0, energy)
-    return new, energy
+    energy = energy + jnp.where(done, 0.0, spent)
+    now = _arrived(new, target, tols) & ~done
+    arrival = jnp.where(now, t + 1, arrival)
+    done = done | now
+    return new, done, arrival, energy, jnp.all(done)
 
 
 def _check_common(robots, periods, kT, tol_position, tol_angle):
@@ -127,13 +133,9 @@ def feedback(model: StrokeModel, start, target, *, periods: int, robots: int = 1
     args = (target, tols, jnp.asarray(gain, jnp.float64), jnp.asarray(limit, jnp.float64),
             jnp.sqrt(jnp.asarray(kT, jnp.float64)))
     for t in range(periods):
-        pose, e = _feedback_step(model, pose, done, *args, jax.random.fold_in(k, t), nodes)
-        energy = energy + e
-        now = _arrived(pose, target, tols) & ~done
-        arrival = jnp.where(now, t + 1, arrival)
-        done = done | now
+        pose, done, arrival, energy, all_done = _feedback_step(model, pose, done, arrival, energy, t, *args, k, nodes)
         poses.append(pose)
-        if bool(jnp.all(done)):
+        if bool(all_done):
             break
     return Run(poses=jnp.stack(poses, axis=1), reached=done, arrival=arrival, energy=energy)
 
