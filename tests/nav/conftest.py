@@ -4,10 +4,7 @@ library (built once per worker; the kernels come from the session's compilation 
 import pytest
 
 import trijax as tj
-
-# delta = 0.1, RPY; a single harmonic and the default nodes (64): one per-period kernel.
-ROBOT = tj.Robot.from_delta(0.1, "rpy")
-EPS = 0.15
+from nav_common import EPS, ROBOT
 
 
 @pytest.fixture(scope="session")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from conftest import ROBOT
+from nav_common import ROBOT
 
 
 def _members(family, rng, n):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from conftest import ROBOT
+from nav_common import ROBOT
 
 
 def test_primitives(library, family):
