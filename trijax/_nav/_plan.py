@@ -76,8 +76,8 @@ class Plan(eqx.Module):
 
 def _end(family, raw, start):
     cos, sin = family.bounded(raw)
-    # Inside the planner's descent: the fixed default (no refinement, which would double the
-    # compile time); the plan's chain is evaluated with it.
+    # Inside the planner's descent: the fixed default (refining inside the program would
+    # double its compile time); the plan's final chain, evaluated eagerly, is refined.
     s = period_summary(family.gait(cos, sin), family.robot, validate=False, refine=False)
     return compose_chain(start, s.net)[-1], jnp.sum(PERIOD * s.mean_power)
 

@@ -62,10 +62,10 @@ class Evaluator(eqx.Module):
 class FullEvaluator(Evaluator):
     """The full model: `period_summary` with `nodes` quadrature nodes (default for `H`).
 
-    Without refinement (`period_summary`'s `refine`): the optimiser's steps need the
-    gradient, which the fixed default gives to far better than the step's own accuracy,
-    and refining in the program would double its compile time; the report evaluates the
-    optimum with refinement."""
+    Without refinement (`period_summary`'s `refine`): refining inside the optimiser's
+    program doubles its compile time and slows its steps (README, "Per-period map"). The
+    command line's report evaluates the best gait eagerly, with refinement, as
+    `trijax.period_summary(gait, robot)` does from a script."""
 
     name: ClassVar[str] = "full"
     nodes: int | None = eqx.field(static=True, default=None)
