@@ -36,6 +36,24 @@ def random_gait(rng, harmonics=2, amplitude=0.15, mean=(1.0, 1.0, 1.0), radius=0
     raise RuntimeError("no valid random gait found")
 
 
+def near_limit_gaits(radius=0.1):
+    """Three gaits whose side `k` comes down to `2R (1 + gap)` (near contact) and four whose
+    `k + l - m` comes down to `margin` (near a degenerate triangle; the last is 1.2 times
+    the least margin `trijax.validate` accepts, 0.001 of the mean perimeter 3.4), padded to
+    the suite's harmonics."""
+    margins = (0.1, 0.03, 0.01, 0.0042)
+    cos, sin = np.zeros((3 + len(margins), 3, 2)), np.zeros((3 + len(margins), 3, 2))
+    mean = np.ones((3 + len(margins), 3))
+    for i, gap in enumerate((0.1, 0.02, 0.005)):
+        cos[i, 0, 0] = 1 - 2 * radius * (1 + gap)
+        sin[i, 1, 0] = sin[i, 2, 1] = 0.05
+    for i, margin in enumerate(margins, start=3):
+        mean[i, 2] = 1.4
+        cos[i, 2, 0] = 0.6 - margin
+        sin[i, 0, 1], sin[i, 1, 1] = 0.02, -0.01
+    return tj.Gait(mean, cos, sin).with_harmonics(HARMONICS)
+
+
 def rel(a, b):
     """Relative error `|a - b| / |b|` (Euclidean norms)."""
     return float(np.linalg.norm(np.asarray(a) - np.asarray(b)) / np.linalg.norm(np.asarray(b)))

@@ -10,7 +10,7 @@ import pytest
 import trijax as tj
 from trijax._core._period import _evaluate
 
-from helpers import HARMONICS, MODELS, random_gait
+from helpers import HARMONICS, MODELS, near_limit_gaits, random_gait
 
 ROBOT_RADIUS = 0.1
 
@@ -126,30 +126,12 @@ def test_default_nodes_reach_1e9_at_8_harmonics_and_40_percent():
         assert abs(net[2] - ref[2]) < 1e-9 * abs(ref[2])
 
 
-def _near_limit_gaits():
-    """Three gaits whose side `k` comes down to `2R (1 + gap)` (near contact) and four whose
-    `k + l - m` comes down to `margin` (near a degenerate triangle; the last is 1.2 times
-    the least margin `trijax.validate` accepts, 0.001 of the mean perimeter 3.4), padded to
-    the suite's harmonics."""
-    margins = (0.1, 0.03, 0.01, 0.0042)
-    cos, sin = np.zeros((3 + len(margins), 3, 2)), np.zeros((3 + len(margins), 3, 2))
-    mean = np.ones((3 + len(margins), 3))
-    for i, gap in enumerate((0.1, 0.02, 0.005)):
-        cos[i, 0, 0] = 1 - 2 * ROBOT_RADIUS * (1 + gap)
-        sin[i, 1, 0] = sin[i, 2, 1] = 0.05
-    for i, margin in enumerate(margins, start=3):
-        mean[i, 2] = 1.4
-        cos[i, 2, 0] = 0.6 - margin
-        sin[i, 0, 1], sin[i, 1, 1] = 0.02, -0.01
-    return tj.Gait(mean, cos, sin).with_harmonics(HARMONICS)
-
-
 def test_default_refines_near_degenerate_triangles():
     """Near a degenerate triangle the default node count converges slowly (an error of
     1e-3 at the validation limit); where the estimate `|net(N) - net(N/2)|` exceeds 1e-6
     of the motion the default evaluates again on 8 times the nodes, and every gait that
     `trijax.validate` accepts is good to 1e-9. With `nodes` given there is no refinement."""
-    g, r = _near_limit_gaits(), robot("rpy")
+    g, r = near_limit_gaits(ROBOT_RADIUS), robot("rpy")
     tj.validate(g, r)
     ref = np.asarray(tj.net_motion(g, r, nodes=2048))
     scale = np.abs(ref).max(axis=-1)

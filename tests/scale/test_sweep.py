@@ -9,7 +9,7 @@ import pytest
 
 import trijax as tj
 
-from helpers import random_gait
+from helpers import near_limit_gaits, random_gait
 
 ROBOT = tj.Robot(0.1, "rpy")
 COUNT, CHUNK = 23, 8  # three chunks, the last one short (padded internally)
@@ -23,6 +23,22 @@ def gaits():
 
 def efficiency(summary):
     return {"net": summary.net, "eta": summary.speed_per_power, "omega": summary.mean.omega}
+
+
+def test_sweep_refines_where_the_estimate_asks(tmp_path):
+    """A sweep's default refines chunk by chunk inside its program (`period_summary`'s
+    `refine`): two chunks of the near-contact and near-degenerate gaits. The first holds
+    none that needs it and keeps the fixed default's numbers; the second is refined, and
+    all are within 1e-9 of 2048 nodes, where the fixed default misses by more than 1e-8."""
+    g = near_limit_gaits(0.1)
+    out = tj.sweep(tj.summary_fields("net"), g, ROBOT, tmp_path / "s", chunk=4, progress=False)["net"]
+    ref = np.asarray(tj.net_motion(g, ROBOT, nodes=2048))
+    fixed = np.asarray(tj.net_motion(g, ROBOT, refine=False))
+    scale = np.abs(ref).max(axis=-1)
+    assert np.all(np.abs(out - ref).max(axis=-1) / scale < 1e-9)
+    assert np.all(np.abs(fixed - ref)[-2:].max(axis=-1) / scale[-2:] > 1e-8)
+    np.testing.assert_allclose(out[:4], fixed[:4], rtol=1e-13, atol=1e-17)
+    assert tj.read_sweep_manifest(tmp_path / "s")["refine"] is True
 
 
 class Stop(Exception):
