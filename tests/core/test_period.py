@@ -127,10 +127,11 @@ def test_default_nodes_reach_1e9_at_8_harmonics_and_40_percent():
 
 
 def test_default_refines_near_degenerate_triangles():
-    """Near a degenerate triangle the default node count converges slowly (an error of
-    1e-3 at the validation limit); where the estimate `|net(N) - net(N/2)|` exceeds 1e-6
-    of the motion the default evaluates again on 8 times the nodes, and every gait that
-    `trijax.validate` accepts is good to 1e-9. With `nodes` given there is no refinement."""
+    """Near a degenerate triangle the default node count converges slowly (README,
+    "Per-period map"); where the estimate `|net(N) - net(N/2)|` exceeds 1e-6 of the motion
+    the default evaluates again on 8 times the nodes, and these gaits, down to 1.2 times
+    the least margin `trijax.validate` accepts, are good to 1e-9. With `nodes` given there
+    is no refinement."""
     g, r = near_limit_gaits(ROBOT_RADIUS), robot("rpy")
     tj.validate(g, r)
     ref = np.asarray(tj.net_motion(g, r, nodes=2048))
@@ -149,8 +150,8 @@ def test_default_refines_near_degenerate_triangles():
     assert np.all(err < 1e-9), err
     assert np.all(est.max(axis=-1) / scale <= 1e-6), est
     # Under jit refinement is asked for (`refine=True`), inside the program: the batch (one
-    # chunk, refined whole), one gait alone, and its derivative through the refined branch (forward mode, whose transpose
-    # is reverse mode) against central differences of the refined value.
+    # chunk, refined whole), one gait alone, and its derivative through the refined branch
+    # (forward mode, whose transpose is reverse mode) against central differences.
     jitted = np.asarray(jax.jit(lambda gg: tj.net_motion(gg, r, refine=True))(g))
     assert np.all(np.abs(jitted - ref).max(axis=-1) / scale < 1e-9)
     w = jnp.array([1.0, -2.0, 0.5])

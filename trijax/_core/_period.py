@@ -203,7 +203,8 @@ def _one_period(gait: Gait, robot: Robot, nodes: int, refine: bool):
         more = unvmap_any(needs_more_nodes(out[0], out[3]))
         finer = jax.checkpoint(lambda g, r: _quadrature(g, r, REFINE_FACTOR * nodes)[0])
         out = jax.lax.cond(more, lambda: finer(gait, robot), lambda: out)
-    return out, diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=(out[0],), collinear=robot.collinear)
+    diag = diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=(out[0],), collinear=robot.collinear)
+    return out, diag
 
 
 def _summary(gait: Gait, robot: Robot, nodes: int, mode: str, refine: bool = False):
