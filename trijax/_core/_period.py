@@ -66,18 +66,24 @@ def check_nodes(nodes, harmonics: int) -> int:
 
 
 @functools.lru_cache(maxsize=None)
+def _antiderivative_multiplier(nodes: int) -> np.ndarray:
+    """The spectral antiderivative's multiplier `1 / (i n)` on the FFT's frequencies, 0 for
+    the mean and the Nyquist mode."""
+    freq = np.fft.fftfreq(nodes, d=1.0 / nodes)
+    keep = (freq != 0) & (freq != -(nodes // 2))
+    return np.where(keep, 1.0 / (1j * np.where(keep, freq, 1.0)), 0.0)
+
+
+@functools.lru_cache(maxsize=None)
 def _antiderivative_matrix(nodes: int) -> np.ndarray:
     """Real `(N, N)` matrix `A` with `theta_rel = (Omega - Omega_bar) @ A`.
 
     `theta_rel` is the spectral antiderivative of the zero-mean samples (Nyquist mode
-    dropped), shifted to vanish at the first node. A matrix product beats two FFTs here:
-    it is a single GEMM over the whole batch.
+    dropped), shifted to vanish at the first node. Up to `MATRIX_NODES` a matrix product
+    beats two FFTs: it is a single GEMM over the whole batch.
     """
-    freq = np.fft.fftfreq(nodes, d=1.0 / nodes)
-    keep = (freq != 0) & (freq != -(nodes // 2))
-    mult = np.where(keep, 1.0 / (1j * np.where(keep, freq, 1.0)), 0.0)
     eye = np.eye(nodes)
-    a = np.fft.ifft(np.fft.fft(eye, axis=-1) * mult, axis=-1).real  # row i: response to e_i
+    a = np.fft.ifft(np.fft.fft(eye, axis=-1) * _antiderivative_multiplier(nodes), axis=-1).real  # row i: e_i
     return a - a[:, :1]
 
 
@@ -91,10 +97,7 @@ def _antiderivative(x):
     n_nodes = x.shape[-1]
     if n_nodes <= MATRIX_NODES:
         return x @ _antiderivative_matrix(n_nodes)
-    freq = np.fft.fftfreq(n_nodes, d=1.0 / n_nodes)
-    keep = (freq != 0) & (freq != -(n_nodes // 2))
-    mult = np.where(keep, 1.0 / (1j * np.where(keep, freq, 1.0)), 0.0)
-    a = jnp.fft.ifft(jnp.fft.fft(x, axis=-1) * mult, axis=-1).real
+    a = jnp.fft.ifft(jnp.fft.fft(x, axis=-1) * _antiderivative_multiplier(n_nodes), axis=-1).real
     return a - a[..., :1]
 
 
