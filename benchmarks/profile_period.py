@@ -50,6 +50,9 @@ STAGES = [  # function name -> stage; the innermost frame with a listed name dec
     ("_Shape.couple", "twist solve: mobility products M f"),
     ("_Shape.block", "twist solve: mobility products M f"),
     ("solve_components", "twist solve: unit vectors, matrix, twist"),
+    # The mobility laws' solve is a primitive (`_adjoint`): its kernels keep only the
+    # call site, so its forward and its adjoint count as one stage.
+    ("twist_and_power", "twist solve (primitive, forward or adjoint)"),
     ("_motion_and_mean_angle", "spectral"),
 ]
 

@@ -6,32 +6,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from trijax._core._geometry import body_positions_and_velocities
-
-from helpers import MODELS
-
-
-def random_shapes(rng, n, radius):
-    out = []
-    while len(out) < n:
-        s = rng.uniform(0.5, 1.5, 3)
-        if 2 * s.max() < s.sum() - 0.1 and s.min() > 2.5 * radius:
-            out.append(s)
-    return jnp.asarray(np.array(out))
-
-
-def dense_reference(sides, rates, radius, model):
-    """Textbook route: 6x6 resistance, 3x3 rigid-body system, numpy."""
-    rho, rdot = (np.asarray(x) for x in body_positions_and_velocities(sides, rates))
-    res = np.asarray(tj.resistance_matrix(jnp.asarray(rho), tj.Robot(radius, model)))
-    k = np.zeros((6, 3))
-    k[0::2, 0] = 1
-    k[1::2, 1] = 1
-    k[0::2, 2] = -rho[:, 1]
-    k[1::2, 2] = rho[:, 0]
-    xi = -np.linalg.solve(k.T @ res @ k, k.T @ res @ rdot.ravel())
-    u = k @ xi + rdot.ravel()
-    return xi, -(res @ u).reshape(3, 2), u.reshape(3, 2)
+from helpers import MODELS, dense_reference, random_shapes
 
 
 @pytest.mark.parametrize("model", MODELS)

@@ -24,7 +24,7 @@ from ._robot import Robot
 from ._se2 import PERIOD, compose as se2_compose, inverse as se2_inverse, power as se2_power
 from . import _fourier
 from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over_devices, pad_rows
-from ._solve import solve_components
+from ._adjoint import twist_and_power
 from ._trig import cos_sin
 from .._typing import Array, Float
 from ._guard import _default_nodes, checked_zero, diagnose_nodes, mode_for, raise_invalid
@@ -74,7 +74,7 @@ def _batch_vector_field(tau, y, args):
     reads them)."""
     mean, cos, sin, robot = args
     sides, rates = _fourier.at_time(mean, cos, sin, tau)
-    vx, vy, omega = solve_components(sides, rates, robot)[0]
+    vx, vy, omega, _ = twist_and_power(sides, rates, robot)
     ct, st = cos_sin(y[2])
     return (ct * vx - st * vy, st * vx + ct * vy, omega)
 

@@ -34,7 +34,7 @@ from ._gait import Gait
 from ._robot import Robot
 from ._se2 import MeanMotion, mean_motion_from_net
 from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over_devices, pad_rows
-from ._solve import solve_components
+from ._adjoint import twist_and_power
 from ._trig import cos_sin, sinc
 from .._precision import require_float64
 from .._typing import Array, Float, Motion
@@ -177,8 +177,7 @@ def _quadrature(gait: Gait, robot: Robot, nodes: int):
     """`(net, mean_power, mean_angle, error)` of one gait on `nodes` nodes, and its sides
     there."""
     sides, rates = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, nodes)
-    out = solve_components(sides, rates, robot)
-    twist, power = out[0], out[2]
+    *twist, power = twist_and_power(sides, rates, robot)
     net, angle = _motion_and_mean_angle(*twist)
     coarse = motion_from_twist(*(x[..., ::2] for x in twist))
     return (net, jnp.mean(power, axis=-1), angle, jnp.abs(net - coarse)), sides
