@@ -6,10 +6,11 @@ mobility laws with free spheres (`Stokes`, `Oseen`, `RPY` and user mobility mode
 the primitive `trijax_twist`, whose reverse-mode derivative is written out below; the other
 robots (resistance law, constrained spin, collinear) use `_solve` under JAX's autodiff.
 
-**Why a primitive.** Autodiff transposes the fused elementwise solve into many small
-kernels that pass about a hundred intermediate arrays through memory. The adjoint below
-is one elementwise kernel again: it recomputes the forward quantities it needs from the
-inputs (sides, rates, radius) and returns their cotangents. `jax.custom_vjp` would give it
+**Why a primitive.** JAX's reverse mode of the fused elementwise solve stores or
+rematerialises its intermediates and transposes every operation; its kernels cost several
+times the forward pass's (README, "Where the time goes"). The adjoint below is written as
+forward arithmetic instead: it recomputes the forward quantities it needs from the inputs
+(sides, rates, radius) and returns their cotangents. `jax.custom_vjp` would give it
 but forbids forward mode; a primitive has both: its JVP is a second primitive, linear in
 the tangents (evaluated by forward-mode autodiff of `_solve`), whose transpose is the
 adjoint. Both are elementwise, so batching is broadcasting.
@@ -42,7 +43,7 @@ from jax.interpreters import ad, batching, mlir
 from ._geometry import body_components
 from ._linalg import solve_sym3
 from ._models import SIDE_ENDS
-from ._solve import _Shape, _tension_block, _third, solve_components
+from ._solve import _Shape, _mobility_twist, _third, solve_components
 
 
 def uses_adjoint(robot) -> bool:
@@ -68,27 +69,7 @@ def twist_and_power(sides, rates, robot):
 
 def _forward(k, l, m, kd, ld, md, radius, *, model):
     """`(V_x, V_y, Omega, P)` of `_solve` (its mobility path, free spheres)."""
-    shape = _Shape((k, l, m), radius, model)
-    return _finish(shape, (kd, ld, md))[0]
-
-
-def _finish(shape, rates):
-    """Forward from the shape: the outputs and the intermediates the adjoint reads."""
-    e = shape.e
-    g_inv = _tension_block(shape)
-    tension = solve_sym3(g_inv, rates)
-    f = [[0.0, 0.0] for _ in range(3)]
-    for s, (tail, head) in enumerate(SIDE_ENDS):
-        for node, sign in ((head, 1.0), (tail, -1.0)):
-            f[node][0] = f[node][0] + sign * tension[s] * e[s][0]
-            f[node][1] = f[node][1] + sign * tension[s] * e[s][1]
-    f = [tuple(fi) for fi in f]
-    u = shape.couple(f, 1.0)
-    vx = (u[0][0] + u[1][0] + u[2][0]) * (1.0 / 3.0)
-    vy = (u[0][1] + u[1][1] + u[2][1]) * (1.0 / 3.0)
-    omega = (u[0][1] - vy) / shape.rho[0][0]
-    power = tension[0] * rates[0] + tension[1] * rates[1] + tension[2] * rates[2]
-    return (vx, vy, omega, power), (g_inv, tension, f)
+    return _mobility_twist(_Shape((k, l, m), radius, model), (kd, ld, md))[0]
 
 
 def _geometry(k, l, m):
@@ -113,7 +94,7 @@ def _adjoint(k, l, m, kd, ld, md, radius, cts, *, model, want_radius):
     (module docstring)."""
     sides, rates = (k, l, m), (kd, ld, md)
     shape = _Shape(sides, radius, model)
-    (vx, vy, omega, _), (g_inv, tension, f) = _finish(shape, rates)
+    (_, _, omega, _), (g_inv, tension, f, _) = _mobility_twist(shape, rates)
     e, ab, a = shape.e, shape.ab, shape.rho[0][0]
     zero = jnp.zeros_like(k)
     cvx, cvy, com, cp = (zero if c is None else c for c in cts)

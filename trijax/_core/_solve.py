@@ -149,7 +149,10 @@ def _third(s, t):
     return 3 - s - t
 
 
-def _solve_mobility(shape, rates):
+def _mobility_twist(shape, rates):
+    """The mobility law's twist and power from the shape (module docstring), and the
+    intermediates `(S, T, f, u)` (`S = N^T M N`, lower triangle; `f = N T` the forces on the
+    fluid; `u = M f`) that `_solve_mobility` and the adjoint (`_adjoint`) read."""
     e = shape.e
     g_inv = _tension_block(shape)
     tension = solve_sym3(g_inv, rates)
@@ -164,6 +167,11 @@ def _solve_mobility(shape, rates):
     vy = (u[0][1] + u[1][1] + u[2][1]) * (1.0 / 3.0)
     omega = (u[0][1] - vy) / shape.rho[0][0]
     power = tension[0] * rates[0] + tension[1] * rates[1] + tension[2] * rates[2]
+    return (vx, vy, omega, power), (g_inv, tension, f, u)
+
+
+def _solve_mobility(shape, rates):
+    (vx, vy, omega, power), (_, _, f, u) = _mobility_twist(shape, rates)
     forces = [(-fi[0], -fi[1]) for fi in f]
     spins = shape.grand(f, None)[1]  # free spheres: the rate the flow gives them
     zero = jnp.zeros_like(vx)
