@@ -167,9 +167,12 @@ class LBFGS(Solver):
                 return task.lagrangian(task.measures(batched), lam_e[None], lam_i[None], mu[None])[0]
 
             updates, s = transform.update(g, s, p, value=value, grad=g, value_fn=single)
-            return optax.apply_updates(p, updates), s, optax.tree.norm(g)
+            return optax.apply_updates(p, updates), s
 
-        return jax.vmap(one)(state.params, state.opt_state, loss, grad, state.lam_eq, state.lam_in, state.mu)
+        # (`optax.tree.norm` per start would need optax > 0.2.4, the declared minimum.)
+        params, opt_state = jax.vmap(one)(state.params, state.opt_state, loss, grad, state.lam_eq, state.lam_in,
+                                          state.mu)
+        return params, opt_state, start_norm(grad)
 
     def reset(self, opt_state, params, where):
         return freeze(~where, self.init(params), opt_state)
