@@ -201,18 +201,30 @@ def _broadcast_batched(args, dims):
     return [jnp.broadcast_to(x, shape) if d is None else jnp.moveaxis(x, d, 0) for x, d in zip(args, dims)]
 
 
-_twist_p = Primitive("trijax_twist")
-_twist_p.multiple_results = True
-_twist_p.def_impl(_forward)
-_twist_p.def_abstract_eval(_abstract)
-mlir.register_lowering(_twist_p, mlir.lower_fun(_forward, multiple_results=True))
+def _elementwise_primitive(name, impl):
+    """A primitive evaluating `impl(*operands, model=...)` (four outputs, every operand of
+    one shape): its evaluation, shape rule, lowering and batching; derivative rules are set
+    by the caller."""
+    prim = Primitive(name)
+    prim.multiple_results = True
+    prim.def_impl(impl)
+    prim.def_abstract_eval(_abstract)
+    mlir.register_lowering(prim, mlir.lower_fun(impl, multiple_results=True))
+
+    def batch(args, dims, *, model):
+        return prim.bind(*_broadcast_batched(args, dims), model=model), [0] * 4
+
+    batching.primitive_batchers[prim] = batch
+    return prim
 
 
-def _twist_batch(args, dims, *, model):
-    return _twist_p.bind(*_broadcast_batched(args, dims), model=model), [0] * 4
+def _lin_forward(*args, model):
+    primals, tangents = args[:7], args[7:]
+    return list(jax.jvp(lambda *p: _forward(*p, model=model), primals, tangents)[1])
 
 
-batching.primitive_batchers[_twist_p] = _twist_batch
+_twist_p = _elementwise_primitive("trijax_twist", _forward)
+_lin_p = _elementwise_primitive("trijax_twist_lin", _lin_forward)
 
 
 def _twist_jvp(primals, tangents, *, model):
@@ -224,28 +236,8 @@ def _twist_jvp(primals, tangents, *, model):
 ad.primitive_jvps[_twist_p] = _twist_jvp
 
 
-def _lin_forward(*args, model):
-    primals, tangents = args[:7], args[7:]
-    return list(jax.jvp(lambda *p: _forward(*p, model=model), primals, tangents)[1])
-
-
-_lin_p = Primitive("trijax_twist_lin")
-_lin_p.multiple_results = True
-_lin_p.def_impl(_lin_forward)
-_lin_p.def_abstract_eval(_abstract)
-mlir.register_lowering(_lin_p, mlir.lower_fun(_lin_forward, multiple_results=True))
-
-
-def _lin_batch(args, dims, *, model):
-    return _lin_p.bind(*_broadcast_batched(args, dims), model=model), [0] * 4
-
-
-batching.primitive_batchers[_lin_p] = _lin_batch
-
-
 def _lin_jvp(primals, tangents, *, model):
     # Second derivatives (rarely needed): forward-mode autodiff of the linear map.
-    primals = list(primals)
     tangents = [ad.instantiate_zeros(t) for t in tangents]
     out, tan = jax.jvp(lambda *a: tuple(_lin_forward(*a, model=model)), tuple(primals), tuple(tangents))
     return list(out), list(tan)
