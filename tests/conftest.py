@@ -78,3 +78,40 @@ def pytest_collection_modifyitems(session, config, items):
         return len(_LONG_FIRST)
 
     items[:] = sorted(items, key=rank)  # stable: the order within a file is kept
+
+
+# TRIJAX_TEST_PROFILE=FOLDER: each worker writes, per test, the seconds JAX spent tracing,
+# lowering and compiling (its `jax.monitoring` duration events) to FOLDER/<worker>.json;
+# benchmarks/suite_profile.py sums them per file. Off by default.
+_PROFILE_DIR = os.environ.get("TRIJAX_TEST_PROFILE")
+if _PROFILE_DIR:
+    import collections
+    import json
+    import time
+
+    _profile = {}
+    _current = ["(collection)"]
+
+    _programs = []  # (test, event, program, seconds) of every trace, lowering and compilation
+
+    def _profile_listener(event, duration, **kwargs):
+        _profile.setdefault(_current[0], collections.Counter())[event] += duration
+        if event.startswith("/jax/core/compile/"):
+            _programs.append((_current[0], event.rsplit("/", 1)[-1], kwargs.get("fun_name", "?"), duration))
+
+    jax.monitoring.register_event_duration_secs_listener(_profile_listener)
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_protocol(item, nextitem):
+        _current[0] = item.nodeid
+        start = time.perf_counter()
+        yield
+        _profile.setdefault(item.nodeid, collections.Counter())["wall"] += time.perf_counter() - start
+
+    def pytest_sessionfinish(session, exitstatus):
+        worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
+        os.makedirs(_PROFILE_DIR, exist_ok=True)
+        with open(os.path.join(_PROFILE_DIR, f"{worker}.json"), "w") as f:
+            json.dump(_profile, f)
+        with open(os.path.join(_PROFILE_DIR, f"{worker}.programs.json"), "w") as f:
+            json.dump(_programs, f)

@@ -1,5 +1,6 @@
 """Shared test helpers (importable from every test module: `pythonpath = ["tests"]`)."""
 
+import contextlib
 import functools
 
 import jax
@@ -14,6 +15,35 @@ MODELS = tj.MODELS
 # Single test gaits of up to this many harmonics are padded to it with zeros (the same gait,
 # `Gait.with_harmonics`): one compiled per-period kernel per model then serves them all.
 HARMONICS = 3
+
+
+# One listener for the whole process, registered on first use and never removed:
+# `jax.monitoring.unregister_event_duration_listener` is absent from jax 0.8.0, the declared
+# minimum. `jax_events()` blocks append to the lists that are open while an event fires.
+_OPEN_RECORDERS = []
+
+
+def _record(event, duration, **kwargs):
+    for names in _OPEN_RECORDERS:
+        names.append((event, kwargs.get("fun_name", "?")))
+
+
+@functools.cache
+def _listen():
+    jax.monitoring.register_event_duration_secs_listener(_record)
+
+
+@contextlib.contextmanager
+def jax_events():
+    """Every `jax.monitoring` duration event inside the block, as `(event, fun_name)` pairs
+    (traces, lowerings, backend compilations, cache reads)."""
+    _listen()
+    names = []
+    _OPEN_RECORDERS.append(names)
+    try:
+        yield names
+    finally:
+        _OPEN_RECORDERS.remove(names)
 
 
 def padded(gait):

@@ -6,8 +6,7 @@ import time
 
 import jax
 import jax.numpy as jnp
-from jax import monitoring
-
+from helpers import jax_events
 from trijax._io import _ahead
 
 
@@ -36,20 +35,12 @@ def test_settle_drops_a_task_not_started_and_waits_for_a_running_one():
 
 
 def test_a_program_compiled_ahead_is_the_one_the_call_runs():
-    compiled = []
-
-    def listener(event, duration, **kwargs):
-        if event == "/jax/core/compile/backend_compile_duration":
-            compiled.append(kwargs.get("fun_name"))
-
     f = jax.jit(lambda x: jnp.sin(x) * 2.0 + x)
     x = jnp.linspace(0.0, 1.0, 5)
-    monitoring.register_event_duration_secs_listener(listener)
-    try:
+    with jax_events() as events:
         _ahead.wait(_ahead.submit(lambda: f.lower(jax.ShapeDtypeStruct(x.shape, x.dtype)).compile()))
-        ahead = len(compiled)
+        ahead = sum(event == "/jax/core/compile/backend_compile_duration" for event, _ in events)
         y = f(x)
-    finally:
-        monitoring.unregister_event_duration_listener(listener)
+    compiled = [name for event, name in events if event == "/jax/core/compile/backend_compile_duration"]
     assert ahead <= 1 and len(compiled) == ahead  # found compiled: no second program
     assert jnp.allclose(y, jnp.sin(x) * 2.0 + x)

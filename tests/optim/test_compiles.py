@@ -19,9 +19,8 @@ import contextlib
 import jax
 import numpy as np
 import pytest
-from jax import monitoring
-
 import trijax as tj
+from helpers import jax_events
 
 EVENTS = {"/jax/core/compile/jaxpr_trace_duration": "trace", "/jax/core/compile/backend_compile_duration": "compile"}
 STARTS = 16  # as in test_optimize.py
@@ -31,16 +30,9 @@ STARTS = 16  # as in test_optimize.py
 def compilations():
     """`"trace: name"` / `"compile: name"` for every trace and compilation inside the block."""
     names = []
-
-    def listener(event, duration, **kwargs):
-        if event in EVENTS:
-            names.append(f"{EVENTS[event]}: {kwargs.get('fun_name', '?')}")
-
-    monitoring.register_event_duration_secs_listener(listener)
-    try:
+    with jax_events() as events:
         yield names
-    finally:
-        monitoring.unregister_event_duration_listener(listener)
+    names.extend(f"{EVENTS[event]}: {name}" for event, name in events if event in EVENTS)
 
 
 BASE = dict(
@@ -95,8 +87,10 @@ def test_the_counter_sees_traces_and_compilations():
     f = jax.jit(lambda x: x * 3.0 + 1.0)
     with compilations() as names:
         f(np.arange(7.0))
-    kinds = [n.split(":")[0] for n in names]
-    assert kinds.count("trace") == 1 and kinds.count("compile") <= 1  # no compile if a persistent cache has it
+    # The function traced once (jax 0.8 also reports the traces of the jitted `jnp`
+    # functions inside it) and compiled at most once (not if a persistent cache has it).
+    assert names.count("trace: <lambda>") == 1
+    assert names.count("compile: jit(<lambda>)") <= 1 and all(n.startswith(("trace", "compile")) for n in names)
     with compilations() as names:
         f(np.arange(7.0) + 1.0)  # new numbers, same shape: nothing
     assert names == []

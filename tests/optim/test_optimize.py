@@ -16,6 +16,7 @@ import trijax as tj
 from trijax._optim._objectives import Problem
 from trijax._optim._optimize import Interrupted, OptimizeConfig, optimize
 from trijax._optim._space import GaitSpace
+from helpers import jax_events
 
 ROBOT = tj.Robot.from_delta(0.1, "rpy")
 R = float(ROBOT.radius)
@@ -267,12 +268,6 @@ def test_a_bad_warm_start_is_refused_before_anything_compiles():
     still = tj.Gait(np.ones(3), np.zeros((3, 1)), np.zeros((3, 1)))
     for init, message in ((tj.stack_gaits([still, still]), "one trijax.Gait"),
                           (tj.generic_gait(0.05).with_harmonics(2), "harmonics")):
-        compiled = []
-        listener = lambda event, duration, **kw: compiled.append(kw.get("fun_name"))  # noqa: E731
-        jax.monitoring.register_event_duration_secs_listener(listener)
-        try:
-            with pytest.raises(ValueError, match=message):
-                optimize(space, Problem("rotation"), OptimizeConfig(starts=3, steps=1), init=init)
-        finally:
-            jax.monitoring.unregister_event_duration_listener(listener)
-        assert "jit(_iterate)" not in compiled  # the step was not compiled ahead for nothing
+        with jax_events() as events, pytest.raises(ValueError, match=message):
+            optimize(space, Problem("rotation"), OptimizeConfig(starts=3, steps=1), init=init)
+        assert "jit(_iterate)" not in [name for _, name in events]  # the step was not compiled ahead for nothing
