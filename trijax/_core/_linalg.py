@@ -65,3 +65,29 @@ def solve_spd(a, b):
             s = s - low[k][i] * x[k]
         x[i] = s
     return tuple(x)
+
+
+def is_positive_definite(a, shift=0.0):
+    """True where the symmetric matrix `a` (`(..., n, n)`, lower triangle read) minus
+    `shift * I` is positive definite, elementwise over the batch: every pivot of its LDL^T
+    factorisation without pivoting is positive (Sylvester's criterion: the pivots are the
+    ratios of consecutive leading principal minors). Equivalent to `min eig(a) > shift`,
+    without a batched eigensolver (on the CPU a LAPACK call per matrix, thousands of times
+    the arithmetic of a 6x6). A pivot that is not positive (or NaN) gives False."""
+    n = a.shape[-1]
+    m = [[a[..., i, j] - (shift if i == j else 0.0) for j in range(i + 1)] for i in range(n)]
+    low = [[None] * n for _ in range(n)]
+    d = [None] * n
+    ok = None
+    for i in range(n):
+        for j in range(i):
+            s = m[i][j]
+            for k in range(j):
+                s = s - low[i][k] * low[j][k] * d[k]
+            low[i][j] = s / d[j]
+        s = m[i][i]
+        for k in range(i):
+            s = s - low[i][k] * low[i][k] * d[k]
+        d[i] = s
+        ok = (s > 0) if ok is None else ok & (s > 0)
+    return ok

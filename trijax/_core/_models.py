@@ -201,20 +201,24 @@ def registered_models() -> tuple[str, ...]:
 
 def interaction_matrix(positions: Positions, radius, model: HydroModel) -> Float[Array, "... 6 6"]:
     """Dense 6x6 matrix `I + B_offdiag` (mobility law) or `I - B_offdiag` (resistance law).
-    Ordering `(x1, y1, x2, y2, x3, y3)`; `model` a `HydroModel` or its alias."""
+    Ordering `(x1, y1, x2, y2, x3, y3)`; `model` a `HydroModel` or its alias.
+
+    The three pairs in one call of `model.pair` and the blocks put together by
+    concatenation: few operations, so that an eager call (validation's definiteness check,
+    one gait at a time) costs little dispatch."""
     model = as_model(model)
     sign = -1.0 if model.resistance else 1.0
-    batch = positions.shape[:-2]
-    out = jnp.broadcast_to(jnp.eye(6), batch + (6, 6))
-    for a, b in SIDE_ENDS:
-        d = positions[..., b, :] - positions[..., a, :]
-        r = jnp.linalg.norm(d, axis=-1)
-        alpha, beta = model.pair(r, radius)
-        e = d / r[..., None]
-        blk = sign * (alpha[..., None, None] * jnp.eye(2) + beta[..., None, None] * e[..., :, None] * e[..., None, :])
-        out = out.at[..., 2 * a : 2 * a + 2, 2 * b : 2 * b + 2].set(blk)
-        out = out.at[..., 2 * b : 2 * b + 2, 2 * a : 2 * a + 2].set(blk)
-    return out
+    a, b = (np.array(ends) for ends in zip(*SIDE_ENDS))
+    d = positions[..., b, :] - positions[..., a, :]  # (..., 3, 2), side by side
+    r = jnp.sqrt(jnp.sum(d * d, axis=-1))
+    alpha, beta = model.pair(r, radius)
+    e = d / r[..., None]
+    eye = jnp.eye(2)
+    blocks = sign * (alpha[..., None, None] * eye + beta[..., None, None] * e[..., :, None] * e[..., None, :])
+    grid = [[jnp.broadcast_to(eye, blocks.shape[:-3] + (2, 2))] * 3 for _ in range(3)]
+    for side, (i, j) in enumerate(SIDE_ENDS):
+        grid[i][j] = grid[j][i] = blocks[..., side, :, :]
+    return jnp.concatenate([jnp.concatenate(row, axis=-1) for row in grid], axis=-2)
 
 
 @jax.jit  # one program per shape for eager callers

@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fourier
+from ._linalg import is_positive_definite
 from ._models import interaction_matrix
 
 SPHERES = {0: "k (spheres 1-3)", 1: "l (spheres 1-2)", 2: "m (spheres 2-3)"}
@@ -221,7 +222,7 @@ def _mask(gait, robot, margin, nodes: int):
     if not model.always_definite:
         certified = model.certifies_definite(lower[..., :3], robot.radius, xp=jnp)
         # Where the bound is inconclusive: the smallest eigenvalue on the validation grid
-        # (sampled, as `validate` does).
+        # (sampled, as `validate` does), by the signs of the LDL^T pivots.
         from ._geometry import body_positions
 
         h = gait.harmonics
@@ -229,8 +230,8 @@ def _mask(gait, robot, margin, nodes: int):
         sides = gait.mean[..., None, :] + jnp.einsum("nh,...ih->...ni", c2, gait.cos) + jnp.einsum(
             "nh,...ih->...ni", s2, gait.sin)
         sides = jnp.where(ok[..., None, None], sides, 1.0)  # keep the geometry defined
-        lam = jnp.linalg.eigvalsh(interaction_matrix(body_positions(sides), robot.radius, model))
-        sampled = jnp.all(jnp.min(lam, axis=-1) > 1e-12, axis=-1)
+        mat = interaction_matrix(body_positions(sides), robot.radius, model)
+        sampled = jnp.all(is_positive_definite(mat, 1e-12), axis=-1)  # min eigenvalue > 1e-12
         ok = ok & (certified | sampled)
     return ok
 
