@@ -55,6 +55,63 @@ def pytest_unconfigure(config):
         shutil.rmtree(CACHE_DIR, ignore_errors=True)
 
 
+# Tests marked `optimised` spend their time running programs, not compiling them (ensembles
+# of thermal-noise trajectories, dense landscapes): their programs are compiled with LLVM at
+# XLA's default level 2, which runs them 3-8 times faster than level 0 for a compilation
+# about 1.5 times longer. Done through the per-program option overrides that
+# `jax.jit(..., compiler_options=...)` also uses (`jax._src.compiler.get_compile_options`'s
+# `env_options_overrides`), which the persistent cache's key includes. A program compiled
+# in an unmarked test and called again in a marked one is reused as it is (and the other
+# way round): the levels change the last bits of rounding only. Where this private hook
+# is missing (another jax), the mark does nothing.
+_OPTIMISED = {"on": False}
+
+
+def _install_level_override():
+    try:
+        from jax._src import compiler
+    except ImportError:
+        return False
+    original = getattr(compiler, "get_compile_options", None)
+    if original is None or getattr(original, "_trijax_suite", False):
+        return original is not None
+    import inspect
+
+    if "env_options_overrides" not in inspect.signature(original).parameters:
+        return False
+
+    def get_compile_options(*args, env_options_overrides=None, **kwargs):
+        if _OPTIMISED["on"]:
+            env_options_overrides = {"xla_backend_optimization_level": 2, **(env_options_overrides or {})}
+        return original(*args, env_options_overrides=env_options_overrides, **kwargs)
+
+    get_compile_options._trijax_suite = True
+    compiler.get_compile_options = get_compile_options
+    return True
+
+
+LEVEL_OVERRIDE = _install_level_override()
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "optimised: compile this test's programs with LLVM at level 2 (it runs more than it compiles)")
+
+
+_RUN_HOOKS = []  # (before(item), after(item)) around each test, its fixtures' set-up included
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    _OPTIMISED["on"] = item.get_closest_marker("optimised") is not None
+    for before, _ in _RUN_HOOKS:
+        before(item)
+    yield
+    for _, after in _RUN_HOOKS:
+        after(item)
+    _OPTIMISED["on"] = False
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20121002)
@@ -90,8 +147,7 @@ if _PROFILE_DIR:
     import time
 
     _profile = {}
-    _current = ["(collection)"]
-
+    _current = ["(collection)", 0.0]  # the test running, and when it started
     _programs = []  # (test, event, program, seconds) of every trace, lowering and compilation
 
     def _profile_listener(event, duration, **kwargs):
@@ -101,12 +157,13 @@ if _PROFILE_DIR:
 
     jax.monitoring.register_event_duration_secs_listener(_profile_listener)
 
-    @pytest.hookimpl(hookwrapper=True)
-    def pytest_runtest_protocol(item, nextitem):
-        _current[0] = item.nodeid
-        start = time.perf_counter()
-        yield
-        _profile.setdefault(item.nodeid, collections.Counter())["wall"] += time.perf_counter() - start
+    def _before(item):
+        _current[:] = [item.nodeid, time.perf_counter()]
+
+    def _after(item):
+        _profile.setdefault(item.nodeid, collections.Counter())["wall"] += time.perf_counter() - _current[1]
+
+    _RUN_HOOKS.append((_before, _after))
 
     def pytest_sessionfinish(session, exitstatus):
         worker = os.environ.get("PYTEST_XDIST_WORKER", "main")

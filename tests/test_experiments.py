@@ -126,6 +126,7 @@ def test_validity_map(run):
             assert np.nanmin(seed) < 0.05 < np.nanmax(seed)  # a 5% contour exists
 
 
+@pytest.mark.optimised  # dense evaluations: they run longer than they compile
 def test_landscape(run):
     out, s = run("landscape")
     value = s["closed_form_value"]
@@ -220,6 +221,7 @@ def test_non_equilateral(run):
     assert opt["isosceles 30"]["amplitude"] <= 0.1 * (1 + 1e-9)
 
 
+@pytest.mark.optimised  # dense evaluations: they run longer than they compile
 def test_thermal_noise(run):
     out, s = run("thermal_noise")
     h = s["headline"]

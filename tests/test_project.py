@@ -120,3 +120,29 @@ def test_default_xla_emitters_compute_the_same_numbers():
     for key, ours in ns["out"].items():
         np.testing.assert_allclose(ours, theirs[key], rtol=1e-12 if key in ("free", "body") else 1e-10,
                                    atol=1e-16 if key != "stroke" else 1e-14)
+
+
+@pytest.mark.optimised
+def test_the_optimised_mark_compiles_at_level_2():
+    # The mark (tests/conftest.py) reaches the compiler's options, only in a marked test,
+    # and a program compiled under it computes the same numbers up to rounding.
+    import jax
+    import jax.numpy as jnp
+    from jax._src import compiler
+
+    import conftest
+
+    assert conftest.LEVEL_OVERRIDE, "jax._src.compiler.get_compile_options changed: the mark does nothing"
+    levels = lambda: [v for k, v in compiler.get_compile_options(1, 1).env_option_overrides  # noqa: E731
+                      if k == "xla_backend_optimization_level"]
+    assert [int(v) for v in levels()] == [2]
+    f = lambda x: jnp.sum(jnp.sin(x) * jnp.exp(-x))  # noqa: E731
+    x = jnp.linspace(0.0, 3.0, 1001)
+    marked = jax.jit(f).lower(x).compile()
+    conftest._OPTIMISED["on"] = False
+    try:
+        assert levels() == []
+        plain = jax.jit(f).lower(x).compile()
+    finally:
+        conftest._OPTIMISED["on"] = True
+    np.testing.assert_allclose(float(marked(x)), float(plain(x)), rtol=1e-14)

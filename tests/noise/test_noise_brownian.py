@@ -14,6 +14,8 @@ import pytest
 import trijax as tj
 from noise_common import KT_WALK, ROBOT, SDE
 
+pytestmark = pytest.mark.optimised  # ensembles of SDE paths: they run far longer than they compile
+
 
 def _passive_mean_theory(run, reference, kT, t):
     # The centre of mobility p* does not drift (no Ito drift there, translation noise

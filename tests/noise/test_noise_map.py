@@ -13,6 +13,8 @@ import trijax as tj
 from noise_common import KT_WALK, ROBOT, WALK
 from trijax._noise._mobility import shift_mobility
 
+pytestmark = pytest.mark.optimised  # ensembles of random walks: they run far longer than they compile
+
 
 def test_passive_covariance_is_the_mobility(walk, reference):
     noise, _ = walk
