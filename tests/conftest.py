@@ -55,42 +55,8 @@ def pytest_unconfigure(config):
         shutil.rmtree(CACHE_DIR, ignore_errors=True)
 
 
-# Tests marked `optimised` spend their time running programs, not compiling them (ensembles
-# of thermal-noise trajectories, dense landscapes): their programs are compiled with LLVM at
-# XLA's default level 2, which runs them 3-8 times faster than level 0 for a compilation
-# about 1.5 times longer. Done through the per-program option overrides that
-# `jax.jit(..., compiler_options=...)` also uses (`jax._src.compiler.get_compile_options`'s
-# `env_options_overrides`), which the persistent cache's key includes. A program compiled
-# in an unmarked test and called again in a marked one is reused as it is (and the other
-# way round): the levels change the last bits of rounding only. Where this private hook
-# is missing (another jax), the mark does nothing.
-_OPTIMISED = {"on": False}
-
-
-def _install_level_override():
-    try:
-        from jax._src import compiler
-    except ImportError:
-        return False
-    original = getattr(compiler, "get_compile_options", None)
-    if original is None or getattr(original, "_trijax_suite", False):
-        return original is not None
-    import inspect
-
-    if "env_options_overrides" not in inspect.signature(original).parameters:
-        return False
-
-    def get_compile_options(*args, env_options_overrides=None, **kwargs):
-        if _OPTIMISED["on"]:
-            env_options_overrides = {"xla_backend_optimization_level": 2, **(env_options_overrides or {})}
-        return original(*args, env_options_overrides=env_options_overrides, **kwargs)
-
-    get_compile_options._trijax_suite = True
-    compiler.get_compile_options = get_compile_options
-    return True
-
-
-LEVEL_OVERRIDE = _install_level_override()
+# Tests marked `optimised` compile their programs with LLVM at level 2 (tests/compile_level.py).
+import compile_level  # noqa: E402  (after the XLA flags above)
 
 
 def pytest_configure(config):
@@ -103,13 +69,13 @@ _RUN_HOOKS = []  # (before(item), after(item)) around each test, its fixtures' s
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
-    _OPTIMISED["on"] = item.get_closest_marker("optimised") is not None
+    compile_level.OPTIMISED["on"] = item.get_closest_marker("optimised") is not None
     for before, _ in _RUN_HOOKS:
         before(item)
     yield
     for _, after in _RUN_HOOKS:
         after(item)
-    _OPTIMISED["on"] = False
+    compile_level.OPTIMISED["on"] = False
 
 
 @pytest.fixture

@@ -124,25 +124,25 @@ def test_default_xla_emitters_compute_the_same_numbers():
 
 @pytest.mark.optimised
 def test_the_optimised_mark_compiles_at_level_2():
-    # The mark (tests/conftest.py) reaches the compiler's options, only in a marked test,
+    # The mark (tests/compile_level.py) reaches the compiler's options, only in a marked test,
     # and a program compiled under it computes the same numbers up to rounding.
     import jax
     import jax.numpy as jnp
     from jax._src import compiler
 
-    import conftest
+    import compile_level
 
-    assert conftest.LEVEL_OVERRIDE, "jax._src.compiler.get_compile_options changed: the mark does nothing"
+    assert compile_level.INSTALLED, "jax._src.compiler.get_compile_options changed: the mark does nothing"
     levels = lambda: [v for k, v in compiler.get_compile_options(1, 1).env_option_overrides  # noqa: E731
                       if k == "xla_backend_optimization_level"]
     assert [int(v) for v in levels()] == [2]
     f = lambda x: jnp.sum(jnp.sin(x) * jnp.exp(-x))  # noqa: E731
     x = jnp.linspace(0.0, 3.0, 1001)
     marked = jax.jit(f).lower(x).compile()
-    conftest._OPTIMISED["on"] = False
+    compile_level.OPTIMISED["on"] = False
     try:
         assert levels() == []
         plain = jax.jit(f).lower(x).compile()
     finally:
-        conftest._OPTIMISED["on"] = True
+        compile_level.OPTIMISED["on"] = True
     np.testing.assert_allclose(float(marked(x)), float(plain(x)), rtol=1e-14)

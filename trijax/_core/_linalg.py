@@ -32,13 +32,11 @@ def solve_sym3(a, b):
     return x0, x1, x2
 
 
-def solve_spd(a, b):
-    """Solve `A x = b` for symmetric positive definite `A` of any small size `n` by LDL^T
-    without pivoting, element by element (`a[i][j]` for `j <= i` are read, `b` an
-    `n`-tuple; returns an `n`-tuple). The sphere-spin solve uses it for its 6x6 system;
-    `solve_sym3` is the hand-unrolled 3x3 case of the hot path."""
-    n = len(b)
-    low = [[None] * n for _ in range(n)]  # unit lower factor L (below the diagonal)
+def _ldl(a, n):
+    """The LDL^T factorisation without pivoting of the symmetric `n x n` matrix `a`
+    (`a[i][j]` for `j <= i` read, each an array of the batch shape): the unit lower factor
+    `low[i][j]` (`j < i`), the pivots `d` and their inverses."""
+    low = [[None] * n for _ in range(n)]
     d_inv = [None] * n
     d = [None] * n
     for i in range(n):
@@ -52,6 +50,16 @@ def solve_spd(a, b):
             s = s - low[i][k] * low[i][k] * d[k]
         d[i] = s
         d_inv[i] = 1.0 / s
+    return low, d, d_inv
+
+
+def solve_spd(a, b):
+    """Solve `A x = b` for symmetric positive definite `A` of any small size `n` by LDL^T
+    without pivoting, element by element (`a[i][j]` for `j <= i` are read, `b` an
+    `n`-tuple; returns an `n`-tuple). The sphere-spin solve uses it for its 6x6 system;
+    `solve_sym3` is the hand-unrolled 3x3 case of the hot path."""
+    n = len(b)
+    low, _, d_inv = _ldl(a, n)
     y = [None] * n
     for i in range(n):
         s = b[i]
@@ -75,19 +83,8 @@ def is_positive_definite(a, shift=0.0):
     without a batched eigensolver (on the CPU a LAPACK call per matrix, thousands of times
     the arithmetic of a 6x6). A pivot that is not positive (or NaN) gives False."""
     n = a.shape[-1]
-    m = [[a[..., i, j] - (shift if i == j else 0.0) for j in range(i + 1)] for i in range(n)]
-    low = [[None] * n for _ in range(n)]
-    d = [None] * n
-    ok = None
-    for i in range(n):
-        for j in range(i):
-            s = m[i][j]
-            for k in range(j):
-                s = s - low[i][k] * low[j][k] * d[k]
-            low[i][j] = s / d[j]
-        s = m[i][i]
-        for k in range(i):
-            s = s - low[i][k] * low[i][k] * d[k]
-        d[i] = s
-        ok = (s > 0) if ok is None else ok & (s > 0)
+    _, d, _ = _ldl([[a[..., i, j] - (shift if i == j else 0.0) for j in range(i + 1)] for i in range(n)], n)
+    ok = d[0] > 0
+    for pivot in d[1:]:
+        ok = ok & (pivot > 0)
     return ok
