@@ -132,14 +132,18 @@ def random_shapes(rng, n, radius):
 
 def dense_reference(sides, rates, radius, model):
     """Twist, forces and sphere velocities by the textbook route: the 6x6 resistance
-    matrix, the 3x3 rigid-body system, numpy."""
+    matrix, the 3x3 rigid-body system, numpy. Sides and rates `(..., 3)`: a batch is one
+    call."""
     rho, rdot = (np.asarray(x) for x in body_positions_and_velocities(sides, rates))
     res = np.asarray(tj.resistance_matrix(jnp.asarray(rho), tj.Robot(radius, model)))
-    k = np.zeros((6, 3))
-    k[0::2, 0] = 1
-    k[1::2, 1] = 1
-    k[0::2, 2] = -rho[:, 1]
-    k[1::2, 2] = rho[:, 0]
-    xi = -np.linalg.solve(k.T @ res @ k, k.T @ res @ rdot.ravel())
-    u = k @ xi + rdot.ravel()
-    return xi, -(res @ u).reshape(3, 2), u.reshape(3, 2)
+    batch = rho.shape[:-2]
+    k = np.zeros(batch + (6, 3))
+    k[..., 0::2, 0] = 1
+    k[..., 1::2, 1] = 1
+    k[..., 0::2, 2] = -rho[..., 1]
+    k[..., 1::2, 2] = rho[..., 0]
+    kt = np.swapaxes(k, -1, -2)
+    u0 = rdot.reshape(batch + (6, 1))
+    xi = -np.linalg.solve(kt @ res @ k, kt @ res @ u0)
+    u = k @ xi + u0
+    return xi[..., 0], -(res @ u).reshape(batch + (3, 2)), u.reshape(batch + (3, 2))

@@ -1,6 +1,5 @@
 """Project set-up: CI runs exactly the README's test command; the CLI works end to end."""
 
-import concurrent.futures
 import json
 import os
 import re
@@ -26,50 +25,38 @@ def test_ci_runs_the_readme_test_command():
     assert tests in ci
 
 
-# Every command-line run of this module, started on first use, as many at a time as there
-# are CPUs (most of each run is starting Python and importing JAX); each test waits for its own.
-def _cli_runs(tmp):
-    return {
-        "simulate": ["simulate", "--gait", "isosceles", "--periods", "2", "--model", "oseen-linear",
-                     "--delta", "0.05", "--out", str(tmp / "sim")],
-        "bad radius": ["simulate", "--radius", "-1"],
-        "bad gait": ["simulate", "--gait", "nope"],
-        "bad eps": ["simulate", "--eps", "0.9", "--out", str(tmp / "eps")],  # an existing folder
-        "bad periods": ["simulate", "--periods", "x"],
-    }
+# The command line in this process (as tests/app does: the programs compile once for the
+# worker); tests/app/test_cli.py starts the real entry point `python -m trijax` once.
+def _cli(args, capsys):
+    from trijax._app._cli import main
+
+    try:
+        code = main(["--no-compile-cache", *args])
+    except SystemExit as e:  # argparse's own errors
+        code = e.code
+    return code, capsys.readouterr().err
 
 
-@pytest.fixture(scope="module")
-def cli(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("cli")
-    (tmp / "eps").mkdir()
-    with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        runs = {
-            name: pool.submit(subprocess.run, [sys.executable, "-m", "trijax", *args], capture_output=True,
-                              text=True, cwd=ROOT, timeout=600)
-            for name, args in _cli_runs(tmp).items()
-        }
-        yield tmp, lambda name: runs[name].result()
-
-
-def test_cli_simulate_end_to_end(cli):
-    tmp, result = cli
-    out = tmp / "sim"
-    proc = result("simulate")
-    assert proc.returncode == 0, proc.stderr
+def test_cli_simulate_end_to_end(tmp_path, capsys):
+    out = tmp_path / "sim"
+    code, err = _cli(["simulate", "--gait", "isosceles", "--periods", "2", "--model", "oseen-linear", "--delta", "0.05",
+                      "--out", str(out)], capsys)
+    assert code == 0, err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["model"] == "oseen-linear" and abs(summary["delta"] - 0.05) < 1e-12
     assert summary["net_motion"][0] > 0 and abs(summary["omega"]) < 1e-15  # isosceles: straight
     assert (out / "trajectory.png").stat().st_size > 1000
 
 
-def test_cli_errors_are_one_line(cli):
-    _, result = cli
-    for name in ("bad radius", "bad gait", "bad eps", "bad periods"):
-        proc = result(name)
-        assert proc.returncode == 2
-        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-        assert "error" in proc.stderr and "Traceback" not in proc.stderr
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    (tmp_path / "eps").mkdir()
+    for args in (["simulate", "--radius", "-1"], ["simulate", "--gait", "nope"],
+                 ["simulate", "--eps", "0.9", "--out", str(tmp_path / "eps")],  # an existing folder
+                 ["simulate", "--periods", "x"]):
+        code, err = _cli(args, capsys)
+        assert code == 2, args
+        assert len(err.strip().splitlines()) == 1, err
+        assert "error" in err and "Traceback" not in err
 
 
 # The suite compiles with XLA's classic CPU emitters and LLVM at level 0 (tests/conftest.py);

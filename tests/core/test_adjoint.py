@@ -55,34 +55,36 @@ def test_which_robots_take_the_primitive():
 @pytest.mark.parametrize("model", MOBILITY)
 def test_gradient_against_finite_differences_of_a_dense_solve(model, rng):
     """Reverse mode through the adjoint against Richardson-extrapolated central differences
-    of the textbook 6x6 resistance solve (numpy, `test_solve.dense_reference`), to 1e-9:
+    of the textbook 6x6 resistance solve (numpy, `helpers.dense_reference`), to 1e-9:
     sides, rates and the radius."""
     radius = 0.08
     sides = np.asarray(random_shapes(rng, 4, radius))
     rates = rng.normal(size=sides.shape)
     weights = rng.normal(size=4)
 
-    def dense(s, q, r):
+    def dense(s, q, r):  # the weighted scalar of a batch of shapes, one call
         xi, force, u = dense_reference(jnp.asarray(s), jnp.asarray(q), r, model)
-        return float(np.dot(weights, [*xi, -(force * u).sum()]))
+        return xi @ weights[:3] - weights[3] * (force * u).sum(axis=(-1, -2))
 
-    def fd(fun, x, i):
-        def d(h):
-            e = np.zeros_like(x)
-            e.flat[i] = h
-            return (fun(x + e) - fun(x - e)) / (2 * h)
-        h = 1e-3
-        return (4 * d(h / 2) - d(h)) / 3
+    h = 1e-3
+    steps = np.array([h, -h, h / 2, -h / 2])
 
+    def richardson(v):  # values at x + steps: (4 d(h/2) - d(h)) / 3 of central differences
+        return (4 * (v[2] - v[3]) / h - (v[0] - v[1]) / (2 * h)) / 3
+
+    # the radius for every shape at once, each offset a robot of its own
+    r_fd = richardson(np.stack([dense(sides, rates, radius + dh) for dh in steps]))
     grad = jax.jit(jax.grad(_primitive(model), argnums=(0, 1, 2)))
-    for s, q in zip(sides, rates):
+    for s, q, gr_fd in zip(sides, rates, r_fd):
         gs, gq, gr = grad(s, q, jnp.asarray(radius), weights)
         scale = max(np.abs(gs).max(), np.abs(gq).max())
+        moved = steps[:, None, None] * np.eye(3)  # (offset, component, side)
+        gs_fd = richardson(dense(s + moved, np.broadcast_to(q, moved.shape), radius))
+        gq_fd = richardson(dense(np.broadcast_to(s, moved.shape), q + moved, radius))
         for i in range(3):
-            assert abs(gs[i] - fd(lambda x: dense(x, q, radius), s, i)) < 1e-9 * scale
-            assert abs(gq[i] - fd(lambda x: dense(s, x, radius), q, i)) < 1e-9 * scale
-        r_fd = fd(lambda x: dense(s, q, float(x[0])), np.array([radius]), 0)
-        assert abs(gr - r_fd) < 1e-9 * max(abs(r_fd), scale)
+            assert abs(gs[i] - gs_fd[i]) < 1e-9 * scale
+            assert abs(gq[i] - gq_fd[i]) < 1e-9 * scale
+        assert abs(gr - gr_fd) < 1e-9 * max(abs(gr_fd), scale)
 
 
 @pytest.mark.parametrize("model", ("oseen", _MyRPY()))
