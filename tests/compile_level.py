@@ -2,8 +2,9 @@
 
 Tests marked `optimised` spend their time running programs, not compiling them (ensembles of
 thermal-noise trajectories, dense landscapes): their programs are compiled with LLVM at
-XLA's default level 2, which runs them 3-8 times faster than the suite's level 0 for a
-compilation about 1.5 times longer. Done through the per-program option overrides that
+XLA's default level 2, which ran four of the suite's programs 4.1 times faster than the
+suite's level 0 (a Brownian ensemble's 7.4 times), for a compilation 1.75 times longer
+(measured on 2026-12-22). Done through the per-program option overrides that
 `jax.jit(..., compiler_options=...)` also uses (`jax._src.compiler.get_compile_options`'s
 `env_options_overrides`), which the persistent cache's key includes. A program compiled in
 an unmarked test and called again in a marked one is reused as it is (and the other way
