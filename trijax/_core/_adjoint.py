@@ -55,7 +55,7 @@ def twist_and_power(sides, rates, robot):
     """`(V_x, V_y, Omega, P)` at every node: `sides`, `rates` 3-tuples of arrays of one
     shape (the component layout of `_fourier.at_nodes`)."""
     if not uses_adjoint(robot):
-        out = solve_components(tuple(sides), tuple(rates), robot)
+        out = solve_components(tuple(sides), tuple(rates), robot, spins=False)
         return (*out[0], out[2])
     shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in (*sides, *rates)))
     args = [jnp.broadcast_to(jnp.asarray(x, jnp.float64), shape) for x in (*sides, *rates)]
