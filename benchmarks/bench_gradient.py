@@ -5,7 +5,10 @@ The scalar is the squared net displacement summed over the batch,
 `jax.grad` with respect to `gait.cos` and `gait.sin` (RPY, benchmark gait set, batch 10^4
 by default). Correctness first: the gradient's directional derivative along a random
 direction matches a central finite difference of `L`. Then forward and gradient are timed
-under `jax.jit`, best of several blocked calls after compilation.
+under `jax.jit` after compilation, in interleaved rounds (a forward run, then a gradient
+run, each of blocked calls for at least 0.2 s): the ratio is the median of the rounds'
+ratios, so that a drift of the machine's speed between two stages does not enter it; the
+rates are the best rounds'.
 
     python benchmarks/bench_gradient.py [--batches 10000] [--model rpy]
 """
@@ -15,6 +18,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 
 import jax
 import jax.numpy as jnp
@@ -23,7 +27,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import trijax as tj  # noqa: E402
 from _common import (  # noqa: E402
-    RADIUS, RESULTS, baseline, benchmark_gaits, best_time, fmt_ratio, ratio, take, write_json,
+    RADIUS, RESULTS, baseline, benchmark_gaits, fmt_ratio, ratio, take, write_json,
 )
 
 
@@ -48,10 +52,33 @@ def check_gradient(robot, gait, h=1e-6):
     return abs(exact - fd) / abs(fd)
 
 
+def _run_for(fn, args, min_time=0.2):
+    calls, t0 = 0, time.perf_counter()
+    while True:
+        jax.block_until_ready(fn(*args))
+        calls += 1
+        elapsed = time.perf_counter() - t0
+        if elapsed >= min_time:
+            return elapsed / calls
+
+
+def paired_times(forward, grad, args, rounds=7):
+    """`(best forward time, best gradient time, per-round gradient/forward ratios)`, the
+    two timed alternately after one warm-up call each."""
+    jax.block_until_ready(forward(*args))
+    jax.block_until_ready(grad(*args))
+    tf, tg = [], []
+    for _ in range(rounds):
+        tf.append(_run_for(forward, args))
+        tg.append(_run_for(grad, args))
+    return min(tf), min(tg), [g / f for f, g in zip(tf, tg)]
+
+
 def main(argv=None, base=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--batches", default="10000")
     p.add_argument("--model", default="rpy")
+    p.add_argument("--rounds", type=int, default=7, help="interleaved forward/gradient timing rounds")
     p.add_argument("--out", default=RESULTS)
     args = p.parse_args(argv)
     base = base if base is not None else baseline()
@@ -63,17 +90,19 @@ def main(argv=None, base=None):
           f"vs central finite difference: rel. diff {fd_err:.1e}; load average {os.getloadavg()[0]:.2f}")
     if not fd_err < 1e-5:
         raise RuntimeError(f"gradient check failed: {fd_err}")
-    print(f"{'batch':>7s} {'forward /s':>11s} {'gradient /s':>12s} {'grad/forward':>13s} {'grad vs scipy fwd':>18s}")
+    print(f"{'batch':>7s} {'forward /s':>11s} {'gradient /s':>12s} {'grad/forward':>13s} {'range':>13s}"
+          f"{'grad vs scipy fwd':>18s}")
     rows = []
     for b in batches:
         g = take(gaits, slice(0, b))
         _, forward, grad = functions(robot, g.mean)
-        tf = best_time(forward, g.cos, g.sin, repeats=5)
-        tg = best_time(grad, g.cos, g.sin, repeats=5)
-        r = dict(batch=b, forward_rate=b / tf, gradient_rate=b / tg, ratio=tg / tf,
+        tf, tg, ratios = paired_times(forward, grad, (g.cos, g.sin), rounds=args.rounds)
+        r = dict(batch=b, forward_rate=b / tf, gradient_rate=b / tg, ratio=float(np.median(ratios)),
+                 ratio_range=[float(min(ratios)), float(max(ratios))], ratio_of_best=tg / tf,
                  gradient_vs_scipy=ratio(b / tg, args.model, base), fd_rel_diff=fd_err)
         rows.append(r)
-        print(f"{b:7d} {b / tf:11.3g} {b / tg:12.3g} {tg / tf:13.2f} {fmt_ratio(r['gradient_vs_scipy']):>18s}", flush=True)
+        print(f"{b:7d} {b / tf:11.3g} {b / tg:12.3g} {r['ratio']:13.2f} {min(ratios):6.2f}-{max(ratios):<6.2f}"
+              f"{fmt_ratio(r['gradient_vs_scipy']):>18s}", flush=True)
     write_json(args.out, "bench_gradient.json", dict(model=args.model, rows=rows))
     return rows
 
