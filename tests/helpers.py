@@ -147,3 +147,14 @@ def dense_reference(sides, rates, radius, model):
     xi = -np.linalg.solve(kt @ res @ k, kt @ res @ u0)
     u = k @ xi + u0
     return xi[..., 0], -(res @ u).reshape(batch + (3, 2)), u.reshape(batch + (3, 2))
+
+
+def cli_exit_code(argv):
+    """`trijax._app._cli.main(argv)` in this process: its exit code, argparse's own errors
+    (a `SystemExit`) included."""
+    from trijax._app._cli import main
+
+    try:
+        return main(argv)
+    except SystemExit as e:
+        return e.code

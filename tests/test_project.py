@@ -9,6 +9,8 @@ import sys
 import numpy as np
 import pytest
 
+from helpers import cli_exit_code
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -28,12 +30,7 @@ def test_ci_runs_the_readme_test_command():
 # The command line in this process (as tests/app does: the programs compile once for the
 # worker); tests/app/test_cli.py starts the real entry point `python -m trijax` once.
 def _cli(args, capsys):
-    from trijax._app._cli import main
-
-    try:
-        code = main(["--no-compile-cache", *args])
-    except SystemExit as e:  # argparse's own errors
-        code = e.code
+    code = cli_exit_code(["--no-compile-cache", *args])
     return code, capsys.readouterr().err
 
 

@@ -14,6 +14,8 @@ import pytest
 
 from trijax._app._cli import main
 
+from helpers import cli_exit_code
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
@@ -99,10 +101,7 @@ def check_one_line(code, stderr, message):
 
 @pytest.mark.parametrize("args, message", BAD_OPTIONS)
 def test_cli_bad_options_one_line(tmp_path, capsys, args, message):
-    try:
-        code = main(["--no-compile-cache", "optimize", *args, "--out", str(tmp_path / "x"), "--quiet"])
-    except SystemExit as e:  # argparse's own errors
-        code = e.code
+    code = cli_exit_code(["--no-compile-cache", "optimize", *args, "--out", str(tmp_path / "x"), "--quiet"])
     check_one_line(code, capsys.readouterr().err, message)
     assert not (tmp_path / "x").exists()  # refused before anything is written
 
