@@ -54,17 +54,19 @@ def best_time(fn, *args, repeats: int = 5, min_time: float = 0.0):
     With `min_time`, each run repeats the call until it has taken at least that long and
     reports the mean over the run (for calls of microseconds)."""
     jax.block_until_ready(fn(*args))
-    best = float("inf")
-    for _ in range(repeats):
-        calls, t0 = 0, time.perf_counter()
-        while True:
-            jax.block_until_ready(fn(*args))
-            calls += 1
-            elapsed = time.perf_counter() - t0
-            if elapsed >= min_time:
-                break
-        best = min(best, elapsed / calls)
-    return best
+    return min(mean_call_time(fn, *args, min_time=min_time) for _ in range(repeats))
+
+
+def mean_call_time(fn, *args, min_time: float = 0.0):
+    """Wall time per blocked call of `fn(*args)`, the call repeated until at least
+    `min_time` has passed (once when 0)."""
+    calls, t0 = 0, time.perf_counter()
+    while True:
+        jax.block_until_ready(fn(*args))
+        calls += 1
+        elapsed = time.perf_counter() - t0
+        if elapsed >= min_time:
+            return elapsed / calls
 
 
 def relative_error(net, ref, floor: float = 1e-6):

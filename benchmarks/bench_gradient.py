@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
 import jax
 import jax.numpy as jnp
@@ -27,7 +26,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import trijax as tj  # noqa: E402
 from _common import (  # noqa: E402
-    RADIUS, RESULTS, baseline, benchmark_gaits, fmt_ratio, ratio, take, write_json,
+    RADIUS, RESULTS, baseline, benchmark_gaits, fmt_ratio, mean_call_time, ratio, take, write_json,
 )
 
 
@@ -52,16 +51,6 @@ def check_gradient(robot, gait, h=1e-6):
     return abs(exact - fd) / abs(fd)
 
 
-def _run_for(fn, args, min_time=0.2):
-    calls, t0 = 0, time.perf_counter()
-    while True:
-        jax.block_until_ready(fn(*args))
-        calls += 1
-        elapsed = time.perf_counter() - t0
-        if elapsed >= min_time:
-            return elapsed / calls
-
-
 def paired_times(forward, grad, args, rounds=7):
     """`(best forward time, best gradient time, per-round gradient/forward ratios)`, the
     two timed alternately after one warm-up call each."""
@@ -69,8 +58,8 @@ def paired_times(forward, grad, args, rounds=7):
     jax.block_until_ready(grad(*args))
     tf, tg = [], []
     for _ in range(rounds):
-        tf.append(_run_for(forward, args))
-        tg.append(_run_for(grad, args))
+        tf.append(mean_call_time(forward, *args, min_time=0.2))
+        tg.append(mean_call_time(grad, *args, min_time=0.2))
     return min(tf), min(tg), [g / f for f, g in zip(tf, tg)]
 
 
