@@ -1,53 +1,50 @@
 """Convergence of the per-period quadrature in the number of nodes.
 
-For random valid gaits (flat harmonic spectrum, peak side amplitude `amp` of the mean side,
-triangle margin 5% of the mean perimeter) this measures the worst relative error of
+For random valid gaits (`tj.random_gaits`: flat harmonic spectrum, peak side amplitude
+`amp` of the mean side, triangle margin 0.05) this measures the worst relative error of
 `net_motion` against a 2048-node reference, for each node count, and the smallest node
-count that reaches 1e-9, next to `trijax.default_nodes(H)`.
+count that reaches 1e-9, next to the fixed default `trijax.default_nodes(H)` and its error
+(without the refinement that eager calls add where the error estimate asks for it).
 
-    python benchmarks/quadrature_convergence.py [--gaits 8] [--out benchmarks/results]
+    python benchmarks/quadrature_convergence.py [--gaits 6] [--out benchmarks/results]
 """
 
 import argparse
 import json
 import os
-import sys
 
+import jax
 import numpy as np
 
 import trijax as tj
-
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
-from conftest import random_gait  # noqa: E402
 
 NODES = [16, 32, 48, 64, 96, 128, 192, 256, 320, 384, 512]
 
 
 def relative_error(net, ref):
-    trans = np.linalg.norm(net[:2] - ref[:2]) / np.linalg.norm(ref[:2])
-    rot = abs(net[2] - ref[2]) / abs(ref[2])
-    return max(trans, rot)
+    """The worst over the batch of `max(|dZ - dZ_ref| / |dZ_ref|, |dth - dth_ref| / |dth_ref|)`."""
+    trans = np.linalg.norm(net[..., :2] - ref[..., :2], axis=-1) / np.linalg.norm(ref[..., :2], axis=-1)
+    rot = np.abs(net[..., 2] - ref[..., 2]) / np.abs(ref[..., 2])
+    return float(np.max(np.maximum(trans, rot)))
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--gaits", type=int, default=8)
+    p.add_argument("--gaits", type=int, default=6, help="random gaits per cell")
     p.add_argument("--out", default="benchmarks/results")
     args = p.parse_args(argv)
-    rng = np.random.default_rng(2012)
+    key = jax.random.key(2012)
     rows = []
     for model in ("rpy", "oseen-linear"):
         robot = tj.Robot(0.1, model)
         for h in (1, 2, 3, 5, 8):
             for amp in (0.1, 0.2, 0.4):
-                worst = np.zeros(len(NODES))
-                default_err = 0.0
-                for _ in range(args.gaits):
-                    g = random_gait(rng, harmonics=h, amplitude=amp)
-                    ref = np.asarray(tj.net_motion(g, robot, nodes=2048))
-                    for i, n in enumerate(NODES):
-                        worst[i] = max(worst[i], relative_error(np.asarray(tj.net_motion(g, robot, nodes=n)), ref))
-                    default_err = max(default_err, relative_error(np.asarray(tj.net_motion(g, robot)), ref))
+                key, sub = jax.random.split(key)
+                g = tj.random_gaits(sub, args.gaits, harmonics=h, eps=amp, robot=robot, spectrum="flat",
+                                    triangle_margin=0.05)
+                ref = np.asarray(tj.net_motion(g, robot, nodes=2048))
+                worst = np.array([relative_error(np.asarray(tj.net_motion(g, robot, nodes=n)), ref) for n in NODES])
+                default_err = relative_error(np.asarray(tj.net_motion(g, robot, nodes=tj.default_nodes(h))), ref)
                 ok = [n for n, e in zip(NODES, worst) if e < 1e-9]
                 rows.append(dict(model=model, harmonics=h, amplitude=amp, worst=dict(zip(NODES, worst.tolist())),
                                  nodes_for_1e9=ok[0] if ok else None, default_nodes=tj.default_nodes(h),
