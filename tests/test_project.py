@@ -27,6 +27,29 @@ def test_ci_runs_the_readme_test_command():
     assert tests in ci
 
 
+def test_every_benchmark_loads_and_none_imports_from_tests():
+    """Each script of `benchmarks/` imports (a name gone from the library fails here, not on
+    the day someone runs the script) and stands on trijax and its own `_common`, not on
+    `tests/`."""
+    import importlib.util
+
+    bench = os.path.join(ROOT, "benchmarks")
+    before = set(sys.modules)
+    sys.path.insert(0, bench)
+    try:
+        for name in sorted(f for f in os.listdir(bench) if f.endswith(".py")):
+            path = os.path.join(bench, name)
+            text = open(path).read()
+            assert not re.search(r"^\s*(from|import)\s+(conftest|helpers)\b|sys\.path.*[\"']tests[\"']", text, re.M), name
+            spec = importlib.util.spec_from_file_location(f"benchmark_{name[:-3]}", path)
+            spec.loader.exec_module(importlib.util.module_from_spec(spec))
+    finally:
+        sys.path.remove(bench)
+        for mod in set(sys.modules) - before:  # the scripts' own modules (their `_common`) only
+            if (getattr(sys.modules[mod], "__file__", None) or "").startswith(bench):
+                del sys.modules[mod]
+
+
 # The command line in this process (as tests/app does: the programs compile once for the
 # worker); tests/app/test_cli.py starts the real entry point `python -m trijax` once.
 def _cli(args, capsys):
