@@ -8,11 +8,15 @@ classic emitters compile several times faster and also run faster (`README`, "Sp
 `classic_jit` is `jax.jit` with the classic emitters on the CPU and the backend's defaults
 elsewhere. Under an outer `jit` the function is inlined and the outer program's options
 apply.
+
+`user_cache_dir` is where trijax keeps what it may always recompute: JAX's persistent
+compilation caches of the command line and of the test suite.
 """
 
 from __future__ import annotations
 
 import functools
+import os
 
 import jax
 
@@ -47,3 +51,9 @@ def _at_top_level(args) -> bool:
     except ImportError:  # pragma: no cover - a JAX without the private helper
         return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(args))
     return trace_state_clean()
+
+
+def user_cache_dir(name: str) -> str:
+    """`$XDG_CACHE_HOME/trijax/<name>`, else `~/.cache/trijax/<name>` (not created here)."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "trijax", name)

@@ -946,10 +946,9 @@ def build_parser():
 def compile_cache_dir() -> str:
     """The persistent compilation cache of the command line: `$TRIJAX_CACHE_DIR`, else
     `$XDG_CACHE_HOME/trijax/xla`, else `~/.cache/trijax/xla`."""
-    if os.environ.get("TRIJAX_CACHE_DIR"):
-        return os.environ["TRIJAX_CACHE_DIR"]
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(base, "trijax", "xla")
+    from .._compile import user_cache_dir
+
+    return os.environ.get("TRIJAX_CACHE_DIR") or user_cache_dir("xla")
 
 
 def _enable_compile_cache() -> None:
