@@ -9,6 +9,9 @@ each xdist worker writes its `jax.monitoring` duration events per test. "other" 
 rest of a test's wall time: running programs, Python, and subprocesses (the command-line
 tests), whose own compilations are not counted. Traces nest (a jitted function traced
 inside another is counted in both), so "trace" is an upper bound.
+
+The run is cold (`TRIJAX_TEST_CACHE=off`: nothing read from the lasting compilation cache
+of earlier runs) unless `--warm`.
 """
 
 from __future__ import annotations
@@ -70,6 +73,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--read", metavar="FOLDER", help="only print the tables of an earlier run's files")
     ap.add_argument("--out", metavar="FOLDER", help="where the run's files go (default: a new temporary folder)")
+    ap.add_argument("--warm", action="store_true", help="read the lasting compilation cache of earlier runs")
     ap.add_argument("pytest_args", nargs="*", help="passed on to pytest (e.g. a test file)")
     args = ap.parse_args(argv)
     folder = args.read
@@ -77,6 +81,8 @@ def main(argv=None):
         folder = args.out or tempfile.mkdtemp(prefix="trijax-suite-profile-")
         start = time.perf_counter()
         env = dict(os.environ, TRIJAX_TEST_PROFILE=folder)
+        if not args.warm:
+            env["TRIJAX_TEST_CACHE"] = "off"
         rc = subprocess.call([sys.executable, "-m", "pytest", *args.pytest_args], env=env)
         print(f"pytest exit status {rc}, {time.perf_counter() - start:.0f} s; files in {folder}")
     print(tables(*read(folder)))

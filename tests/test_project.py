@@ -115,7 +115,8 @@ def test_default_xla_emitters_compute_the_same_numbers():
     # The other process runs XLA's defaults: the suite's two flags (tests/conftest.py) removed.
     suite = ("--xla_cpu_use_fusion_emitters", "--xla_backend_optimization_level")
     env = dict(os.environ, XLA_FLAGS=" ".join(f for f in flags.split() if not f.startswith(suite)))
-    env.pop("JAX_COMPILATION_CACHE_DIR", None)  # compiled afresh, not read from this suite's cache
+    # It shares the suite's compilation cache: the flags are part of every entry's key, so it
+    # reads only programs compiled with XLA's defaults (by an earlier run), never the suite's.
     proc = subprocess.Popen([sys.executable, "-c", _DEFAULT_EMITTERS], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
     ns = {}  # the same script here, while the other process compiles
