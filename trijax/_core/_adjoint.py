@@ -55,12 +55,21 @@ def twist_and_power(sides, rates, robot):
     """`(V_x, V_y, Omega, P)` at every node: `sides`, `rates` 3-tuples of arrays of one
     shape (the component layout of `_fourier.at_nodes`)."""
     if not uses_adjoint(robot):
-        out = solve_components(tuple(sides), tuple(rates), robot, spins=False)
-        return (*out[0], out[2])
+        return _autodiff_twist(tuple(sides), tuple(rates), robot)
     shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in (*sides, *rates)))
     args = [jnp.broadcast_to(jnp.asarray(x, jnp.float64), shape) for x in (*sides, *rates)]
     radius = jnp.broadcast_to(robot.radius, shape)  # every operand of one shape: batching is trivial
     return tuple(_twist_p.bind(*args, radius, model=robot.model))
+
+
+@jax.jit
+def _autodiff_twist(sides, rates, robot):
+    # A function of its own: JAX traces it once per shape and reuses the trace, and its
+    # derivatives', at every call site (each stage of an integrator's step, the forward and
+    # reverse passes through one), where the solve written inline was traced at each. XLA
+    # inlines it: the compiled program is the same.
+    out = solve_components(sides, rates, robot, spins=False)
+    return (*out[0], out[2])
 
 
 # ---------------------------------------------------------------------------------------
