@@ -233,8 +233,10 @@ def _over_batch(fn, gait: Gait):
     Under reverse-mode differentiation each chunk is rematerialised (`jax.checkpoint`): the
     backward pass recomputes the chunk's forward pass rather than reading back residuals
     stored for the whole batch (about 300 arrays of `N` values per gait), so the gradient
-    also stays in cache and its memory is `O(CHUNK N)` instead of `O(batch N)`. The forward
-    pass is unchanged.
+    also stays in cache and its memory is `O(CHUNK N)` instead of `O(batch N)`. A batch of
+    one chunk is vmapped alone and keeps its residuals, which are bounded by the chunk
+    already: its gradient skips the recomputation (`benchmarks/bench_gradient.py`, batch
+    256). The forward pass is unchanged.
 
     With several devices the flattened batch is split over them first (`_sharding`); each
     device loops over the chunks of its own slice.
@@ -248,7 +250,9 @@ def _over_batch(fn, gait: Gait):
         # Equal chunks of at most CHUNK gaits, the batch padded by fewer gaits than there
         # are chunks: one compiled loop body and no separate remainder.
         size = batch_size(g)
-        _, per = equal_chunks(size, CHUNK)
+        chunks, per = equal_chunks(size, CHUNK)
+        if chunks == 1:  # its residuals are one chunk's already: nothing to rematerialise
+            return jax.vmap(fn)(g)
         out = jax.lax.map(jax.checkpoint(fn), pad_rows(g, per), batch_size=per)
         return jax.tree_util.tree_map(lambda x: x[:size], out)
 
