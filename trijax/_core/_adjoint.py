@@ -67,7 +67,7 @@ def _autodiff_twist(sides, rates, robot):
     # A function of its own: JAX traces it once per shape and reuses the trace, and its
     # derivatives', at every call site (each stage of an integrator's step, the forward and
     # reverse passes through one), where the solve written inline was traced at each. XLA
-    # inlines it: the compiled program is the same.
+    # inlines the call; the results are bit for bit those of the inline solve.
     out = solve_components(sides, rates, robot, spins=False)
     return (*out[0], out[2])
 
