@@ -38,40 +38,17 @@ import pytest
 # ran in the controller, they share its folder, so a program one worker compiled is read,
 # not compiled, by the others. Every program is kept, however small or quick to compile.
 #
-# The folder outlives the session (`trijax._compile.user_cache_dir("tests-xla")`), so a
-# later run on the same machine reads what an earlier one compiled: the key of an entry is
-# the program, the compiler's options and flags and the versions of jax and jaxlib, so an
-# entry is only ever read by the program it was compiled from (README, "Tests"). Entries of
-# code that has since changed are never read again; past `CACHE_LIMIT` bytes the folder is
-# emptied before the session starts. `TRIJAX_TEST_CACHE=off`: a folder of this session only,
-# removed at its end (a cold run, as on CI's fresh machine). A folder the caller names in
-# `JAX_COMPILATION_CACHE_DIR` is used as it is.
-from trijax._compile import user_cache_dir  # noqa: E402  (after the XLA flags and x64 above)
-
-CACHE_LIMIT = 2 << 30
-
-
-def _folder_bytes(folder):
-    return sum(e.stat().st_size for e in os.scandir(folder) if e.is_file()) if os.path.isdir(folder) else 0
-
-
-def _kept_folder():
-    """The lasting folder, emptied past `CACHE_LIMIT`; None where it cannot be written."""
-    folder = user_cache_dir("tests-xla")
-    try:
-        if _folder_bytes(folder) > CACHE_LIMIT:
-            shutil.rmtree(folder, ignore_errors=True)
-        os.makedirs(folder, exist_ok=True)
-    except OSError:
-        return None
-    return folder if os.access(folder, os.W_OK) else None
-
+# The folder outlives the session (tests/xla_cache.py), so a later run on the same machine
+# reads what an earlier one compiled (README, "Tests"). `TRIJAX_TEST_CACHE=off`: a folder of
+# this session only, removed at its end (a cold run, as on CI's fresh machine). A folder the
+# caller names in `JAX_COMPILATION_CACHE_DIR` is used as it is.
+import xla_cache  # noqa: E402  (after the XLA flags and x64 above)
 
 # The controller decides; its choice reaches the workers through JAX_COMPILATION_CACHE_DIR.
 CACHE_DIR = os.environ.get("JAX_COMPILATION_CACHE_DIR")
 _OWN_CACHE = False  # a folder of this session, removed at its end
 if not CACHE_DIR:
-    CACHE_DIR = None if os.environ.get("TRIJAX_TEST_CACHE", "on") == "off" else _kept_folder()
+    CACHE_DIR = None if os.environ.get("TRIJAX_TEST_CACHE", "on") == "off" else xla_cache.kept_folder()
     _OWN_CACHE = CACHE_DIR is None
     CACHE_DIR = CACHE_DIR or tempfile.mkdtemp(prefix="trijax-tests-xla-")
 os.environ.update(

@@ -154,3 +154,19 @@ def test_the_optimised_mark_compiles_at_level_2():
     finally:
         compile_level.OPTIMISED["on"] = True
     np.testing.assert_allclose(float(marked(x)), float(plain(x)), rtol=1e-14)
+
+
+def test_unreadable_cache_entries_are_dropped(tmp_path):
+    # The lasting compilation cache (tests/xla_cache.py): an entry truncated by a killed
+    # writer is deleted before a session; whole entries stay.
+    from jax._src.compilation_cache import compress_executable
+
+    import xla_cache
+
+    data = compress_executable(np.random.default_rng(0).bytes(20000))
+    (tmp_path / "whole-cache").write_bytes(data)
+    (tmp_path / "cut-cache").write_bytes(data[: len(data) // 2])
+    (tmp_path / "empty-cache").write_bytes(b"")
+    assert xla_cache.drop_unreadable(tmp_path) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["whole-cache"]
+    assert xla_cache.folder_bytes(tmp_path) == len(data)
