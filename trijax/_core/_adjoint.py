@@ -68,7 +68,7 @@ def _autodiff_twist(sides, rates, robot):
     # derivatives', at every call site (each stage of an integrator's step, the forward and
     # reverse passes through one), where the solve written inline was traced at each. XLA
     # inlines the call; the results are bit for bit those of the inline solve.
-    out = solve_components(sides, rates, robot, spins=False)
+    out = solve_components(sides, rates, robot, with_spins=False)
     return (*out[0], out[2])
 
 

@@ -302,7 +302,7 @@ def _solve_spin(shape, sides, rates, spin):
     return (vx, vy, omega), forces, power, u, tuple(-ti for ti in t), tuple(w)
 
 
-def _solve_resistance(shape, sides, rates, spins=True):
+def _solve_resistance(shape, sides, rates, with_spins=True):
     rho = shape.rho
     _, rd = jax.jvp(body_components, tuple(sides), tuple(rates))
     rdot = [(rd[0], rd[1]), (rd[2], rd[3]), (rd[4], rd[5])]
@@ -328,7 +328,7 @@ def _solve_resistance(shape, sides, rates, spins=True):
     power = _dot(ru[0], u[0]) + _dot(ru[1], u[1]) + _dot(ru[2], u[2])
     forces = [(-v[0], -v[1]) for v in ru]
     zero = jnp.zeros_like(power)
-    if not spins:
+    if not with_spins:
         return twist, forces, power, u, (zero, zero, zero), None
     spins = shape.grand([(-fi[0], -fi[1]) for fi in forces], None)[1]  # point-force level
     return twist, forces, power, u, (zero, zero, zero), tuple(spins)
@@ -373,21 +373,20 @@ def _solve_collinear(sides, rates, robot):
     return (vx, zero, zero), forces, power, [(ui, zero) for ui in u], (zero, zero, zero), (zero, zero, zero)
 
 
-def solve_components(sides, rates, robot, spins=True):
+def solve_components(sides, rates, robot, with_spins=True):
     """Component-form solve: `sides`, `rates` are 3-tuples `(k, l, m)` of same-shape arrays.
 
     Returns `(twist, forces, power, velocities, torques, spins)` as tuples of arrays;
     unused outputs are removed by XLA under `jit`. This is the hot path of the per-period
     map. The model's law (mobility or resistance) and the robot's spin mode pick the
-    formulation. `spins=False`: the resistance law's spins are not computed (`None`); XLA
-    would drop them, but JAX would still trace and differentiate them (the integrator's
-    vector field is traced many times under `grad`).
+    formulation. `with_spins=False`: the resistance law's spins are not computed (`None`);
+    XLA would drop them, but JAX would still trace and differentiate them.
     """
     if robot.collinear:
         return _solve_collinear(tuple(sides), tuple(rates), robot)
     shape = _Shape(tuple(sides), robot.radius, robot.model)
     if robot.model.resistance:
-        return _solve_resistance(shape, sides, rates, spins)
+        return _solve_resistance(shape, sides, rates, with_spins)
     if robot.spin.constrained:
         return _solve_spin(shape, tuple(sides), tuple(rates), robot.spin)
     return _solve_mobility(shape, tuple(rates))
