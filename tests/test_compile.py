@@ -1,15 +1,23 @@
 """`trijax._compile`: `classic_jit`, the same function at the top level and under every
 transformation (JAX refuses compiler options on a nested jit); `user_cache_dir`, the folder
-of the lasting compilation caches (the command line's and the test suite's)."""
+of the lasting compilation caches (the command line's and the test suite's); `stored_jit`,
+programs kept across processes: loaded, not traced; the same results; never a stale or
+unknowable program."""
 
 import os
+import pickle
+from unittest import mock
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-
+import pytest
+import trijax as tj
+from helpers import jax_events
+from trijax import _compile
 from trijax._app._cli import compile_cache_dir
-from trijax._compile import classic_jit, user_cache_dir
+from trijax._compile import StoredJit, classic_jit, keep_programs, stored_jit, user_cache_dir
 
 
 def test_classic_jit_at_top_level_and_nested():
@@ -38,3 +46,194 @@ def test_cache_folders(monkeypatch, tmp_path):
     monkeypatch.setenv("TRIJAX_CACHE_DIR", str(tmp_path / "mine"))  # the command line's own choice
     assert compile_cache_dir() == str(tmp_path / "mine")
     assert not (tmp_path / "xdg").exists() and not (tmp_path / "home").exists()  # nothing created
+
+
+# ----------------------------------------------------------------------------------------
+# Programs kept across processes (`stored_jit`, `keep_programs`). A new `StoredJit` of the
+# same function is what a new process sees: nothing in memory, only the folder.
+# ----------------------------------------------------------------------------------------
+
+
+def _scaled(x, robot, power=2):
+    return robot.radius * x**power + jnp.sin(x)
+
+
+def _apply(x, fn):
+    return fn(x) * 2.0
+
+
+class _Mine(eqx.Module):  # a type whose code the store's key cannot see
+    radius: jax.Array
+
+
+def _traced(events, name):
+    return [n for event, n in events if event == "/jax/core/compile/jaxpr_trace_duration" and n == name]
+
+
+def _compiled(events):
+    return [n for event, n in events if event == "/jax/core/compile/backend_compile_duration"]
+
+
+@pytest.fixture
+def store(tmp_path):
+    folder = tmp_path / "programs"
+    keep_programs(folder)
+    yield folder
+    keep_programs(None)
+
+
+def _files(folder):
+    return sorted(p.name for p in folder.iterdir()) if folder.exists() else []
+
+
+def test_a_stored_program_is_loaded_not_traced(store):
+    robot = tj.Robot(0.1, "rpy")
+    x = jnp.linspace(0.1, 1.0, 5)
+    with jax_events() as first:
+        y = StoredJit(_scaled, static_argnames=("power",))(x, robot, power=3)
+    np.testing.assert_allclose(y, 0.1 * x**3 + jnp.sin(x), rtol=1e-15)
+    assert _traced(first, "_scaled") and len(_files(store)) == 1
+    with jax_events() as again:
+        f = StoredJit(_scaled, static_argnames=("power",))
+        y2 = f(x, robot, power=3)
+    assert not _traced(again, "_scaled")  # loaded from the folder, not traced
+    np.testing.assert_array_equal(y2, y)
+    # Other numbers (leaves), the same structure: the same program, nothing traced.
+    x1, robot2 = x + 1.0, tj.Robot(0.2, "rpy")
+    with jax_events() as numbers:
+        y3 = f(x1, robot2, power=3)
+    assert not _traced(numbers, "_scaled") and not _compiled(numbers)
+    np.testing.assert_allclose(y3, 0.2 * x1**3 + jnp.sin(x1), rtol=1e-15)
+    # Another static argument, another model class, another shape: other programs.
+    f(x, robot, power=2)
+    f(x, tj.Robot(0.1, "stokes"), power=3)
+    f(x[:3], robot, power=3)
+    assert len(_files(store)) == 4
+    # Another environment (trijax's source, a library's version, JAX's configuration):
+    # another file, never the old program.
+    with mock.patch.object(_compile, "_environment", return_value="another trijax"):
+        StoredJit(_scaled, static_argnames=("power",))(x, robot, power=3)
+    assert len(_files(store)) == 5
+
+
+def test_a_damaged_stored_program_is_replaced(store):
+    x = jnp.linspace(0.1, 1.0, 4)
+    robot = tj.Robot(0.1, "rpy")
+    expected = StoredJit(_scaled)(x, robot)
+    (path,) = store.iterdir()
+    for damage in (b"", path.read_bytes()[: path.stat().st_size // 2], b"not a program"):
+        path.write_bytes(damage)
+        np.testing.assert_array_equal(StoredJit(_scaled)(x, robot), expected)
+        with jax_events() as events:  # rewritten whole: the next process loads it
+            np.testing.assert_array_equal(StoredJit(_scaled)(x, robot), expected)
+        assert not _traced(events, "_scaled")
+
+
+def test_what_cannot_be_known_by_its_name_is_never_stored(store):
+    x = jnp.linspace(0.1, 1.0, 4)
+    robot = tj.Robot(0.1, "rpy")
+
+    def make(k):
+        def closure(x):
+            return x * k
+
+        return closure
+
+    np.testing.assert_allclose(StoredJit(make(3.0))(x), 3.0 * x, rtol=1e-15)
+    np.testing.assert_allclose(stored_jit(lambda x: x + 1.0)(x), x + 1.0, rtol=1e-15)
+    mine = _Mine(jnp.asarray(0.5))
+    np.testing.assert_allclose(StoredJit(_scaled)(x, mine), 0.5 * x**2 + jnp.sin(x), rtol=1e-15)
+    np.testing.assert_allclose(StoredJit(_apply, static_argnames=("fn",))(x, lambda v: v**2), 2 * x**2, rtol=1e-15)
+    nested = jax.jit(lambda v: StoredJit(_scaled)(v, robot))  # under a transformation: inlined
+    np.testing.assert_allclose(nested(x), 0.1 * x**2 + jnp.sin(x), rtol=1e-15)
+    np.testing.assert_allclose(jax.grad(lambda v: StoredJit(_scaled)(v, robot).sum())(x),
+                               0.2 * x + jnp.cos(x), rtol=1e-15)
+    assert _files(store) == []
+    # A static module-level function of a trusted library is known by its name.
+    np.testing.assert_allclose(StoredJit(_apply, static_argnames=("fn",))(x, jnp.tanh), 2 * jnp.tanh(x), rtol=1e-15)
+    assert len(_files(store)) == 1
+    keep_programs(None)  # and nothing is kept unless asked
+    StoredJit(_scaled)(x, robot)
+    assert len(_files(store)) == 1
+
+
+def _with_callback(x):
+    return jax.pure_callback(lambda v: np.cos(v), jax.ShapeDtypeStruct(x.shape, x.dtype), x) + x
+
+
+def _refusing(x):
+    if x.shape[0] != 3:
+        raise ValueError("three sides, please")
+    return x * 2.0
+
+
+def test_what_cannot_be_exported_runs_plain_and_is_not_tried_again(store):
+    x = jnp.linspace(0.1, 1.0, 4)
+    with jax_events() as first:
+        np.testing.assert_allclose(StoredJit(_with_callback)(x), np.cos(x) + x, rtol=1e-15)
+    assert len(_files(store)) == 1  # a note: this program is not exportable
+    with jax_events() as again:
+        np.testing.assert_allclose(StoredJit(_with_callback)(x), np.cos(x) + x, rtol=1e-15)
+    assert len(_traced(again, "_with_callback")) < len(_traced(first, "_with_callback"))
+    # An error of the function itself is raised as by `jax.jit`, and nothing is noted.
+    with pytest.raises(ValueError, match="three sides"):
+        StoredJit(_refusing)(x)
+    assert len(_files(store)) == 1
+    np.testing.assert_allclose(StoredJit(_refusing)(x[:3]), 2 * x[:3], rtol=1e-15)
+    assert len(_files(store)) == 2
+
+
+def test_a_stored_program_compiled_ahead_is_the_one_committed_arrays_run(store):
+    f = StoredJit(_scaled)
+    robot = tj.Robot(0.1, "rpy")
+    x = jax.device_put(jnp.linspace(0.1, 1.0, 6), jax.devices()[0])  # committed to the device
+    f.lower(jax.ShapeDtypeStruct(x.shape, x.dtype), robot).compile()
+    with jax_events() as events:
+        y = f(x, robot)
+    assert not _compiled(events)
+    np.testing.assert_allclose(y, 0.1 * x**2 + jnp.sin(x), rtol=1e-15)
+
+
+def test_stored_theory_programs_reproduce_the_plain_ones(store):
+    """The closed-form optimum (`connection`, compiled with the classic emitters, and
+    `_optimal_stroke`, with a static objective): stored, loaded again, plain."""
+    from trijax._theory._small_amplitude import connection
+    from trijax._theory._strokes import _optimal_stroke
+
+    robot = tj.Robot(0.12, "rpy")
+    mean = jnp.array([1.0, 0.9, 1.1])
+    keep_programs(None)
+    plain = tj.optimal_stroke(mean, robot, "speed-zero-rotation", amplitude=0.05)
+    keep_programs(store)
+    stored = tj.optimal_stroke(mean, robot, "speed-zero-rotation", amplitude=0.05)
+    assert {name.split("-")[0] for name in _files(store)} == {"connection", "_optimal_stroke"}
+    for fn in (connection, _optimal_stroke):
+        fn._programs.clear()  # a new process
+    with jax_events() as events:
+        again = tj.optimal_stroke(mean, robot, "speed-zero-rotation", amplitude=0.05)
+    assert not _traced(events, "connection") and not _traced(events, "_optimal_stroke")
+    for a, b in ((stored, plain), (again, stored)):
+        for field in ("value", "twist", "mean_power"):
+            np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-13, atol=1e-16)
+        np.testing.assert_allclose(a.gait.cos, b.gait.cos, rtol=1e-13, atol=1e-16)
+        np.testing.assert_allclose(a.gait.sin, b.gait.sin, rtol=1e-13, atol=1e-16)
+    assert float(plain.value) > 0
+
+
+def test_equinox_trees_round_trip_through_pickle(store):
+    # The stored output trees hold equinox's sentinel for fields without a value.
+    for tree in (tj.Robot(0.1, "rpy"), tj.Gait(jnp.ones(3), jnp.zeros((3, 1)))):
+        treedef = jax.tree_util.tree_structure(tree)
+        assert pickle.loads(pickle.dumps(treedef)) == treedef
+
+
+def test_least_recently_used_programs_are_pruned(tmp_path):
+    for i in range(6):
+        p = tmp_path / f"f-{i}.jaxprog"
+        p.write_bytes(b"x")
+        os.utime(p, (1000.0 + i, 1000.0 + i))
+    (tmp_path / "other.txt").write_text("kept")
+    _compile._prune(str(tmp_path), most=6, keep=3)
+    assert len(list(tmp_path.iterdir())) == 7  # not above `most`: nothing
+    _compile._prune(str(tmp_path), most=5, keep=3)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f-3.jaxprog", "f-4.jaxprog", "f-5.jaxprog", "other.txt"]

@@ -11,12 +11,35 @@ apply.
 
 `user_cache_dir` is where trijax keeps what it may always recompute: JAX's persistent
 compilation caches of the command line and of the test suite.
+
+`stored_jit` is `jax.jit` whose traced and lowered program also outlives the process, once
+`keep_programs(folder)` has named a folder (the command line does; nothing else is kept by
+default). JAX's persistent cache keeps compiled code, but a new process still traces and
+lowers every function to find its cache key, and for the optimiser's step that costs more
+than loading its code. A stored program is a `jax.export` of the function for one
+structure and one set of shapes, keyed on everything that decides what tracing produces:
+the arguments' tree (static fields included) and abstract values, the static arguments,
+the source of the trijax package, the versions of JAX and the libraries trijax traces
+through, JAX's configuration, the backend and `XLA_FLAGS`. An argument of a type from
+outside those libraries (a user's class, whose code the key cannot see), an argument on
+another device than the default one, a call under a transformation, or a program that cannot be exported (a
+host callback) are never stored: the call is the plain `jax.jit`. A stored file that does
+not load is deleted and replaced.
 """
 
 from __future__ import annotations
 
+import copyreg
 import functools
+import hashlib
+import importlib.metadata
+import inspect
 import os
+import pickle
+import re
+import sys
+import tempfile
+import threading
 
 import jax
 
@@ -57,3 +80,339 @@ def user_cache_dir(name: str) -> str:
     """`$XDG_CACHE_HOME/trijax/<name>`, else `~/.cache/trijax/<name>` (not created here)."""
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return os.path.join(base, "trijax", name)
+
+
+# ----------------------------------------------------------------------------------------
+# Programs kept across processes: `stored_jit`
+# ----------------------------------------------------------------------------------------
+
+_FORMAT = 1  # of a stored file; a change makes every earlier file a miss (another name)
+_SUFFIX = ".jaxprog"
+_KEEP = {"folder": None}
+# Modules whose types may appear in a stored program's arguments: their code is in the key.
+_TRUSTED = ("trijax", "jax", "jaxlib", "equinox", "optax", "diffrax", "lineax", "numpy", "builtins",
+            "collections")
+_TRACED_LIBRARIES = ("jax", "jaxlib", "equinox", "optax", "diffrax", "lineax", "jaxtyping", "numpy")
+
+
+def keep_programs(folder: str | None) -> None:
+    """Keep the programs of `stored_jit` functions in `folder` from now on (`None`: stop).
+    The folder is created when a program is first written."""
+    _KEEP["folder"] = None if folder is None else os.fspath(folder)
+    _pickle_equinox_sentinel()
+
+
+def kept_programs_folder() -> str | None:
+    """The folder `keep_programs` named, or `None`."""
+    return _KEEP["folder"]
+
+
+def _equinox_missing():
+    from equinox._module._flatten import MISSING
+
+    return MISSING
+
+
+@functools.cache
+def _pickle_equinox_sentinel() -> None:
+    # An equinox module's tree carries equinox's "missing field" sentinel, which pickle
+    # copies into a second object that unflattening does not recognise; pickled as the one
+    # sentinel, the tree round-trips. Without this (another equinox), stored trees fail
+    # their round-trip check and are not stored.
+    try:
+        from equinox._module._flatten import MISSING
+    except ImportError:  # pragma: no cover - an equinox without the private module
+        return
+    copyreg.pickle(type(MISSING), lambda _: (_equinox_missing, ()))
+
+
+@functools.cache
+def _source_digest() -> str:
+    """A digest of every Python file of the trijax package, and the libraries' versions."""
+    h = hashlib.sha256()
+    root = os.path.dirname(os.path.abspath(__file__))
+    for folder, dirs, files in sorted(os.walk(root)):
+        dirs.sort()
+        for name in sorted(files):
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                h.update(os.path.relpath(path, root).encode())
+                with open(path, "rb") as f:
+                    h.update(f.read())
+    for lib in _TRACED_LIBRARIES:
+        try:
+            h.update(f"{lib}={importlib.metadata.version(lib)};".encode())
+        except importlib.metadata.PackageNotFoundError:
+            h.update(f"{lib}=none;".encode())
+    h.update(sys.version.encode())
+    return h.hexdigest()
+
+
+def _environment() -> str:
+    """What else decides a traced program: JAX's configuration, the backend, XLA's flags."""
+    config = sorted((k, repr(v)) for k, v in jax.config.values.items() if "cache" not in k and "log" not in k)
+    device = jax.devices()[0]
+    return repr((config, jax.default_backend(), device.device_kind, jax.device_count(), jax.process_count(),
+                 os.environ.get("XLA_FLAGS", ""), _source_digest()))
+
+
+def _trusted_tree(treedef) -> bool:
+    """Whether every node type of `treedef` comes from a library whose code is in the key
+    and no static data prints as an address (such an object's behaviour is not in its
+    text)."""
+    stack = [treedef]
+    while stack:
+        t = stack.pop()
+        data = t.node_data()
+        if data is not None:
+            kind, aux = data
+            if not _trusted_module(kind.__module__) or not _trusted_text(repr(aux)):
+                return False
+        stack.extend(t.children())
+    return True
+
+
+def _trusted_module(name) -> bool:
+    return (name or "").split(".")[0] in _TRUSTED
+
+
+def _trusted_text(text: str) -> bool:
+    """No address (an object known by identity) and no class from another module."""
+    return " at 0x" not in text and all(_trusted_module(m) for m in re.findall(r"<class '([\w.]+)'>", text))
+
+
+def _static_text(value) -> str | None:
+    """A static argument as text that determines it: a module-level function or a class of a
+    trusted library by its name, anything else by its `repr` unless that shows an address
+    or another module's class (`None`: not storable)."""
+    if callable(value) and hasattr(value, "__qualname__"):
+        module = getattr(value, "__module__", "")
+        if _trusted_module(module) and "<" not in value.__qualname__ and not getattr(value, "__closure__", None):
+            return f"{module}.{value.__qualname__}"
+        return None
+    text = repr(value)
+    return text if _trusted_text(text) else None
+
+
+def _abstract(leaf):
+    aval = jax.api_util.shaped_abstractify(leaf)
+    return (tuple(aval.shape), str(aval.dtype), bool(getattr(aval, "weak_type", False)))
+
+
+def _on_default_device(leaf) -> bool:
+    sharding = getattr(leaf, "sharding", None)
+    return sharding is None or sharding.device_set == {jax.devices()[0]}
+
+
+class _Program:
+    """One stored program: the exported function, called through one `jax.jit`."""
+
+    def __init__(self, exported, out_tree, compiler_options, name):
+        self.exported = exported
+        self.out_tree = out_tree
+
+        def call(*leaves):
+            return exported.call(*leaves)
+
+        call.__name__ = call.__qualname__ = f"{name}__stored"  # as profiles and XLA dumps name it
+        # Explicit shardings: a program lowered ahead from shapes is then the one a call with
+        # committed arrays runs (JAX lowers those apart from uncommitted ones otherwise).
+        device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+        self.jitted = jax.jit(call, in_shardings=device, out_shardings=device, compiler_options=compiler_options)
+
+    def __call__(self, leaves):
+        return jax.tree_util.tree_unflatten(self.out_tree, self.jitted(*leaves))
+
+
+class _Lowered:
+    """A stored program lowered for some arguments: `compile()` as JAX's, `out_info` in
+    the function's own output tree."""
+
+    def __init__(self, lowered, out_tree):
+        self._lowered = lowered
+        self._out_tree = out_tree
+
+    def compile(self):
+        return self._lowered.compile()
+
+    @property
+    def out_info(self):
+        return jax.tree_util.tree_unflatten(self._out_tree, self._lowered.out_info)
+
+
+class StoredJit:
+    """`jax.jit(fn, static_argnames=...)` whose programs `keep_programs` keeps across
+    processes (module docstring); `cpu_options`: compiler options on the CPU backend (as
+    `classic_jit`). `.lower(...)` lowers the program a call with those arguments would run."""
+
+    def __init__(self, fn, static_argnames=(), cpu_options=None):
+        functools.update_wrapper(self, fn)
+        self._fn = fn
+        self._static = tuple(static_argnames)
+        self._cpu_options = cpu_options
+        self._plain = (classic_jit(fn, static_argnames=self._static) if cpu_options
+                       else jax.jit(fn, static_argnames=self._static))
+        sig = inspect.signature(fn)
+        self._signature = sig
+        kinds = {inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY}
+        # Only a module-level function is known by its name: a closure or a lambda of the
+        # same name may compute something else.
+        self._storable = (all(p.kind in kinds for p in sig.parameters.values()) and "<" not in fn.__qualname__
+                          and not getattr(fn, "__closure__", None))
+        self._dynamic = tuple(n for n in sig.parameters if n not in self._static)
+        self._programs = {}
+        self._lock = threading.Lock()
+
+    def __call__(self, *args, **kwargs):
+        found = self._program(args, kwargs)
+        if found is None:
+            return self._plain(*args, **kwargs)
+        program, leaves = found
+        return program(leaves)
+
+    def _cache_size(self) -> int:
+        """Compiled programs in memory (as `jax.jit`'s): the plain ones and the stored ones."""
+        plain = getattr(self._plain, "_cache_size", lambda: 0)()
+        return plain + sum(p.jitted._cache_size() for p in self._programs.values() if p)
+
+    def lower(self, *args, **kwargs):
+        found = self._program(args, kwargs)
+        if found is None:
+            return self._plain.lower(*args, **kwargs)
+        program, leaves = found
+        return _Lowered(program.jitted.lower(*leaves), program.out_tree)
+
+    def _program(self, args, kwargs):
+        folder = _KEEP["folder"]
+        if folder is None or not self._storable or not _at_top_level((args, kwargs)):
+            return None
+        try:
+            bound = self._signature.bind(*args, **kwargs)
+        except TypeError:
+            return None  # the plain call raises its own error
+        bound.apply_defaults()
+        statics = tuple((n, bound.arguments[n]) for n in self._static)
+        leaves, in_tree = jax.tree_util.tree_flatten(tuple(bound.arguments[n] for n in self._dynamic))
+        if not all(_on_default_device(x) for x in leaves):
+            return None
+        try:
+            avals = tuple(_abstract(x) for x in leaves)
+            key = (in_tree, avals, statics)
+            hash(key)
+        except TypeError:
+            return None
+        program = self._programs.get(key)
+        if program is None:
+            with self._lock:  # one thread exports or loads; another waits for it
+                program = self._programs.get(key)
+                if program is None:
+                    try:
+                        program = self._load_or_export(folder, in_tree, avals, statics)
+                    except Exception:  # noqa: BLE001 -- the store is only an optimisation
+                        program = None
+                    # `False`: this structure runs the plain jit (not storable, or not
+                    # exportable), decided once.
+                    program = self._programs[key] = program or False
+        return (program, leaves) if program else None
+
+    def _load_or_export(self, folder, in_tree, avals, statics):
+        texts = tuple((n, _static_text(v)) for n, v in statics)
+        if not _trusted_tree(in_tree) or any(t is None for _, t in texts):
+            return None
+        backend = jax.default_backend()
+        options = self._cpu_options if (self._cpu_options and backend == "cpu") else None
+        text = repr((_FORMAT, self._fn.__module__, self._fn.__qualname__, str(in_tree), avals, texts,
+                     options, _environment()))
+        digest = hashlib.sha256(text.encode()).hexdigest()[:40]
+        path = os.path.join(folder, f"{self._fn.__qualname__}-{digest}{_SUFFIX}")
+        try:
+            with open(path, "rb") as f:
+                stored = pickle.load(f)
+            os.utime(path)  # recently used: the last to be pruned
+            if stored.get("format") == _FORMAT and stored.get("exported") is None:
+                return None  # known not to be exportable: the plain jit, without trying again
+            exported = jax.export.deserialize(bytearray(stored["exported"]))
+            out_tree = stored["out_tree"]
+            if (stored.get("format") != _FORMAT or len(exported.in_avals) != len(avals)
+                    or out_tree.num_leaves != len(exported.out_avals)):
+                raise ValueError("a stored program of another structure")
+            return _Program(exported, out_tree, options, self._fn.__name__)
+        except FileNotFoundError:
+            pass
+        except Exception:  # noqa: BLE001 -- a damaged or foreign file: replace it
+            try:
+                os.remove(path)
+            except OSError:
+                pass
+        return self._export(path, in_tree, avals, statics, options)
+
+    def _export(self, path, in_tree, avals, statics, options):
+        fn, names, out = self._fn, self._dynamic, []
+
+        raised = []
+
+        def flat(*leaves):
+            values = jax.tree_util.tree_unflatten(in_tree, leaves)
+            try:
+                result = fn(**dict(zip(names, values)), **dict(statics))
+            except Exception:
+                raised.append(True)
+                raise
+            result_leaves, tree = jax.tree_util.tree_flatten(result)
+            out.append(tree)
+            return result_leaves
+
+        flat.__name__ = flat.__qualname__ = fn.__name__
+
+        specs = [jax.ShapeDtypeStruct(shape, dtype, weak_type=weak) for shape, dtype, weak in avals]
+        try:
+            exported = jax.export.export(jax.jit(flat))(*specs)
+            blob = exported.serialize()
+        except Exception:  # noqa: BLE001 -- the plain jit raises the function's own error
+            if not raised:  # the function traced, but its program cannot be exported (a
+                _write(path, {"format": _FORMAT, "exported": None})  # host callback): remember
+            return None
+        out_tree = out[-1]
+        program = _Program(exported, out_tree, options, self._fn.__name__)
+        try:
+            if pickle.loads(pickle.dumps(out_tree)) == out_tree:
+                _write(path, {"format": _FORMAT, "exported": bytes(blob), "out_tree": out_tree})
+        except Exception:  # noqa: BLE001 -- an output tree that does not pickle: this process only
+            pass
+        return program
+
+
+def _write(path: str, record: dict) -> None:
+    """Write `record` to `path` whole or not at all (another process may read it meanwhile);
+    an unwritable folder only costs the store."""
+    try:
+        folder = os.path.dirname(path)
+        os.makedirs(folder, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+        with os.fdopen(fd, "wb") as f:
+            f.write(pickle.dumps(record))
+        os.replace(tmp, path)
+        _prune(folder)
+    except OSError:
+        pass
+
+
+def _prune(folder: str, most: int = 256, keep: int = 192) -> None:
+    """Above `most` stored programs, delete the least recently used down to `keep` (every
+    edit of trijax's source, every version, makes new ones)."""
+    names = [n for n in os.listdir(folder) if n.endswith(_SUFFIX)]
+    if len(names) <= most:
+        return
+    paths = sorted((os.path.join(folder, n) for n in names), key=lambda p: os.stat(p).st_mtime)
+    for path in paths[: len(paths) - keep]:
+        try:
+            os.remove(path)
+        except OSError:
+            pass
+
+
+def stored_jit(fn=None, *, static_argnames=(), cpu_options=None):
+    """`StoredJit(fn, ...)`; usable as a decorator with or without arguments."""
+    if fn is None:
+        return functools.partial(stored_jit, static_argnames=static_argnames, cpu_options=cpu_options)
+    return StoredJit(fn, static_argnames=static_argnames, cpu_options=cpu_options)

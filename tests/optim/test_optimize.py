@@ -16,6 +16,7 @@ import trijax as tj
 from trijax._optim._objectives import Problem
 from trijax._optim._optimize import Interrupted, OptimizeConfig, optimize
 from trijax._optim._space import GaitSpace
+from trijax._io._progress import Phases
 from helpers import jax_events
 
 ROBOT = tj.Robot.from_delta(0.1, "rpy")
@@ -200,8 +201,10 @@ def test_resume_after_step_limit_and_signal_is_bit_for_bit(tmp_path):
     full = optimize(space, problem, cfg, checkpoint_dir=str(tmp_path / "a"))
     with pytest.raises(Interrupted):
         optimize(space, problem, cfg, checkpoint_dir=str(tmp_path / "b"), stop_after=17)
+    refused = Phases(enabled=False)
     with pytest.raises(ValueError, match="never overwritten"):
-        optimize(space, problem, cfg, checkpoint_dir=str(tmp_path / "b"))
+        optimize(space, problem, cfg, checkpoint_dir=str(tmp_path / "b"), phases=refused)
+    assert refused.seconds == {}  # refused before the setup: nothing drawn, nothing compiled ahead
 
     def sigterm_at_31(phase, step, state):
         if step == 31:

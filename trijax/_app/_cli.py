@@ -908,8 +908,8 @@ def build_parser():
 
     parser = _Parser(prog="trijax", description="Simulate and optimise the triangular micro-robot.")
     parser.add_argument("--no-compile-cache", action="store_true",
-                        help="do not use JAX's persistent compilation cache (default: on, in $TRIJAX_CACHE_DIR or "
-                             "~/.cache/trijax/xla)")
+                        help="do not use JAX's persistent compilation cache, nor keep traced programs (default: "
+                             "on, in $TRIJAX_CACHE_DIR or ~/.cache/trijax/xla, programs in its programs/ folder)")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     sim = sub.add_parser("simulate", help="simulate a seed gait or a gait file (e.g. an optimiser's result.json)")
     sim.add_argument("--gait", default="generic",
@@ -953,9 +953,13 @@ def compile_cache_dir() -> str:
 
 def _enable_compile_cache() -> None:
     """JAX's persistent compilation cache, so that a second run skips compiling what a
-    first one compiled. A cache directory set for JAX already (`JAX_COMPILATION_CACHE_DIR`)
-    is respected; an unwritable one only costs the cache."""
+    first one compiled, and the traced programs of the costliest functions in its
+    `programs` folder (`trijax._compile.keep_programs`), so that it skips tracing them too.
+    A cache directory set for JAX already (`JAX_COMPILATION_CACHE_DIR`) is respected (and
+    nothing is kept); an unwritable one only costs the cache."""
     import jax
+
+    from .._compile import keep_programs
 
     if os.environ.get("JAX_COMPILATION_CACHE_DIR") or jax.config.jax_compilation_cache_dir:
         return
@@ -965,7 +969,9 @@ def _enable_compile_cache() -> None:
     except OSError:
         return
     jax.config.update("jax_compilation_cache_dir", folder)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+    # Every program: a small one takes longer to compile than to load.
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    keep_programs(os.path.join(folder, "programs"))
 
 
 _STARTED = None

@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 from equinox.internal import unvmap_any
 
+from .._compile import stored_jit
 from . import _fourier
 from ._gait import Gait
 from ._robot import Robot
@@ -276,7 +277,7 @@ def _mean(s: PeriodSummary):
     return s.mean
 
 
-@functools.partial(jax.jit, static_argnames=("nodes", "mode", "select", "refine"))
+@stored_jit(static_argnames=("nodes", "mode", "select", "refine"))
 def _evaluate(gait: Gait, robot: Robot, nodes: int, mode: str, select, refine: bool = False):
     summary, diag = _summary(gait, robot, nodes, mode, refine)
     return select(summary), diag

@@ -55,6 +55,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._compile import stored_jit
 from .._core._gait import Gait
 from .._io import _ahead
 from .._io._progress import Phases, Progress
@@ -216,7 +217,7 @@ class OptimizeResult(eqx.Module):
 # ----------------------------------------------------------------------------------------
 
 
-@jax.jit
+@stored_jit  # a new process loads the traced step (trijax/_compile.py)
 def _iterate(state: State, task: Task, solver: Solver, steps, project, keep):
     """Half an iteration for all starts, chosen by the traced flag `project`:
 
@@ -313,7 +314,7 @@ def _fresh_state(solver: Solver, params, task: Task, key) -> State:
     )
 
 
-_fresh_state_jit = jax.jit(_fresh_state)  # one program, not a dozen eager ones
+_fresh_state_jit = stored_jit(_fresh_state)  # one program, not a dozen eager ones
 
 
 def _compile_step_ahead(solver: Solver, task: Task, starts: int, key):
@@ -589,13 +590,32 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
     task = Task(space, problem, evaluator)
     full = task if isinstance(evaluator, FullEvaluator) else task.with_evaluator(FullEvaluator(config.nodes))
     clock = Phases(enabled=progress) if phases is None else phases
-    clock.start("setup", "starts" + (" with the warm start" if init is not None or problem.stroke() else ""))
+    # A bad warm start, and a folder that refuses this run, are refused before anything is
+    # compiled ahead (which the error would otherwise wait for).
+    init_row = None if init is None else _init_coef(space, init)
+    folder = RunFolder(checkpoint_dir, "optimize", _run_options(space, problem, config, init),
+                       claims=("checkpoint-", "history-")) if checkpoint_dir else None
+    if folder:
+        folder.open(resume)
+    try:
+        return _optimize_in(space, problem, config, task, full, evaluator, clock, init_row, folder, progress,
+                            stop_after, callback, units)
+    except BaseException:
+        if folder:
+            folder.discard_if_empty()  # a start that failed leaves nothing to block the rerun
+        raise
+    finally:
+        if folder:
+            folder.close()
+
+
+def _optimize_in(space, problem, config, task, full, evaluator, clock, init_row, folder, progress, stop_after,
+                 callback, units) -> OptimizeResult:
+    """`optimize` once its arguments are checked and its run folder (if any) is open."""
+    clock.start("setup", "starts" + (" with the warm start" if init_row is not None or problem.stroke() else ""))
     key = jax.random.PRNGKey(config.seed)
     key, sub = jax.random.split(key)
     solver = config.solver()
-    # A bad warm start is refused before anything is compiled ahead (which the error would
-    # otherwise wait for).
-    init_row = None if init is None else _init_coef(space, init)
     # The phases' steps compile on a background thread (`_ahead`) while the starts are drawn.
     ahead = {"main": _ahead.submit(_compile_step_ahead, solver, task, config.starts, key)}
     if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
@@ -604,26 +624,18 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
         params = _initial_params(task, config, sub, init_row)
         jax.block_until_ready(params)
         clock.stop()
-        folder = RunFolder(checkpoint_dir, "optimize", _run_options(space, problem, config, init),
-                           claims=("checkpoint-", "history-")) if checkpoint_dir else None
         with _Signals() as signals:
-            if folder:
-                folder.open(resume)
-            try:
-                run = _Run(solver, config, folder, progress, stop_after, signals, callback, clock, units, ahead)
-                state, history, status = run.phase("main", "optimise", task, config.steps, params, key)
-                state_task = task if isinstance(evaluator, FullEvaluator) else None
-                history = [dict(h, phase="main") for h in history]
-                if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
-                    values, violations, _ = _evaluate(full, state.params)
-                    order = _ranking(values, violations, float(problem.tol))[: min(config.refine_top, config.starts)]
-                    top = jax.tree_util.tree_map(lambda x: x[jnp.asarray(order)], state.params)
-                    state, refined, status = run.phase("refine", "refine", full, config.refine_steps, top, key)
-                    state_task = full
-                    history += [dict(h, phase="refine") for h in refined]
-            finally:
-                if folder:
-                    folder.close()
+            run = _Run(solver, config, folder, progress, stop_after, signals, callback, clock, units, ahead)
+            state, history, status = run.phase("main", "optimise", task, config.steps, params, key)
+            state_task = task if isinstance(evaluator, FullEvaluator) else None
+            history = [dict(h, phase="main") for h in history]
+            if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
+                values, violations, _ = _evaluate(full, state.params)
+                order = _ranking(values, violations, float(problem.tol))[: min(config.refine_top, config.starts)]
+                top = jax.tree_util.tree_map(lambda x: x[jnp.asarray(order)], state.params)
+                state, refined, status = run.phase("refine", "refine", full, config.refine_steps, top, key)
+                state_task = full
+                history += [dict(h, phase="refine") for h in refined]
     finally:  # nothing compiled ahead outlives the run
         for ticket in ahead.values():
             _ahead.settle(ticket)

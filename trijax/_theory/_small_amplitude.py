@@ -28,7 +28,7 @@ from .._core._solve import dissipation_metric, local_connection
 from .._core._guard import guard_at_nodes, guarded
 from .._core._validate import is_traced, validate as validate_gait
 from .._precision import require_float64
-from .._compile import classic_jit
+from .._compile import CLASSIC_CPU_EMITTERS, stored_jit
 from .._typing import Array, Float
 
 
@@ -55,7 +55,8 @@ class Connection(eqx.Module):
     G: Float[Array, "... 3 3"]
 
 
-@classic_jit  # large forward-mode programs: see trijax/_compile.py
+# Large forward-mode programs: the classic emitters (trijax/_compile.py).
+@stored_jit(cpu_options=CLASSIC_CPU_EMITTERS)
 def connection(mean, robot: Robot) -> Connection:
     """Connection, curvature and metric at mean sides `mean` (`(..., 3)`), by autodiff."""
 

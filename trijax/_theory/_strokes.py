@@ -9,13 +9,12 @@ power. The optimum is therefore an ellipse in shape space found from a small eig
 
 from __future__ import annotations
 
-import functools
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._compile import stored_jit
 from .._core._gait import Gait
 from .._core._robot import Robot
 from .._core._validate import validate as validate_gait
@@ -103,7 +102,7 @@ def optimal_stroke(mean, robot: Robot, objective: str = "speed", amplitude: floa
     return stroke
 
 
-@functools.partial(jax.jit, static_argnames=("objective",))
+@stored_jit(static_argnames=("objective",))
 def _optimal_stroke(conn, mean, robot, amplitude, direction, objective):
     chol = jnp.linalg.cholesky(conn.G)
     inv = jnp.linalg.inv(chol)
