@@ -206,12 +206,15 @@ def test_stored_theory_programs_reproduce_the_plain_ones(store):
     plain = tj.optimal_stroke(mean, robot, "speed-zero-rotation", amplitude=0.05)
     keep_programs(store)
     stored = tj.optimal_stroke(mean, robot, "speed-zero-rotation", amplitude=0.05)
-    assert {name.split("-")[0] for name in _files(store)} == {"connection", "_optimal_stroke"}
+    # Where equinox's trees do not survive pickling (equinox 0.13.0), nothing is kept.
+    kept = {"connection", "_optimal_stroke"} if _equinox_trees_survive_pickle() else set()
+    assert {name.split("-")[0] for name in _files(store)} == kept
     for fn in (connection, _optimal_stroke):
         fn._programs.clear()  # a new process
     with jax_events() as events:
         again = tj.optimal_stroke(mean, robot, "speed-zero-rotation", amplitude=0.05)
-    assert not _traced(events, "connection") and not _traced(events, "_optimal_stroke")
+    if kept:
+        assert not _traced(events, "connection") and not _traced(events, "_optimal_stroke")
     for a, b in ((stored, plain), (again, stored)):
         for field in ("value", "twist", "mean_power"):
             np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-13, atol=1e-16)
@@ -220,11 +223,25 @@ def test_stored_theory_programs_reproduce_the_plain_ones(store):
     assert float(plain.value) > 0
 
 
-def test_equinox_trees_round_trip_through_pickle(store):
-    # The stored output trees hold equinox's sentinel for fields without a value.
+def _equinox_trees_survive_pickle():
+    leaves, treedef = jax.tree_util.tree_flatten(tj.Gait(jnp.ones(3), jnp.zeros((3, 1))))
+    return _compile._survives_pickle(treedef, leaves)
+
+
+def test_equinox_trees_are_kept_only_where_they_survive_pickle(store):
+    # The stored output trees hold equinox's per-node data (a sentinel for fields without a
+    # value); loaded again they must rebuild the same modules, or not be kept. An equinox
+    # with the module-level sentinel that trijax pickles as itself: kept.
     for tree in (tj.Robot(0.1, "rpy"), tj.Gait(jnp.ones(3), jnp.zeros((3, 1)))):
-        treedef = jax.tree_util.tree_structure(tree)
-        assert pickle.loads(pickle.dumps(treedef)) == treedef
+        leaves, treedef = jax.tree_util.tree_flatten(tree)
+        rebuilt = jax.tree_util.tree_unflatten(pickle.loads(pickle.dumps(treedef)), leaves)
+        same = jax.tree_util.tree_structure(rebuilt) == treedef and bool(rebuilt == tree)
+        assert _compile._survives_pickle(treedef, leaves) == same
+    try:
+        from equinox._module._flatten import MISSING  # noqa: F401
+    except ImportError:
+        return
+    assert _equinox_trees_survive_pickle()
 
 
 def test_least_recently_used_programs_are_pruned(tmp_path):

@@ -107,6 +107,16 @@ def kept_programs_folder() -> str | None:
     return _KEEP["folder"]
 
 
+def placed_like_outputs(tree):
+    """`tree` with its arrays placed as the outputs of this process's programs are:
+    committed to the default device while programs are kept (a stored program's outputs
+    always are), else unchanged. For work done ahead that must compile the very programs
+    later calls run (JAX compiles committed and uncommitted arguments apart)."""
+    if _KEEP["folder"] is None:
+        return tree
+    return jax.device_put(tree, jax.devices()[0])
+
+
 def _equinox_missing():
     from equinox._module._flatten import MISSING
 
@@ -375,11 +385,21 @@ class StoredJit:
         out_tree = out[-1]
         program = _Program(exported, out_tree, options, self._fn.__name__)
         try:
-            if pickle.loads(pickle.dumps(out_tree)) == out_tree:
+            if _survives_pickle(out_tree, exported.out_avals):
                 _write(path, {"format": _FORMAT, "exported": bytes(blob), "out_tree": out_tree})
         except Exception:  # noqa: BLE001 -- an output tree that does not pickle: this process only
             pass
         return program
+
+
+def _survives_pickle(tree, avals) -> bool:
+    """Whether `tree`, pickled and loaded, rebuilds outputs of the same structure. Equinox
+    0.13.0 unflattens a loaded module with a fresh sentinel in its wrapper fields (the
+    result prints the same but is another tree): such outputs are kept for the process
+    only."""
+    loaded = pickle.loads(pickle.dumps(tree))
+    specs = [jax.ShapeDtypeStruct(a.shape, a.dtype) for a in avals]
+    return jax.tree_util.tree_structure(jax.tree_util.tree_unflatten(loaded, specs)) == tree
 
 
 def _write(path: str, record: dict) -> None:

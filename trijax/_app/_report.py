@@ -9,6 +9,7 @@ import os
 import jax
 import numpy as np
 
+from .._compile import placed_like_outputs
 from .._io._runfolder import atomic_write, atomic_write_json, software_versions
 
 
@@ -65,7 +66,7 @@ def warm_up(space, problem, figures: bool = True) -> None:
     params = {"coef": jnp.full((3, 2, space.harmonics), 0.1, jnp.float64)}
     if space.free_mean:
         params["shape"] = jnp.zeros(2, jnp.float64)
-    gait = space.gait(params)
+    gait = space.gait(placed_like_outputs(params))  # as the optimiser's results are placed
     _certify(gait, space, problem)
     if figures:
         _sides(gait, np.zeros(400))
