@@ -22,9 +22,10 @@ the arguments' tree (static fields included) and abstract values, the static arg
 the source of the trijax package, the versions of JAX and the libraries trijax traces
 through, JAX's configuration, the backend and `XLA_FLAGS`. An argument of a type from
 outside those libraries (a user's class, whose code the key cannot see), an argument on
-another device than the default one, a call under a transformation, or a program that cannot be exported (a
-host callback) are never stored: the call is the plain `jax.jit`. A stored file that does
-not load is deleted and replaced.
+another device than the default one, a call under a transformation, or a program that
+cannot be exported (a host callback) are never stored: the call is the plain `jax.jit`.
+A stored file that does not load is deleted and replaced. A stored program's outputs are
+committed to the device (`placed_like_outputs`).
 """
 
 from __future__ import annotations
@@ -127,8 +128,8 @@ def _equinox_missing():
 def _pickle_equinox_sentinel() -> None:
     # An equinox module's tree carries equinox's "missing field" sentinel, which pickle
     # copies into a second object that unflattening does not recognise; pickled as the one
-    # sentinel, the tree round-trips. Without this (another equinox), stored trees fail
-    # their round-trip check and are not stored.
+    # sentinel, the tree round-trips. Where this does not apply (another equinox), output
+    # trees fail `_survives_pickle` and are kept for the process only.
     try:
         from equinox._module._flatten import MISSING
     except ImportError:  # pragma: no cover - an equinox without the private module
