@@ -1,5 +1,6 @@
 """The planner reaches a reachable target and is no worse than the baseline in energy."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -69,3 +70,16 @@ def test_plan_rejects_bad_input(family, stroke_model):
         tj.plan(family, jnp.zeros(3), jnp.array([np.nan, 0.0, 0.0]), 3, stroke_model=stroke_model)
     with pytest.raises(ValueError, match="periods must be a positive integer"):
         tj.plan(family, jnp.zeros(3), jnp.zeros(3), 0, stroke_model=stroke_model)
+
+
+def test_the_descent_holds_no_host_callback(family):
+    # JAX's persistent cache never keeps a program with a host callback: the planner's
+    # descent holds none (its iterates lie in the family's certified box), where the
+    # checked per-period map under `jit` holds one (the control).
+    from trijax._nav._plan import _end
+
+    raw = jnp.zeros((2, 3, 2, family.harmonics))
+    descent = jax.jit(lambda r: _end(family, r, jnp.zeros(3))[0]).lower(raw).as_text()
+    checked = jax.jit(lambda r: tj.period_summary(family.gait(*family.bounded(r)), family.robot,
+                                                  validate=False, refine=False).net).lower(raw).as_text()
+    assert "callback" not in descent and "callback" in checked

@@ -1,5 +1,6 @@
 """The small-amplitude stroke for a wanted twist, against the theory and the full model."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -42,3 +43,14 @@ def test_match_motion_rejects_bad_target(family, stroke_model):
         tj.match_motion(family, cos, sin, jnp.array([1.0, np.nan, 0.0]))
     with pytest.raises(ValueError, match="finite per-period motion"):
         tj.match_motion(family, cos, sin, jnp.zeros(2))
+
+
+def test_the_descents_hold_no_host_callback(family):
+    # As the planner's (test_plan.py): the Gauss-Newton matching and the straight-stroke
+    # ascent evaluate members within the family's certified box, without a host callback.
+    from trijax._nav._stroke import _motion_and_power, _net_of_raw
+
+    raw = jnp.zeros((3, 2, family.harmonics))
+    texts = [jax.jit(lambda r: _net_of_raw(family, r)).lower(raw).as_text(),
+             jax.jit(lambda p: _motion_and_power(family, p)).lower(jnp.full(6, 0.5)).as_text()]
+    assert all("callback" not in t for t in texts)

@@ -32,7 +32,6 @@ than the full model's quadrature, and the full model is exact.)
 
 from __future__ import annotations
 
-import functools
 import math
 
 import equinox as eqx
@@ -41,6 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .._compile import stored_jit
 from .._core._period import period_summary
 from .._core._se2 import PERIOD, compose, inverse, log as se2_log, wrap_angle
 from .._typing import Array, Float, Motion
@@ -77,8 +77,10 @@ class Plan(eqx.Module):
 def _end(family, raw, start):
     cos, sin = family.bounded(raw)
     # Inside the planner's descent: the fixed default (refining inside the program would
-    # double its compile time); the plan's final chain, evaluated eagerly, is refined.
-    s = period_summary(family.gait(cos, sin), family.robot, validate=False, refine=False)
+    # double its compile time); the plan's final chain, evaluated eagerly, is refined and
+    # checked. No check here: every iterate lies in the family's certified box, and a check
+    # would put a host callback in the program, which JAX's persistent cache never keeps.
+    s = period_summary(family.gait(cos, sin), family.robot, validate=False, check=False, refine=False)
     return compose_chain(start, s.net)[-1], jnp.sum(PERIOD * s.mean_power)
 
 
@@ -92,7 +94,7 @@ def _error(end, target, tols):
                       wrap_angle(end[2] - target[2]) / tols[1]])
 
 
-@functools.partial(jax.jit, static_argnames=("steps", "polish"))
+@stored_jit(static_argnames=("steps", "polish"))
 def _optimise(family, raw0, start, target, tols, energy0, lr, mu, steps, polish):
     opt = optax.adam(lr)
 

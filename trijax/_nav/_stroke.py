@@ -35,6 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._compile import stored_jit
 from .._core import _fourier
 from .._core._period import period_summary
 from .._core._se2 import PERIOD, exp as se2_exp
@@ -124,7 +125,7 @@ class StrokeModel(eqx.Module):
                       + jnp.einsum("n,...in,...ij,...jn->...", n2, sin, conn.G, sin))
 
 
-@jax.jit
+@stored_jit
 def _stroke(model, twist, limit):
     return model._stroke(twist, limit)
 
@@ -172,10 +173,11 @@ def _cheapest(whiten, m, twist, fam, limit, ref):
 
 def _net_of_raw(family: Family, raw):
     cos, sin = family.bounded(raw)
-    return period_summary(family.gait(cos, sin), family.robot, validate=False, refine=False).net  # in a descent
+    # In a descent within the family's certified box: no check (a host callback in the program)
+    return period_summary(family.gait(cos, sin), family.robot, validate=False, check=False, refine=False).net
 
 
-@jax.jit
+@stored_jit
 def _gauss_newton_step(family: Family, raw, target):
     net = _net_of_raw(family, raw)
     jac = jax.jacfwd(lambda r: _net_of_raw(family, r))(raw).reshape(3, -1)
@@ -222,12 +224,13 @@ def _straight_members(family: Family, params):
 
 
 def _motion_and_power(family: Family, params):
+    # In a descent whose amplitudes are clipped into the family's certified box: no check
     summ = period_summary(family.gait(*_straight_members(family, params)), family.robot, validate=False,
-                          refine=False)  # in a descent
+                          check=False, refine=False)
     return jnp.concatenate([summ.net, summ.mean_power[..., None]], axis=-1)
 
 
-@jax.jit
+@stored_jit
 def _motion_and_power_jac(family: Family, params):
     """`(v, J)`: `v = (dx, dy, dtheta, <P>)` of one member and `J = dv/dparams` `(4, 6)`,
     forward mode (exact also at zero mean rotation, where these strokes are: `_trig.sinc`)."""
