@@ -222,6 +222,33 @@ def test_resume_after_step_limit_and_signal_is_bit_for_bit(tmp_path):
         np.testing.assert_array_equal(resumed.history[k], full.history[k])
 
 
+def test_a_start_that_fails_after_opening_its_folder_leaves_nothing_behind(tmp_path, monkeypatch):
+    # The folder is opened (and a finished run refused) before the setup; a setup that then
+    # fails must not leave a manifest that refuses the corrected rerun.
+    from trijax._optim import _optimize
+
+    space = GaitSpace(ROBOT, harmonics=1, eps_max=0.1)
+    problem = Problem("efficiency")
+    cfg = OptimizeConfig(starts=STARTS, steps=3, seed=0)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("setup failed")
+
+    with monkeypatch.context() as m:
+        m.setattr(_optimize, "_initial_params", broken)
+        with pytest.raises(RuntimeError, match="setup failed"):
+            optimize(space, problem, cfg, checkpoint_dir=str(tmp_path / "new"))
+    assert not (tmp_path / "new").exists()  # created by the failed start, removed again
+    (tmp_path / "kept").mkdir()
+    with monkeypatch.context() as m:
+        m.setattr(_optimize, "_initial_params", broken)
+        with pytest.raises(RuntimeError, match="setup failed"):
+            optimize(space, problem, cfg, checkpoint_dir=str(tmp_path / "kept"))
+    assert list((tmp_path / "kept").iterdir()) == []  # the user's folder stays, emptied of the manifest
+    res = optimize(space, problem, cfg, checkpoint_dir=str(tmp_path / "kept"))  # the rerun is not refused
+    assert res.steps == 3 and (tmp_path / "kept" / "checkpoint-main.eqx").is_file()
+
+
 def test_bad_checkpoints_are_refused(tmp_path):
     space = GaitSpace(ROBOT, harmonics=1, eps_max=0.1)
     problem = Problem("efficiency")
