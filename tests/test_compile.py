@@ -194,6 +194,17 @@ def test_a_stored_program_compiled_ahead_is_the_one_committed_arrays_run(store):
     np.testing.assert_allclose(y, 0.1 * x**2 + jnp.sin(x), rtol=1e-15)
 
 
+def test_stored_outputs_and_warm_ups_are_placed_alike(store):
+    # JAX compiles committed and uncommitted arguments apart: work done ahead places its
+    # arrays as a stored program's outputs are, so it compiles what later calls run.
+    y = StoredJit(_scaled)(jnp.linspace(0.1, 1.0, 4), tj.Robot(0.1, "rpy"))
+    assert y.committed
+    assert _compile.placed_like_outputs({"a": jnp.zeros(3)})["a"].committed
+    keep_programs(None)
+    assert not _compile.placed_like_outputs({"a": jnp.zeros(3)})["a"].committed
+    assert not StoredJit(_scaled)(jnp.linspace(0.1, 1.0, 4), tj.Robot(0.1, "rpy")).committed  # the plain jit
+
+
 def test_stored_theory_programs_reproduce_the_plain_ones(store):
     """The closed-form optimum (`connection`, compiled with the classic emitters, and
     `_optimal_stroke`, with a static objective): stored, loaded again, plain."""

@@ -103,11 +103,6 @@ def keep_programs(folder: str | None) -> None:
     _pickle_equinox_sentinel()
 
 
-def kept_programs_folder() -> str | None:
-    """The folder `keep_programs` named, or `None`."""
-    return _KEEP["folder"]
-
-
 def placed_like_outputs(tree):
     """`tree` with its arrays placed as the outputs of this process's programs are:
     committed to the default device while programs are kept (a stored program's outputs
