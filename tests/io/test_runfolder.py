@@ -167,3 +167,19 @@ def test_checkpoints_round_trip_and_refuse_what_does_not_match(tmp_path):
         (tmp_path / "r" / "checkpoint-main.eqx").write_bytes(data[: len(data) - 40])
         with pytest.raises(ValueError, match="corrupt"):
             f.load_tree("checkpoint-main.eqx", like)
+
+
+def test_a_block_that_fails_before_writing_leaves_no_manifest(tmp_path):
+    # A failed start must not refuse the corrected rerun; a run that wrote something keeps
+    # its manifest (its files are its own).
+    with pytest.raises(RuntimeError):
+        with folder(tmp_path / "new").open(resume=False):
+            raise RuntimeError("bad start")
+    assert not (tmp_path / "new").exists()  # created by the block, removed again
+    with pytest.raises(RuntimeError):
+        with folder(tmp_path / "kept").open(resume=False) as f:
+            f.write_json("checkpoint-main.json", {"step": 1})
+            raise RuntimeError("interrupted")
+    assert sorted(os.listdir(tmp_path / "kept")) == ["checkpoint-main.json", "manifest.json"]
+    with pytest.raises(ValueError, match="never overwritten"):
+        folder(tmp_path / "kept").open(resume=False)

@@ -172,7 +172,9 @@ class RunFolder:
 
     `claims` are filename prefixes of the run's own files (`"chunk_"`, `"checkpoint-"`):
     a folder without a manifest that holds such files is refused rather than mixed with.
-    Use as `with RunFolder(...).open(resume) as folder: ...`; the lock is released on exit.
+    Use as `with RunFolder(...).open(resume) as folder: ...`; the lock is released on exit,
+    and a block that raises before writing anything of its own leaves no manifest behind
+    (`discard_if_empty`), so that the corrected rerun is not refused.
     """
 
     def __init__(self, path: str | os.PathLike, kind: str, options: dict, claims: Iterable[str] = ()):
@@ -291,7 +293,9 @@ class RunFolder:
             raise RuntimeError("use `with folder.open(resume):`")
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, kind, value, traceback):
+        if kind is not None:
+            self.discard_if_empty()
         self.close()
         return False
 

@@ -45,6 +45,7 @@ Resuming reloads them and continues. XLA on the CPU is deterministic, so a resum
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import signal
@@ -595,50 +596,36 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
     init_row = None if init is None else _init_coef(space, init)
     folder = RunFolder(checkpoint_dir, "optimize", _run_options(space, problem, config, init),
                        claims=("checkpoint-", "history-")) if checkpoint_dir else None
-    if folder:
-        folder.open(resume)
-    try:
-        return _optimize_in(space, problem, config, task, full, evaluator, clock, init_row, folder, progress,
-                            stop_after, callback, units)
-    except BaseException:
-        if folder:
-            folder.discard_if_empty()  # a start that failed leaves nothing to block the rerun
-        raise
-    finally:
-        if folder:
-            folder.close()
-
-
-def _optimize_in(space, problem, config, task, full, evaluator, clock, init_row, folder, progress, stop_after,
-                 callback, units) -> OptimizeResult:
-    """`optimize` once its arguments are checked and its run folder (if any) is open."""
-    clock.start("setup", "starts" + (" with the warm start" if init_row is not None or problem.stroke() else ""))
-    key = jax.random.PRNGKey(config.seed)
-    key, sub = jax.random.split(key)
-    solver = config.solver()
-    # The phases' steps compile on a background thread (`_ahead`) while the starts are drawn.
-    ahead = {"main": _ahead.submit(_compile_step_ahead, solver, task, config.starts, key)}
-    if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
-        ahead["refine"] = _ahead.submit(_compile_step_ahead, solver, full, min(config.refine_top, config.starts), key)
-    try:
-        params = _initial_params(task, config, sub, init_row)
-        jax.block_until_ready(params)
-        clock.stop()
-        with _Signals() as signals:
-            run = _Run(solver, config, folder, progress, stop_after, signals, callback, clock, units, ahead)
-            state, history, status = run.phase("main", "optimise", task, config.steps, params, key)
-            state_task = task if isinstance(evaluator, FullEvaluator) else None
-            history = [dict(h, phase="main") for h in history]
-            if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
-                values, violations, _ = _evaluate(full, state.params)
-                order = _ranking(values, violations, float(problem.tol))[: min(config.refine_top, config.starts)]
-                top = jax.tree_util.tree_map(lambda x: x[jnp.asarray(order)], state.params)
-                state, refined, status = run.phase("refine", "refine", full, config.refine_steps, top, key)
-                state_task = full
-                history += [dict(h, phase="refine") for h in refined]
-    finally:  # nothing compiled ahead outlives the run
-        for ticket in ahead.values():
-            _ahead.settle(ticket)
+    # A start that fails leaves nothing in the folder to block the rerun (`RunFolder`).
+    with folder.open(resume) if folder else contextlib.nullcontext():
+        clock.start("setup", "starts" + (" with the warm start" if init_row is not None or problem.stroke() else ""))
+        key = jax.random.PRNGKey(config.seed)
+        key, sub = jax.random.split(key)
+        solver = config.solver()
+        # The phases' steps compile on a background thread (`_ahead`) while the starts are drawn.
+        ahead = {"main": _ahead.submit(_compile_step_ahead, solver, task, config.starts, key)}
+        if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
+            refine_starts = min(config.refine_top, config.starts)
+            ahead["refine"] = _ahead.submit(_compile_step_ahead, solver, full, refine_starts, key)
+        try:
+            params = _initial_params(task, config, sub, init_row)
+            jax.block_until_ready(params)
+            clock.stop()
+            with _Signals() as signals:
+                run = _Run(solver, config, folder, progress, stop_after, signals, callback, clock, units, ahead)
+                state, history, status = run.phase("main", "optimise", task, config.steps, params, key)
+                state_task = task if isinstance(evaluator, FullEvaluator) else None
+                history = [dict(h, phase="main") for h in history]
+                if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
+                    values, violations, _ = _evaluate(full, state.params)
+                    order = _ranking(values, violations, float(problem.tol))[:refine_starts]
+                    top = jax.tree_util.tree_map(lambda x: x[jnp.asarray(order)], state.params)
+                    state, refined, status = run.phase("refine", "refine", full, config.refine_steps, top, key)
+                    state_task = full
+                    history += [dict(h, phase="refine") for h in refined]
+        finally:  # nothing compiled ahead outlives the run
+            for ticket in ahead.values():
+                _ahead.settle(ticket)
     clock.start("evaluate", "every final start on the full model")
     if state_task is full:  # the last phase ran on the full model: its compiled step evaluates
         values, violations, measures = _evaluate_by_step(run.solver, full, state)

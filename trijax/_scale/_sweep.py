@@ -252,13 +252,9 @@ def sweep(
         "gaits": source or "chunk0:" + _fingerprint(first),
     }
     folder = _runfolder.RunFolder(path, KIND, options, claims=(CHUNK_PREFIX,))
-    with folder.open(resume):
-        try:
-            _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes, refine, check, validate,
-                 progress, on_chunk)
-        except BaseException:
-            folder.discard_if_empty()  # a start that failed leaves nothing to block the corrected rerun
-            raise
+    with folder.open(resume):  # a start that fails leaves nothing to block the corrected rerun
+        _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes, refine, check, validate,
+             progress, on_chunk)
     return load_sweep(path) if load else None
 
 
