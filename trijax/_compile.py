@@ -39,7 +39,6 @@ import os
 import pickle
 import re
 import sys
-import tempfile
 import threading
 
 import jax
@@ -401,14 +400,11 @@ def _survives_pickle(tree, avals) -> bool:
 def _write(path: str, record: dict) -> None:
     """Write `record` to `path` whole or not at all (another process may read it meanwhile);
     an unwritable folder only costs the store."""
+    from ._io._runfolder import atomic_write  # only when a program is first kept
+
     try:
-        folder = os.path.dirname(path)
-        os.makedirs(folder, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-        with os.fdopen(fd, "wb") as f:
-            f.write(pickle.dumps(record))
-        os.replace(tmp, path)
-        _prune(folder)
+        atomic_write(path, lambda f: f.write(pickle.dumps(record)))
+        _prune(os.path.dirname(path))
     except OSError:
         pass
 
@@ -416,7 +412,7 @@ def _write(path: str, record: dict) -> None:
 def _prune(folder: str, most: int = 256, keep: int = 192) -> None:
     """Above `most` stored programs, delete the least recently used down to `keep` (every
     edit of trijax's source, every version, makes new ones)."""
-    names = [n for n in os.listdir(folder) if n.endswith(_SUFFIX)]
+    names = [n for n in os.listdir(folder) if n.endswith(_SUFFIX) and not n.startswith(".")]  # not a write in flight
     if len(names) <= most:
         return
     paths = sorted((os.path.join(folder, n) for n in names), key=lambda p: os.stat(p).st_mtime)
