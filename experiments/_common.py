@@ -51,7 +51,7 @@ plt.rcParams.update(
         "lines.linewidth": 1.0,
         "figure.dpi": 100,
         "savefig.dpi": 200,
-        "pdf.fonttype": 42,
+        "pdf.fonttype": 42,  # TrueType in the PDFs (editable text, as journals ask); quick runs: `parse`
     }
 )
 
@@ -76,6 +76,10 @@ def parse(p: argparse.ArgumentParser, name: str, argv=None) -> argparse.Namespac
     args.out.mkdir(parents=True, exist_ok=True)
     # Quick runs use small grids, not small figures: legible at column width (150 dpi).
     plt.rcParams["savefig.dpi"] = 150 if args.quick else 200
+    # Their PDFs embed the fonts as Type 3 (matplotlib's default, the CLI's too), which
+    # looks the same: subsetting the TrueType fonts for each PDF took half the quick runs'
+    # time spent saving figures (PNG 9.0 s, PDF 19.4 s with TrueType, 9.9 s with Type 3).
+    plt.rcParams["pdf.fonttype"] = 3 if args.quick else 42
     args.name = name
     args.started = time.perf_counter()
     return args
@@ -97,6 +101,9 @@ def save_figure(fig, out: Path, stem: str, tight: bool = False) -> list[str]:
     for ext in ("png", "pdf"):
         path = Path(out) / f"{stem}.{ext}"
         fig.savefig(path, bbox_inches="tight" if tight else None)
+        # The PDF keeps the layout solved for the PNG (the same to about a point), not a
+        # second solve: that was 40% of the time of saving both.
+        fig.set_layout_engine("none")
         names.append(path.name)
     plt.close(fig)
     return names

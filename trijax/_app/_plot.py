@@ -126,10 +126,13 @@ def plot_shape_loop(gait, ax=None, samples: int = 400, sides=None):
 def save(fig, path_stem, tight: bool = True):
     """Save a figure as PNG (150 dpi) and PDF; returns the paths. `tight=False` for figures
     with constrained layout, which fits them already (cropping again lays the text out a
-    second time, the costly part of saving)."""
+    second time, the costly part of saving). The figure is closed."""
     paths = [f"{path_stem}.png", f"{path_stem}.pdf"]
     for p in paths:
         fig.savefig(p, dpi=150, bbox_inches="tight" if tight else None)
+        # The PDF keeps the layout solved for the PNG (the same to about a point), not a
+        # second solve: that was 40% of the time of saving both.
+        fig.set_layout_engine("none")
     _plt().close(fig)
     return paths
 
