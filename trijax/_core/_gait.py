@@ -8,6 +8,8 @@ A gait prescribes the three sides `(k, l, m)` as functions of the fast time `tau
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -86,11 +88,11 @@ class Gait(eqx.Module):
 
     def sides(self, tau) -> Sides:
         """Side lengths at times `tau` (shape `(N,)`): shape `(..., N, 3)`."""
-        return jnp.swapaxes(_fourier.values(self.mean, self.cos, self.sin, jnp.atleast_1d(tau)), -1, -2)
+        return _sides_at(self.mean, self.cos, self.sin, jnp.asarray(tau, jnp.float64))
 
     def rates(self, tau) -> Sides:
         """Side rates `d side / d tau` at times `tau`: shape `(..., N, 3)`."""
-        return jnp.swapaxes(_fourier.derivatives(self.cos, self.sin, jnp.atleast_1d(tau)), -1, -2)
+        return _rates_at(self.cos, self.sin, jnp.asarray(tau, jnp.float64))
 
     def amplitude(self, samples: int = AMPLITUDE_SAMPLES) -> Float[Array, "..."]:
         """Peak relative side amplitude `max_i max_tau |side_i - mean_i| / mean_i`.
@@ -100,8 +102,7 @@ class Gait(eqx.Module):
         over `tau` is taken on `samples` equispaced points; it lies below the true peak by at
         most `(pi/samples)^2/2 * sum_n n^2 |c_n|` relative (`_fourier.interpolation_slack`).
         """
-        peak = _fourier.peak(self.cos, self.sin, samples, xp=jnp)
-        return jnp.max(peak / self.mean, axis=-1)
+        return _relative_peak(self.mean, self.cos, self.sin, samples)
 
     def with_amplitude(self, eps, samples: int = AMPLITUDE_SAMPLES) -> "Gait":
         """The same shape of oscillation rescaled to peak relative amplitude `eps`
@@ -166,9 +167,33 @@ class Gait(eqx.Module):
 
     def shifted(self, phase) -> "Gait":
         """The same loop started at `tau = phase`: `side(tau + phase)`."""
-        n = jnp.arange(1, self.harmonics + 1, dtype=jnp.float64)
-        c, s = jnp.cos(n * phase), jnp.sin(n * phase)
-        return Gait(self.mean, self.cos * c + self.sin * s, self.sin * c - self.cos * s)
+        return Gait(self.mean, *_shift(self.cos, self.sin, jnp.asarray(phase, jnp.float64)))
+
+
+# The methods' arithmetic, one compiled program each: called eagerly (figures, scripts,
+# tests), the operations written out would each be compiled on their own, per shape.
+
+
+@jax.jit
+def _sides_at(mean, cos, sin, tau):
+    return jnp.swapaxes(_fourier.values(mean, cos, sin, jnp.atleast_1d(tau)), -1, -2)
+
+
+@jax.jit
+def _rates_at(cos, sin, tau):
+    return jnp.swapaxes(_fourier.derivatives(cos, sin, jnp.atleast_1d(tau)), -1, -2)
+
+
+@functools.partial(jax.jit, static_argnums=3)
+def _relative_peak(mean, cos, sin, samples):
+    return jnp.max(_fourier.peak(cos, sin, samples, xp=jnp) / mean, axis=-1)
+
+
+@jax.jit
+def _shift(cos, sin, phase):
+    n = jnp.arange(1, cos.shape[-1] + 1, dtype=jnp.float64)
+    c, s = jnp.cos(n * phase), jnp.sin(n * phase)
+    return cos * c + sin * s, sin * c - cos * s
 
 
 def stack(gaits) -> Gait:

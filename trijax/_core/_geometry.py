@@ -9,6 +9,8 @@ sits at `(a, 0)` with `a` the seed's centroid-vertex distance, `9 a^2 = 2k^2 + 2
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 
@@ -50,6 +52,9 @@ def collinear_components(l, m):
     return (a, z, a - l, z, a - l - m, z)
 
 
+# Jitted: called eagerly (figures, the robot drawn at a pose) it is one program, not one per
+# operation; inside other programs it is inlined.
+@functools.partial(jax.jit, static_argnames="collinear")
 def body_positions(sides: Sides, collinear: bool = False) -> Positions:
     """Sphere centres `rho` in the body frame, shape `(..., 3, 2)` (see `body_components`;
     `collinear=True`: `collinear_components`, the gait's `k` not read)."""
@@ -65,6 +70,7 @@ def body_positions_and_velocities(sides: Sides, rates: Sides) -> tuple[Positions
     return jax.jvp(body_positions, (sides,), (rates,))
 
 
+@functools.partial(jax.jit, static_argnames="collinear")
 def lab_positions(sides: Sides, pose: Float[Array, "... 3"], collinear: bool = False) -> Positions:
     """Lab-frame sphere centres `x_nu = X + Rot(theta) rho_nu` for pose `(X, Y, theta)`."""
     rho = body_positions(sides, collinear)

@@ -8,6 +8,8 @@ one elementwise kernel over the batch.
 
 from __future__ import annotations
 
+import jax
+
 
 def solve_sym3(a, b):
     """Solve `A x = b` for symmetric `A` by LDL^T without pivoting (fine for SPD `A`).
@@ -75,6 +77,7 @@ def solve_spd(a, b):
     return tuple(x)
 
 
+@jax.jit  # eagerly (validation), one program rather than one per pivot operation
 def is_positive_definite(a, shift=0.0):
     """True where the symmetric matrix `a` (`(..., n, n)`, lower triangle read) minus
     `shift * I` is positive definite, elementwise over the batch: every pivot of its LDL^T

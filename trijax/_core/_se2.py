@@ -12,6 +12,7 @@ eqn-X-final: its Ptolemaic orbit).
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 
 from ._trig import sinc
@@ -19,12 +20,17 @@ from .._typing import Array, Float, Motion
 
 PERIOD = 2.0 * jnp.pi
 
+# The functions are jitted: called eagerly (a chain of periods composed on the host, a
+# summary), each is one program, not one per operation; inside other programs they are inlined.
 
+
+@jax.jit
 def wrap_angle(a):
     """The angle `a` brought into `(-pi, pi]`."""
     return jnp.arctan2(jnp.sin(a), jnp.cos(a))
 
 
+@jax.jit
 def compose(g1: Motion, g2: Motion) -> Motion:
     """`g1 g2`: first `g1`, then `g2` expressed in the frame reached by `g1`."""
     c, s = jnp.cos(g1[..., 2]), jnp.sin(g1[..., 2])
@@ -38,6 +44,7 @@ def compose(g1: Motion, g2: Motion) -> Motion:
     )
 
 
+@jax.jit
 def inverse(g: Motion) -> Motion:
     c, s = jnp.cos(g[..., 2]), jnp.sin(g[..., 2])
     return jnp.stack(
@@ -50,18 +57,21 @@ def _v_factor(angle):
     return jnp.exp(0.5j * angle) * sinc(angle / (2.0 * jnp.pi))
 
 
+@jax.jit
 def exp(xi: Float[Array, "... 3"]) -> Motion:
     """The rigid motion after unit time at constant body twist `xi = (v_x, v_y, omega)`."""
     p = _v_factor(xi[..., 2]) * (xi[..., 0] + 1j * xi[..., 1])
     return jnp.stack([p.real, p.imag, xi[..., 2]], axis=-1)
 
 
+@jax.jit
 def log(g: Motion) -> Float[Array, "... 3"]:
     """The body twist whose unit-time flow is `g` (principal branch, `|theta| < 2 pi`)."""
     v = (g[..., 0] + 1j * g[..., 1]) / _v_factor(g[..., 2])
     return jnp.stack([v.real, v.imag, g[..., 2]], axis=-1)
 
 
+@jax.jit
 def power(g: Motion, n) -> Motion:
     """`g^n` for (arrays of) integers `n`, exactly: `exp(n log g)`."""
     n = jnp.asarray(n, jnp.float64)
@@ -84,6 +94,7 @@ class MeanMotion(eqx.Module):
     radius: Float[Array, "..."]  # |V_bar| / |Omega_bar| (inf if |dtheta| < 64 eps: straight)
 
 
+@jax.jit
 def mean_motion_from_net(net: Motion) -> MeanMotion:
     """Mean twist, circle centre and radius from a per-period map `net` (`(..., 3)`)."""
     xi = log(net) / PERIOD
