@@ -44,6 +44,14 @@ def grid(harmonics: int, nodes: int):
     return tau, np.cos(arg), np.sin(arg)
 
 
+def on_grid(const, cos, sin, nodes: int):
+    """`p` on the `nodes` points of `grid`: shape `(..., nodes)` for `const` `(...)` (or a
+    scalar) and `cos`/`sin` `(..., H)`. numpy in, numpy out; jax arrays (traced or not) in,
+    jax arrays out."""
+    _, c, s = grid(cos.shape[-1], nodes)
+    return const[..., None] + cos @ c.T + sin @ s.T if np.ndim(const) else const + cos @ c.T + sin @ s.T
+
+
 def basis(tau, harmonics: int):
     """`cos(n tau)`, `sin(n tau)` for `n = 1..H`: arrays of shape `tau.shape + (H,)`."""
     tau = jnp.asarray(tau, dtype=jnp.float64)
@@ -122,16 +130,13 @@ def interpolation_slack(cos, sin, nodes: int, xp=np):
 def peak_bound(cos, sin, nodes: int, xp=np):
     """Certified upper bound of `max_tau |sum_n a_n cos(n tau) + b_n sin(n tau)|`: the grid
     maximum plus `interpolation_slack` (last axis harmonics)."""
-    _, c, s = grid(cos.shape[-1], nodes)
-    vals = cos @ c.T + sin @ s.T
-    return xp.max(xp.abs(vals), axis=-1) + interpolation_slack(cos, sin, nodes, xp)
+    return xp.max(xp.abs(on_grid(0.0, cos, sin, nodes)), axis=-1) + interpolation_slack(cos, sin, nodes, xp)
 
 
 def peak(cos, sin, samples: int = 4096, xp=np):
     """Sampled `max_tau |sum_n a_n cos(n tau) + b_n sin(n tau)|` on `samples` points; below
     the true peak by at most `interpolation_slack(samples)`."""
-    _, c, s = grid(cos.shape[-1], samples)
-    return xp.max(xp.abs(cos @ c.T + sin @ s.T), axis=-1)
+    return xp.max(xp.abs(on_grid(0.0, cos, sin, samples)), axis=-1)
 
 
 def certified_minimum(const, cos, sin, threshold=0.0, start_nodes=None):
@@ -150,8 +155,8 @@ def certified_minimum(const, cos, sin, threshold=0.0, start_nodes=None):
     n = start_nodes or default_grid(h)
     while pending.any() and n <= MAX_NODES:
         idx = np.nonzero(pending)[0]
-        tau, c, s = grid(h, n)
-        vals = const[idx, None] + cos[idx] @ c.T + sin[idx] @ s.T
+        tau = grid(h, n)[0]
+        vals = on_grid(const[idx], cos[idx], sin[idx], n)
         j = np.argmin(vals, axis=-1)
         mn = vals[np.arange(idx.size), j]
         gmin[idx], gtau[idx] = mn, tau[j]

@@ -137,8 +137,7 @@ def _lower_bound(mean, cos, sin):
     the starting grid minus its interpolation slack."""
     h = cos.shape[-1]
     n = _fourier.default_grid(h)
-    _, c, s = _fourier.grid(h, n)
-    vals = mean[:, :, None] + cos @ c.T + sin @ s.T  # (B, 3, n)
+    vals = _fourier.on_grid(mean, cos, sin, n)  # (B, 3, n)
     return vals.min(axis=-1) - _fourier.interpolation_slack(cos, sin, n)
 
 
@@ -146,8 +145,8 @@ def _check_definite(mean, cos, sin, radius, model, batch, offset, rows):
     from ._geometry import body_positions  # local: keeps validation import-light
 
     h = cos.shape[-1]
-    tau, c, s = _fourier.grid(h, _fourier.default_grid(h))
-    sides = mean[:, None, :] + np.einsum("nh,bih->bni", c, cos) + np.einsum("nh,bih->bni", s, sin)
+    tau = _fourier.grid(h, _fourier.default_grid(h))[0]
+    sides = np.swapaxes(_fourier.on_grid(mean, cos, sin, tau.size), -1, -2)  # (B, n, 3)
     mat = np.asarray(interaction_matrix(body_positions(sides), radius, model))
     lam = np.linalg.eigvalsh(mat).min(axis=-1)
     bad = ~(lam > 1e-12).all(axis=-1)
@@ -172,8 +171,8 @@ def _check_grand_definite(mean, cos, sin, robot, batch, offset):
     from ._models import grand_mobility_matrix
 
     h = cos.shape[-1]
-    tau, c, s = _fourier.grid(h, _fourier.default_grid(h))
-    sides = mean[:, None, :] + np.einsum("nh,bih->bni", c, cos) + np.einsum("nh,bih->bni", s, sin)
+    tau = _fourier.grid(h, _fourier.default_grid(h))[0]
+    sides = np.swapaxes(_fourier.on_grid(mean, cos, sin, tau.size), -1, -2)  # (B, n, 3)
     mat = np.asarray(grand_mobility_matrix(body_positions(sides, robot.collinear), robot))
     scale = np.concatenate([np.ones(6), np.full(3, float(robot.radius) * np.sqrt(4.0 / 3.0))])
     lam = np.linalg.eigvalsh(mat * scale[:, None] * scale[None, :]).min(axis=-1)
@@ -203,8 +202,7 @@ def _constraint_polynomials(gait, margin):
 @functools.partial(jax.jit, static_argnames=("nodes",))
 def _mask(gait, robot, margin, nodes: int):
     const, cos, sin = _constraint_polynomials(gait, margin)
-    _, cb, sb = _fourier.grid(gait.harmonics, nodes)
-    vals = const[..., None] + cos @ cb.T + sin @ sb.T  # (..., 6, nodes)
+    vals = _fourier.on_grid(const, cos, sin, nodes)  # (..., 6, nodes)
     lower = jnp.min(vals, axis=-1) - _fourier.interpolation_slack(cos, sin, nodes, jnp)
     threshold = jnp.concatenate([jnp.full(3, 2.0 * robot.radius), jnp.zeros(3)])
     if robot.collinear:  # the sides only (no triangle inequalities), and k = l + m
@@ -226,9 +224,7 @@ def _mask(gait, robot, margin, nodes: int):
         from ._geometry import body_positions
 
         h = gait.harmonics
-        _, c2, s2 = _fourier.grid(h, _fourier.default_grid(h))
-        sides = gait.mean[..., None, :] + jnp.einsum("nh,...ih->...ni", c2, gait.cos) + jnp.einsum(
-            "nh,...ih->...ni", s2, gait.sin)
+        sides = jnp.swapaxes(_fourier.on_grid(gait.mean, gait.cos, gait.sin, _fourier.default_grid(h)), -1, -2)
         sides = jnp.where(ok[..., None, None], sides, 1.0)  # keep the geometry defined
         mat = interaction_matrix(body_positions(sides), robot.radius, model)
         sampled = jnp.all(is_positive_definite(mat, 1e-12), axis=-1)  # min eigenvalue > 1e-12
