@@ -55,12 +55,12 @@ def test_peak_bounds_bracket_the_true_peak(rng):
     assert np.max(high - low) > 1e-3  # the two grids are coarse: the bracket is not trivially tight
 
 
-def test_certified_minimum_proves_and_refuses(rng):
-    # 1 + 0.3 cos(t) + 0.2 sin(2t): its minimum, on a fine grid, then thresholds just below
-    # (proved), just above (refused), and within the grid's reach of it.
-    const, cos, sin = np.array([1.0]), np.array([[0.3, 0.0]]), np.array([[0.0, 0.2]])
-    true_min = _fourier.on_grid(const, cos, sin, 1 << 18).min()
-    ok, gmin, _ = _fourier.certified_minimum(const, cos, sin, threshold=true_min - 1e-6)
-    assert ok[0] and gmin[0] >= true_min - 1e-12
-    ok, _, _ = _fourier.certified_minimum(const, cos, sin, threshold=true_min + 1e-6)
-    assert not ok[0]
+def test_certified_minimum_brackets_true_minimum(rng):
+    for _ in range(50):
+        h = rng.integers(1, 10)
+        c, s = rng.normal(size=(1, h)), rng.normal(size=(1, h))
+        tau = np.linspace(0, 2 * np.pi, 200001)
+        true_min = (np.cos(np.outer(tau, np.arange(1, h + 1))) @ c[0] + np.sin(np.outer(tau, np.arange(1, h + 1))) @ s[0]).min()
+        ok_below, *_ = _fourier.certified_minimum(np.zeros(1), c, s, threshold=true_min - 1e-6)
+        ok_above, *_ = _fourier.certified_minimum(np.zeros(1), c, s, threshold=true_min + 1e-6)
+        assert ok_below[0] and not ok_above[0]

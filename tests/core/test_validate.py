@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from trijax._core._validate import certified_minimum
 
 GOOD = dict(mean=np.ones(3), cos=0.1 * np.eye(3)[:, :2], sin=0.1 * np.eye(3)[:, 1:])
 
@@ -30,17 +29,6 @@ def test_overlap_between_samples_is_caught():
     with pytest.raises(ValueError, match=r"spheres overlap: side l \(spheres 1-2\)"):
         tj.validate(g, tj.Robot(0.70025 / 2, "rpy"))
     tj.validate(g, tj.Robot(0.69975 / 2, "rpy"))  # just clear of contact: certified valid
-
-
-def test_certified_minimum_brackets_true_minimum(rng):
-    for _ in range(50):
-        h = rng.integers(1, 10)
-        c, s = rng.normal(size=(1, h)), rng.normal(size=(1, h))
-        tau = np.linspace(0, 2 * np.pi, 200001)
-        true_min = (np.cos(np.outer(tau, np.arange(1, h + 1))) @ c[0] + np.sin(np.outer(tau, np.arange(1, h + 1))) @ s[0]).min()
-        ok_below, *_ = certified_minimum(np.zeros(1), c, s, threshold=true_min - 1e-6)
-        ok_above, *_ = certified_minimum(np.zeros(1), c, s, threshold=true_min + 1e-6)
-        assert ok_below[0] and not ok_above[0]
 
 
 def test_triangle_inequality_between_samples():
