@@ -69,7 +69,6 @@ from ._core._period import (
     net_motion_and_error as net_motion_and_error,
     period_summary as period_summary,
 )
-from ._core._integrate import Trajectory as Trajectory, simulate as simulate, simulate_batch as simulate_batch
 from ._core._sharding import batch_mesh as batch_mesh, shard_gaits as shard_gaits
 from ._theory._small_amplitude import (
     Connection as Connection,
@@ -128,7 +127,6 @@ from ._noise._map import (
     period_noise as period_noise,
     random_walk as random_walk,
 )
-from ._noise._brownian import BrownianTrajectory as BrownianTrajectory, brownian_trajectories as brownian_trajectories
 from ._noise._observables import (
     ThermalSI as ThermalSI,
     effective_diffusivity as effective_diffusivity,
@@ -157,3 +155,28 @@ from ._nav._library import (
 from ._nav._plan import Plan as Plan, arc_start as arc_start, plan as plan, plan_fewest as plan_fewest
 from ._nav._feedback import Run as Run, feedback as feedback, open_loop as open_loop
 from ._app._plot import draw_robot as draw_robot, plot_navigation as plot_navigation
+
+# The integrators import diffrax (with optimistix, about a quarter of `import trijax`), which
+# a job that never integrates (the optimiser, the per-period map, sweeps) does not need:
+# their names are imported on first use (PEP 562).
+_LAZY = {
+    "Trajectory": "._core._integrate",
+    "simulate": "._core._integrate",
+    "simulate_batch": "._core._integrate",
+    "BrownianTrajectory": "._noise._brownian",
+    "brownian_trajectories": "._noise._brownian",
+}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

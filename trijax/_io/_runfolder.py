@@ -68,7 +68,8 @@ class VersionMismatchWarning(UserWarning):
 
 def software_versions() -> dict:
     """Versions of trijax, its numerical dependencies and Python (recorded with every run)."""
-    import diffrax
+    import importlib.metadata
+
     import equinox
     import jax
     import jaxlib
@@ -76,7 +77,7 @@ def software_versions() -> dict:
 
     from .. import __version__
 
-    return {"trijax": __version__, "jax": jax.__version__, "jaxlib": jaxlib.__version__, "diffrax": diffrax.__version__,
+    return {"trijax": __version__, "jax": jax.__version__, "jaxlib": jaxlib.__version__, "diffrax": importlib.metadata.version("diffrax"),
             "equinox": equinox.__version__, "optax": optax.__version__, "numpy": np.__version__,
             "python": platform.python_version()}
 

@@ -48,7 +48,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._core._gait import Gait
-from .._core._integrate import simulate
 from .._core._period import period_summary
 from .._core._robot import Robot
 from .._core._se2 import PERIOD, compose
@@ -208,6 +207,8 @@ def transition(first: Gait, second: Gait, robot: Robot, **simulate_options) -> T
     h = first.harmonics
     cos = jnp.zeros((3, h)).at[:, 0].set(0.5 * (qa - qb))
     stroke = Gait(0.5 * (qa + qb), cos, jnp.zeros((3, h)))
+    from .._core._integrate import simulate  # diffrax, only when integrating (trijax/__init__.py)
+
     samples = simulate_options.pop("samples_per_period", 2)
     traj = simulate(stroke, robot, periods=1, samples_per_period=samples, **simulate_options)
     half = traj.poses[samples // 2]

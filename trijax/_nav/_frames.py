@@ -24,7 +24,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._core._geometry import lab_positions
-from .._core._integrate import simulate
 from .._core._se2 import PERIOD, compose
 from .._typing import Array, Float
 from ._family import Family
@@ -37,6 +36,8 @@ def within_periods(family: Family, cos, sin, samples: int = 16) -> np.ndarray:
     One compiled integration serves every period (the same shapes)."""
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise ValueError(f"samples must be a positive integer, got {samples!r}")
+    from .._core._integrate import simulate  # diffrax, only when integrating (trijax/__init__.py)
+
     out = []
     for k in range(int(np.shape(cos)[0])):
         tr = simulate(family.gait(cos[k], sin[k]), family.robot, periods=1, samples_per_period=int(samples),
