@@ -57,6 +57,27 @@ def _cli(args, capsys):
     return code, capsys.readouterr().err
 
 
+def test_import_and_the_optimiser_leave_diffrax_unloaded():
+    # The integrators' names are imported on first use (trijax/__init__.py): importing trijax,
+    # building an optimisation task and recording a run's versions load no diffrax; the first
+    # use of `tj.simulate` does, and gives the integrator itself.
+    script = (
+        "import sys\n"
+        "import trijax as tj\n"
+        "from trijax._io._runfolder import software_versions\n"
+        "space = tj.GaitSpace(tj.Robot(0.1, 'rpy'), harmonics=1, eps_max=0.1)\n"
+        "versions = software_versions()\n"
+        "assert 'diffrax' not in sys.modules and 'optimistix' not in sys.modules, 'diffrax loaded'\n"
+        "assert {'simulate', 'Trajectory', 'brownian_trajectories'} <= set(dir(tj))\n"
+        "from trijax._core._integrate import simulate\n"
+        "assert tj.simulate is simulate and 'diffrax' in sys.modules\n"
+        "import diffrax\n"
+        "assert versions['diffrax'] == diffrax.__version__\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
 def test_cli_simulate_end_to_end(tmp_path, capsys):
     out = tmp_path / "sim"
     code, err = _cli(["simulate", "--gait", "isosceles", "--periods", "2", "--model", "oseen-linear", "--delta", "0.05",
