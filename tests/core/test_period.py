@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from trijax._core._period import _evaluate
+from trijax._core._period import _evaluate, bucket
 
-from helpers import HARMONICS, MODELS, near_limit_gaits, random_gait
+from helpers import HARMONICS, MODELS, jax_events, near_limit_gaits, random_gait
 
 ROBOT_RADIUS = 0.1
 
@@ -197,6 +197,35 @@ def test_no_recompilation(gaits):
     f(other)
     assert _evaluate._cache_size() == size
     assert f._cache_size() == n_jit == 1
+
+
+def test_eager_batches_of_nearby_sizes_share_one_program():
+    # An eager batch runs as `bucket(size)` rows, padded with copies of its last gait and
+    # dropped again: sizes 5 to 8 share one compiled program, 17 to 32 another. Every row
+    # equals the batch evaluated under jit as it is (no padding there), a rank-2 batch keeps
+    # its shape, and an invalid gait is named at its own index, not a padded one.
+    r = robot("rpy")
+    rng = np.random.default_rng(12)
+    c, s = (np.pad(rng.normal(size=(32, 3, 2)) * 0.03, [(0, 0), (0, 0), (0, HARMONICS - 2)]) for _ in range(2))
+    mean = np.ones((32, 3))
+    ref = np.asarray(jax.jit(lambda g: tj.net_motion(g, r))(tj.Gait(mean, c, s)))
+    assert [bucket(n) for n in (1, 5, 8, 17, 32, 256, 257, 10_000)] == [1, 8, 8, 32, 32, 256, 257, 10_000]
+    tj.net_motion(tj.Gait(mean[:8], c[:8], s[:8]), r)
+    with jax_events() as events:
+        for n in (5, 6, 7, 17, 24, 31):
+            out = tj.net_motion(tj.Gait(mean[:n], c[:n], s[:n]), r)
+            assert isinstance(out, jax.Array) and out.shape == (n, 3)
+            np.testing.assert_allclose(out, ref[:n], rtol=1e-12, atol=1e-17)
+    traces = [name for event, name in events if event.endswith("jaxpr_trace_duration") and name == "_evaluate"]
+    assert len(traces) <= 1, traces  # the 32-row program, unless traced before
+    two = tj.period_summary(tj.Gait(mean[:6].reshape(2, 3, 3), c[:6].reshape(2, 3, 3, -1), s[:6].reshape(2, 3, 3, -1)), r)
+    assert two.net.shape == (2, 3, 3) and two.mean.centre.shape == (2, 3, 2)
+    np.testing.assert_allclose(two.net.reshape(6, 3), ref[:6], rtol=1e-12, atol=1e-17)
+    bad = mean[:6].copy()
+    bad[5, 0] = 0.15  # side k of the last gait, gait[1, 2], below 2R = 0.2
+    with pytest.raises(ValueError, match=r"gait\[1, 2\]"):
+        tj.net_motion(tj.Gait(bad.reshape(2, 3, 3), c[:6].reshape(2, 3, 3, -1), s[:6].reshape(2, 3, 3, -1)), r,
+                      validate=False)
 
 
 @pytest.mark.parametrize("model", MODELS)

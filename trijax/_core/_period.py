@@ -294,13 +294,49 @@ def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, r
         # Concrete gaits are refined row by row on the host: the finer program is compiled
         # only when some gait needs it, and only those gaits pay for it. The whole summary
         # (one program for every entry point: the estimate is most of what `select` drops).
-        summary, diag = _refine_rows(gait, robot, nodes, mode, *_evaluate(gait, robot, nodes, mode, _all))
+        summary, diag = _refine_rows(gait, robot, nodes, mode, *_eager(gait, robot, nodes, mode, _all))
         out = select(summary)
+    elif not traced and jax.process_count() == 1:
+        out, diag = _eager(gait, robot, nodes, mode, select, refine)
     else:
         out, diag = _evaluate(gait, robot, nodes, mode, select, refine)
     if mode == "flag":
         raise_invalid(local_part(gait), robot, jax.tree_util.tree_map(local_part, diag), nodes)
     return out
+
+
+def bucket(size: int) -> int:
+    """The rows an eager batch of `size` gaits is evaluated as (`_eager`): the next power of
+    two up to `CHUNK`, so that batches of nearby sizes share one compiled program (at most
+    9), for at most twice the work where compiling a program dwarfs running it. Larger
+    batches keep their size: there the run time counts, and chunks padded to round sizes
+    ran slower per gait (README, "Many gaits")."""
+    return 1 << max(size - 1, 0).bit_length() if size <= CHUNK else size
+
+
+def _on_one_device(x) -> bool:
+    return not isinstance(x, jax.Array) or (x.is_fully_addressable and len(x.sharding.device_set) == 1)
+
+
+def _eager(gait: Gait, robot: Robot, nodes: int, mode: str, select, refine: bool = False):
+    """`_evaluate` of a concrete batch, flattened and padded to `bucket(size)` rows with
+    copies of its last gait (valid wherever the batch is: the guard's verdict on the real
+    rows is unchanged), on the host, so that no eager array operation compiles either; the
+    padding is dropped from every output. Batches placed on several devices are evaluated
+    as they are."""
+    batch = gait.batch_shape
+    size = int(np.prod(batch)) if batch else 0
+    if not batch or (len(batch) == 1 and bucket(size) == size) or not all(
+            _on_one_device(x) for x in jax.tree_util.tree_leaves(gait)):
+        return _evaluate(gait, robot, nodes, mode, select, refine)
+    rows = bucket(size)
+
+    def pad(x):
+        x = np.asarray(x).reshape((size,) + x.shape[len(batch):])
+        return np.concatenate([x, np.repeat(x[-1:], rows - size, axis=0)]) if rows > size else x
+
+    out = _evaluate(jax.tree_util.tree_map(pad, gait), robot, nodes, mode, select, refine)
+    return jax.tree_util.tree_map(lambda y: jnp.asarray(np.asarray(y)[:size].reshape(batch + y.shape[1:])), out)
 
 
 def _refine_rows(gait: Gait, robot: Robot, nodes: int, mode: str, summary: PeriodSummary, diag):
