@@ -73,6 +73,10 @@ def test_import_and_the_optimiser_leave_diffrax_unloaded():
         "assert tj.simulate is simulate and 'diffrax' in sys.modules\n"
         "import diffrax\n"
         "assert versions['diffrax'] == diffrax.__version__\n"
+        "names = {}\n"
+        "exec('from trijax import *', names)\n"
+        "assert names['simulate'] is simulate and names['brownian_trajectories'] is tj.brownian_trajectories\n"
+        "assert names['net_motion'] is tj.net_motion\n"
     )
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -180,3 +180,7 @@ def __getattr__(name):
 
 def __dir__():
     return sorted(set(globals()) | set(_LAZY))
+
+
+# `from trijax import *` names the lazy ones too (and imports them then).
+__all__ = sorted([name for name in globals() if not name.startswith("_")] + list(_LAZY))
