@@ -322,12 +322,11 @@ def _eager(gait: Gait, robot: Robot, nodes: int, mode: str, select, refine: bool
     """`_evaluate` of a concrete batch, flattened and padded to `bucket(size)` rows with
     copies of its last gait (valid wherever the batch is: the guard's verdict on the real
     rows is unchanged), on the host, so that no eager array operation compiles either; the
-    padding is dropped from every output. Batches placed on several devices are evaluated
-    as they are."""
+    padding is dropped from every output. Batches of a bucket's size, and batches placed on
+    several devices, are evaluated as they are."""
     batch = gait.batch_shape
     size = int(np.prod(batch)) if batch else 0
-    if not batch or (len(batch) == 1 and bucket(size) == size) or not all(
-            _on_one_device(x) for x in jax.tree_util.tree_leaves(gait)):
+    if not batch or bucket(size) == size or not all(_on_one_device(x) for x in jax.tree_util.tree_leaves(gait)):
         return _evaluate(gait, robot, nodes, mode, select, refine)
     rows = bucket(size)
 

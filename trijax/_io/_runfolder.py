@@ -77,7 +77,8 @@ def software_versions() -> dict:
 
     from .. import __version__
 
-    return {"trijax": __version__, "jax": jax.__version__, "jaxlib": jaxlib.__version__, "diffrax": importlib.metadata.version("diffrax"),
+    return {"trijax": __version__, "jax": jax.__version__, "jaxlib": jaxlib.__version__,
+            "diffrax": importlib.metadata.version("diffrax"),  # without importing it (trijax/__init__.py)
             "equinox": equinox.__version__, "optax": optax.__version__, "numpy": np.__version__,
             "python": platform.python_version()}
 
