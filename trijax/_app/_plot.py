@@ -95,8 +95,11 @@ def plot_sides(gait, ax=None, samples: int = 400, sides=None):
         _, ax = plt.subplots(figsize=(5.0, 3.2))
     sides = np.asarray(gait.sides(np.linspace(0, 2 * np.pi, samples)) if sides is None else sides)
     tau = np.linspace(0, 2 * np.pi, len(sides))
-    for i, name in enumerate("klm"):
-        ax.plot(tau, sides[:, i], label=name)
+    # Mirror-symmetric gaits (straight swimmers, zero rotation) have l = m: l is drawn wide
+    # and pale under a dashed m, so that two equal sides stay visible as two.
+    styles = ({}, {"lw": 3.2, "alpha": 0.55}, {"ls": "--"})
+    for i, (name, style) in enumerate(zip("klm", styles)):
+        ax.plot(tau, sides[:, i], label=name, **{"lw": 1.5, **style})
     ax.set_xlabel(r"fast time $\tau = \omega t$ (rad; one period $2\pi$)")
     ax.set_ylabel("side length / L")
     ax.set_xlim(0, 2 * np.pi)
