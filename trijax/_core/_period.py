@@ -328,13 +328,8 @@ def _eager(gait: Gait, robot: Robot, nodes: int, mode: str, select, refine: bool
     size = int(np.prod(batch)) if batch else 0
     if not batch or bucket(size) == size or not all(_on_one_device(x) for x in jax.tree_util.tree_leaves(gait)):
         return _evaluate(gait, robot, nodes, mode, select, refine)
-    rows = bucket(size)
-
-    def pad(x):
-        x = np.asarray(x).reshape((size,) + x.shape[len(batch):])
-        return np.concatenate([x, np.repeat(x[-1:], rows - size, axis=0)]) if rows > size else x
-
-    out = _evaluate(jax.tree_util.tree_map(pad, gait), robot, nodes, mode, select, refine)
+    flat = flatten_batch(jax.tree_util.tree_map(np.asarray, gait), len(batch))
+    out = _evaluate(pad_rows(flat, bucket(size)), robot, nodes, mode, select, refine)
     return jax.tree_util.tree_map(lambda y: jnp.asarray(np.asarray(y)[:size].reshape(batch + y.shape[1:])), out)
 
 

@@ -58,14 +58,18 @@ def equal_chunks(size: int, most: int) -> tuple[int, int]:
 
 
 def pad_rows(tree, multiple: int):
-    """Pad the leading axis of every leaf to a multiple of `multiple` with its last row."""
+    """Pad the leading axis of every leaf to a multiple of `multiple` with its last row
+    (numpy leaves with numpy, so that nothing is compiled for them)."""
     size = batch_size(tree)
     extra = -size % multiple
     if not extra:
         return tree
-    return jax.tree_util.tree_map(
-        lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], extra, axis=0)], axis=0), tree
-    )
+
+    def pad(x):
+        xp = np if isinstance(x, np.ndarray) else jnp
+        return xp.concatenate([x, xp.repeat(x[-1:], extra, axis=0)], axis=0)
+
+    return jax.tree_util.tree_map(pad, tree)
 
 
 def shard_gaits(gait):
