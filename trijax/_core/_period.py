@@ -290,13 +290,14 @@ def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, r
     refine = (nodes is None and not traced) if refine is None else bool(refine)
     nodes = _prepare(gait, robot, nodes, validate)
     mode = mode_for(check, gait, robot)
-    if refine and not traced and jax.process_count() == 1:
+    eager = not traced and jax.process_count() == 1
+    if refine and eager:
         # Concrete gaits are refined row by row on the host: the finer program is compiled
         # only when some gait needs it, and only those gaits pay for it. The whole summary
         # (one program for every entry point: the estimate is most of what `select` drops).
         summary, diag = _refine_rows(gait, robot, nodes, mode, *_eager(gait, robot, nodes, mode, _all))
         out = select(summary)
-    elif not traced and jax.process_count() == 1:
+    elif eager:
         out, diag = _eager(gait, robot, nodes, mode, select, refine)
     else:
         out, diag = _evaluate(gait, robot, nodes, mode, select, refine)
