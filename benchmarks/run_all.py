@@ -4,7 +4,7 @@ In order, in this process (compile times in fresh ones): the scipy baseline
 (`baseline_scipy.py`), the per-period map per model and batch (`bench_period.py`), its
 gradient (`bench_gradient.py`), the diffrax path (`bench_simulate.py`), the surrogate
 (`bench_surrogate.py`), compile times (`bench_compile.py`), the per-stage profile of the
-map (`profile_period.py`) and, where SoftMobility is importable, the peer comparison
+map (`profile_period.py`), the map's measured roofline (`roofline.py`) and, where SoftMobility is importable, the peer comparison
 (`bench_peer.py`; skipped with one line otherwise, `--no-peer` skips it). Every trijax rate
 is also given as a multiple of the baseline measured here. Ends with the table of the
 issue's targets, met or missed, and writes everything to `benchmarks/results/run_all.json`.
@@ -31,6 +31,7 @@ import bench_period  # noqa: E402
 import bench_simulate  # noqa: E402
 import bench_surrogate  # noqa: E402
 import profile_period  # noqa: E402
+import roofline  # noqa: E402
 from _common import RESULTS, machine, write_json  # noqa: E402
 
 TARGET_ACCURACY = 1e-9
@@ -41,7 +42,7 @@ def _pick(rows, **want):
     return found[0] if found else None
 
 
-def targets(base, period, gradient, simulate, surrogate, compile_rows, peer=None):
+def targets(base, period, gradient, simulate, surrogate, compile_rows, peer=None, bound=None):
     """`[(target, measured, met)]` for the issue's targets (RPY, 1e-9, batch 10^4)."""
     out = []
     m = _pick(period, model="rpy", variant="default N=96", batch=10_000)
@@ -53,6 +54,10 @@ def targets(base, period, gradient, simulate, surrogate, compile_rows, peer=None
                     f"{m['vs_scipy']:.3g}x (scipy {base['rpy']:.3g} gaits/s)", m["vs_scipy"] >= 2000 and ok))
         out.append(("per-period map >= 1e6 gait-periods/s (issue 16; rpy, H = 2, batch 1e4, default N)",
                     f"{m['rate']:.3g}/s, err {m['max_rel_err']:.0e}", m["rate"] >= 1e6 and ok))
+    if bound:  # the alternative the issue allows: the measured roofline (roofline.py)
+        out.append(("  or the measured roofline of its arithmetic (roofline.py; reached: >= 0.9 of it)",
+                    f"roofline {bound['roofline_rate']:.3g}/s; the map {bound['rate']:.3g}/s in that stage, "
+                    f"{bound['fraction_of_roofline']:.2f} of it", bound["fraction_of_roofline"] >= 0.9))
     for batch in (256, 10_000):
         g = _pick(gradient, batch=batch)
         if g:
@@ -111,13 +116,15 @@ def main(argv=None):
     print()
     profile = profile_period.main(out)
     print()
+    bound = roofline.main(out)
+    print()
     peer = None
     if args.no_peer:
         print("peer benchmark skipped (--no-peer)")
     else:
         peer = bench_peer.main(["--batch", "8" if args.quick else "16"] + out)  # one line if not installed
     elapsed = time.perf_counter() - t0
-    table = targets(base, period, gradient, simulate, surrogate, compile_rows, peer)
+    table = targets(base, period, gradient, simulate, surrogate, compile_rows, peer, bound)
     print(f"\ntargets (RPY model, 1e-9 relative accuracy, {info['cpus']} CPU cores; load average now "
           f"{os.getloadavg()[0]:.2f}, at start {info['load_average'][0]:.2f}):")
     for name, measured, met in table:
@@ -126,7 +133,7 @@ def main(argv=None):
     write_json(args.out, "run_all.json", dict(
         quick=args.quick, seconds=elapsed, baseline=base_rows, period=period, gradient=gradient,
         simulate=simulate, surrogate=surrogate, compile=compile_rows,
-        profile={k: v["stages_s"] for k, v in profile.items()}, peer=peer,
+        profile={k: v["stages_s"] for k, v in profile.items()}, roofline=bound, peer=peer,
         targets=[dict(target=n, measured=m, met=bool(ok)) for n, m, ok in table]))
 
 

@@ -1,0 +1,273 @@
+"""The measured roofline of the per-period map on this machine: how fast could it run?
+
+Issue 16 asks for 1e6 gait-periods/s at batch 10^4 (RPY, H = 2, default accuracy) "or the
+measured roofline with the reason it cannot go further". This script measures that bound
+for the program trijax runs, in three steps, and compares it with the program's speed:
+
+1. **The work of one gait-period.** `jax.jit(tj.net_motion)` (default nodes and checks) is
+   compiled for one chunk (`CHUNK` = 256 gaits: one vmapped kernel, no loop), and every
+   instruction of its optimised HLO, fused computations included, is counted by its output
+   elements and sorted into classes: simple elementwise arithmetic (add, multiply, compare,
+   select, ...; a complex add counts 2, a complex multiply 6), divisions, square roots,
+   transcendentals, reductions (their input elements), the antiderivative's matrix product
+   and the FFTs. Index and layout operations (broadcast, slice, concatenate, bitcast, copies)
+   are not counted: the bound is one of arithmetic, and memory traffic is free in it.
+2. **What one element-operation of each class costs here**, measured in XLA on arrays of
+   the kernel's chunk shape (`256 x 96`), with eight independent dependency chains per
+   element so that throughput, not latency, is measured. Before timing, the compiled
+   microkernels are checked to hold every operation written (XLA's simplifier must not
+   have folded any away). A division and a square root are costed as the time of
+   `y / (v + c)` or `sqrt(v + c)` less that of the add. The matrix product and the FFT
+   are timed on their own, at the kernel's shapes.
+3. **The bound**: the time of one gait-period is at least `sum_class count x cost`;
+   its inverse is the roofline rate. It is optimistic: perfect fusion, no memory
+   traffic, every arithmetic unit busy on both cores.
+
+Then the map itself is timed at batch 10^4 (after checking its result against batch 256).
+The ratio of the two says how far from the bound trijax runs, and the per-class times
+say what the bound is made of (the reason a faster map needs less arithmetic, not better
+kernels, once the ratio is near 1).
+
+    python benchmarks/roofline.py [--batch 10000] [--model rpy] [--nodes N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import math
+import os
+import re
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import trijax as tj  # noqa: E402
+from _common import RADIUS, RESULTS, benchmark_gaits, mean_call_time, take, write_json  # noqa: E402
+
+CHUNK = 256  # gaits per chunk of the map (README, "Many gaits"): one kernel, no loop
+
+SIMPLE = {"add", "subtract", "multiply", "negate", "select", "compare", "maximum", "minimum", "abs",
+          "floor", "ceil", "round-nearest-even", "round-nearest-afz", "and", "or", "not", "xor",
+          "convert", "is-finite", "sign", "clamp"}
+DIVIDE = {"divide", "remainder"}
+SQRT = {"sqrt", "rsqrt", "cbrt"}
+TRANSCENDENTAL = {"exponential", "log", "sine", "cosine", "tanh", "power", "atan2",
+                  "exponential-minus-one", "log-plus-one", "logistic"}
+# weights of a complex operation in real ones of its class (divide: one real division, plus
+# simple ones)
+COMPLEX_SIMPLE = {"add": 2, "subtract": 2, "negate": 2, "multiply": 6, "select": 2}
+
+_INSTR = re.compile(r"^\s*(?:ROOT )?%([\w.\-]+) = (\(?[\w\[\]{},:\s/]*?\)?) ([\w\-]+)\((.*)$")
+_ARRAY = re.compile(r"(\w+)\[([\d,]*)\]")
+
+
+def _elements(shape: str) -> int:
+    return int(np.prod([int(x) for x in shape.split(",") if x])) if shape else 1
+
+
+def count_work(hlo: str, batch: int) -> dict:
+    """Per gait: element-operations by class, from the optimised HLO text (module docstring)."""
+    shapes = {}  # instruction name -> (dtype, elements, dims) of its (first) output
+    instrs = []
+    for line in hlo.splitlines():
+        m = _INSTR.match(line)
+        if not m:
+            continue
+        name, out, op, rest = m.groups()
+        arrays = _ARRAY.findall(out)
+        if not arrays:
+            continue
+        dtype, shape = arrays[0]
+        shapes[name] = (dtype, _elements(shape), [int(x) for x in shape.split(",") if x])
+        instrs.append((name, op, rest))
+    work = collections.Counter()
+    for name, op, rest in instrs:
+        dtype, n, dims = shapes[name]
+        operands = re.findall(r"%([\w.\-]+)", rest.split("),")[0])
+        if op in SIMPLE:
+            work["simple"] += n * (COMPLEX_SIMPLE.get(op, 1) if dtype.startswith("c") else 1)
+        elif op in DIVIDE:
+            work["divide"] += n
+            if dtype.startswith("c"):
+                work["simple"] += 8 * n
+        elif op in SQRT:
+            work["sqrt"] += n
+        elif op in TRANSCENDENTAL:
+            work["transcendental"] += n
+        elif op == "reduce":
+            work["simple"] += shapes[operands[0]][1] if operands and operands[0] in shapes else n
+        elif op == "dot":
+            lhs = shapes[operands[0]][2]
+            contract = re.search(r"lhs_contracting_dims=\{([\d,]*)\}", rest)
+            k = math.prod(lhs[int(d)] for d in contract.group(1).split(",") if d) if contract else 1
+            work["dot_flops"] += 2 * n * k
+            work.setdefault("dot_shapes", set()).add((tuple(lhs), tuple(shapes[operands[1]][2])))
+        elif op == "fft":
+            length = int(re.search(r"fft_length=\{(\d+)", rest).group(1))
+            kind = re.search(r"fft_type=(\w+)", rest).group(1)
+            work.setdefault("fft_calls", []).append((kind, tuple(shapes[operands[0]][2]), length))
+    out = {k: v / batch for k, v in work.items() if isinstance(v, (int, float))}
+    out["dot_shapes"] = sorted(work.get("dot_shapes", ()))
+    out["fft_calls"] = work.get("fft_calls", [])
+    return out
+
+
+def _micro(kind: str, shape, chains: int = 8, length: int = 32, rounds: int = 20):
+    """A timer: `() -> seconds per element-operation of kind` (module docstring, step 2),
+    compiled and checked once."""
+    def body(i, c):
+        x, y = c
+        acc = []
+        for j in range(chains):
+            v = x + 0.01 * j
+            for _ in range(length):
+                if kind == "mul+add":
+                    v = v * y + 0.5
+                elif kind == "add":
+                    v = v + y
+                elif kind == "div+add":
+                    v = y / (v + 0.5)
+                elif kind == "sqrt+add":
+                    v = jnp.sqrt(v + 0.5)
+                elif kind == "exp+mul":
+                    v = jnp.exp(-v * y)
+            acc.append(v)
+        s = acc[0]
+        for a in acc[1:]:
+            s = s + a
+        return s * (1.0 / chains), y
+
+    rng = np.random.default_rng(0)
+    x = jnp.asarray(rng.uniform(0.5, 1.0, shape))
+    y = jnp.asarray(rng.uniform(0.5, 1.0, shape) if kind == "exp+mul" else rng.uniform(1 - 1e-6, 1 + 1e-6, shape))
+    f = jax.jit(lambda x, y: jax.lax.fori_loop(0, rounds, body, (x, y))[0]).lower(x, y).compile()
+    op = {"mul+add": " multiply(", "add": " add(", "div+add": " divide(", "sqrt+add": " sqrt(",
+          "exp+mul": " exponential("}[kind]
+    hlo, written = f.as_text(), chains * length
+    if hlo.count(op) < written:
+        raise RuntimeError(f"microkernel {kind}: {hlo.count(op)} of {written} operations left after XLA")
+    if not bool(jnp.all(jnp.isfinite(f(x, y)))):
+        raise RuntimeError(f"microkernel {kind}: non-finite result")
+    ops = math.prod(shape) * chains * length * rounds
+    return lambda: mean_call_time(f, x, y, min_time=0.05) / ops
+
+
+def cost_timers(shape) -> dict:
+    """Timers of seconds per element-operation by class (module docstring): a division, a
+    square root, an exponential each less the simple operation it comes with."""
+    t = {k: _micro(k, shape) for k in ("mul+add", "add", "div+add", "sqrt+add", "exp+mul")}
+
+    def measure():
+        pair = t["mul+add"]()  # a multiply and an add, in parallel pipes
+        return {"simple": pair / 2, "add_alone": t["add"](), "divide": max(t["div+add"]() - pair / 2, 0.0),
+                "sqrt": max(t["sqrt+add"]() - pair / 2, 0.0),
+                "transcendental": max(t["exp+mul"]() - pair / 2, 0.0)}
+
+    return measure
+
+
+def library_timers(work: dict, batch: int) -> dict:
+    """Timers of seconds per gait of the kernel's matrix products and FFTs, each alone at
+    its shape (one chunk of `batch` gaits)."""
+    rng = np.random.default_rng(1)
+    calls = {"dot": [], "fft": []}
+    for lhs, rhs in work["dot_shapes"]:
+        a, b = jnp.asarray(rng.standard_normal(lhs)), jnp.asarray(rng.standard_normal(rhs))
+        calls["dot"].append((jax.jit(lambda a, b: jnp.tensordot(a, b, axes=((a.ndim - 1,), (0,)))), (a, b)))
+    for kind, shape, length in work["fft_calls"]:
+        if kind == "RFFT":
+            args, f = (jnp.asarray(rng.standard_normal(shape)),), jax.jit(lambda x: jnp.fft.rfft(x, axis=-1))
+        else:
+            args = (jnp.asarray(rng.standard_normal(shape) + 1j * rng.standard_normal(shape)),)
+            f = {"FFT": jax.jit(lambda x: jnp.fft.fft(x, axis=-1)), "IFFT": jax.jit(lambda x: jnp.fft.ifft(x, axis=-1)),
+                 "IRFFT": jax.jit(lambda x, n=length: jnp.fft.irfft(x, n=n, axis=-1))}[kind]
+        calls["fft"].append((f, args))
+    for fns in calls.values():
+        for f, args in fns:
+            jax.block_until_ready(f(*args))
+    return lambda: {k: sum(mean_call_time(f, *args, min_time=0.05) for f, args in fns) / batch
+                    for k, fns in calls.items()}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--batch", type=int, default=10000)
+    p.add_argument("--model", default="rpy")
+    p.add_argument("--nodes", type=int, default=None, help="quadrature nodes (default: trijax's default)")
+    p.add_argument("--rounds", type=int, default=5, help="alternating timing rounds (the best of each is kept)")
+    p.add_argument("--out", default=RESULTS)
+    args = p.parse_args(argv)
+    robot = tj.Robot(RADIUS, args.model)
+    gaits = benchmark_gaits(args.batch)
+    nodes = args.nodes if args.nodes is not None else tj.default_nodes(gaits.harmonics)
+    net = jax.jit(lambda g: tj.net_motion(g, robot, nodes=nodes))
+    chunk = take(gaits, slice(0, CHUNK))
+
+    # Correctness first: the batch's first chunk equals the chunk alone, and the map is
+    # converged (against twice the nodes).
+    small, big = net(chunk), net(gaits)
+    fine = tj.net_motion(chunk, robot, nodes=2 * nodes, refine=False)
+    agree = float(jnp.max(jnp.abs(big[:CHUNK] - small)) / jnp.max(jnp.abs(small)))
+    error = float(jnp.max(jnp.abs(small - fine)) / jnp.max(jnp.abs(fine)))
+    if not (agree < 1e-12 and error < 1e-9):
+        raise RuntimeError(f"map check failed: batch vs chunk {agree:.1e}, vs {2 * nodes} nodes {error:.1e}")
+
+    compiled = net.lower(chunk).compile()
+    if " while(" in compiled.as_text():  # counting assumes every instruction runs once
+        raise RuntimeError(f"a batch of {CHUNK} gaits is not one chunk of the map any more: set CHUNK")
+    work = count_work(compiled.as_text(), CHUNK)
+    analysis = compiled.cost_analysis()
+    analysis = analysis[0] if isinstance(analysis, (list, tuple)) else analysis
+    xla_flops = float(analysis.get("flops", float("nan"))) / CHUNK  # XLA's own count, for comparison
+    unit_timer, lib_timer = cost_timers((CHUNK, nodes)), library_timers(work, CHUNK)
+    # The machine's speed drifts (up to 2x within a minute here): the costs and the map are
+    # timed in alternation, and each quantity's best round kept (the least disturbed).
+    units, libs, t_chunk, t_batch = [], [], math.inf, math.inf
+    for _ in range(args.rounds):
+        units.append(unit_timer())
+        libs.append(lib_timer())
+        t_chunk = min(t_chunk, mean_call_time(net, chunk, min_time=0.1) / CHUNK)
+        t_batch = min(t_batch, mean_call_time(net, gaits, min_time=0.2) / args.batch)
+    unit = {k: min(u[k] for u in units) for k in units[0]}
+    lib = {k: min(v[k] for v in libs) for k in libs[0]}
+    parts = {
+        "simple arithmetic": work.get("simple", 0.0) * unit["simple"],
+        "divisions": work.get("divide", 0.0) * unit["divide"],
+        "square roots": work.get("sqrt", 0.0) * unit["sqrt"],
+        "transcendentals": work.get("transcendental", 0.0) * unit["transcendental"],
+        "matrix product (antiderivative)": lib["dot"],
+        "FFT": lib["fft"],
+    }
+    bound = sum(parts.values())
+
+    print(f"per-period map, {args.model}, H = {gaits.harmonics}, {nodes} nodes (checked: batch vs chunk "
+          f"{agree:.0e}, error vs {2 * nodes} nodes {error:.0e}); load average {os.getloadavg()[0]:.2f}")
+    print("work per gait-period (element-operations):")
+    for k in ("simple", "divide", "sqrt", "transcendental", "dot_flops"):
+        print(f"  {k:16s} {work.get(k, 0.0):10.0f}")
+    ours = sum(work.get(k, 0.0) for k in ("simple", "divide", "sqrt", "transcendental", "dot_flops"))
+    print(f"  (their sum {ours:.0f}; XLA's cost analysis counts {xla_flops:.0f} flops, the FFT's included)")
+    print("measured cost per element-operation here (ns): " + ", ".join(
+        f"{k} {v * 1e9:.4f}" for k, v in unit.items()))
+    print("the bound, per gait-period:")
+    for k, v in parts.items():
+        print(f"  {k:34s} {v * 1e6:7.3f} us  ({100 * v / bound:4.1f}%)")
+    print(f"  {'total':34s} {bound * 1e6:7.3f} us  -> roofline {1 / bound:.3g} gait-periods/s")
+    print(f"trijax: {1 / t_batch:.3g} gait-periods/s at batch {args.batch} ({bound / t_batch:.2f} "
+          f"of the roofline), {1 / t_chunk:.3g} at batch {CHUNK}")
+    result = dict(model=args.model, harmonics=gaits.harmonics, nodes=nodes, batch=args.batch,
+                  work_per_gait={k: v for k, v in work.items() if isinstance(v, float)}, xla_flops_per_gait=xla_flops,
+                  cost_per_op_s=unit, bound_parts_s=parts, bound_s=bound, roofline_rate=1 / bound,
+                  rate=1 / t_batch, rate_chunk=1 / t_chunk, fraction_of_roofline=bound / t_batch,
+                  check=dict(batch_vs_chunk=agree, error_vs_double_nodes=error))
+    write_json(args.out, "roofline.json", result)
+    return result
+
+
+if __name__ == "__main__":
+    main()
