@@ -21,7 +21,9 @@ for the program trijax runs, in three steps, and compares it with the program's 
    are timed on their own, at the kernel's shapes.
 3. **The bound**: the time of one gait-period is at least `sum_class count x cost`;
    its inverse is the roofline rate. It is optimistic: perfect fusion, no memory
-   traffic, every arithmetic unit busy on both cores.
+   traffic, every arithmetic unit busy on both cores. The costs add if XLA's code does
+   not run divisions alongside multiplies and adds; a kernel holding both checks that
+   (`overlap`).
 
 Then the map itself is timed at batch 10^4 (after checking its result against batch 256).
 The ratio of the two says how far from the bound trijax runs, and the per-class times
@@ -157,6 +159,40 @@ def _micro(kind: str, shape, chains: int = 8, length: int = 32, rounds: int = 20
     return lambda: mean_call_time(f, x, y, min_time=0.05) / ops
 
 
+def overlap(shape, length: int = 32, rounds: int = 20):
+    """`(t_div, t_muladd, t_both)`: eight chains of divisions, eight of multiply-adds, and
+    both in one kernel. Adding the classes' costs assumes that XLA's code does not overlap
+    the divider with the multiply and add pipes: `t_both` near `t_div + t_muladd` says so,
+    near `max` would say the bound should be a maximum instead."""
+    def make(ndiv, nmul):
+        def body(i, c):
+            x, y = c
+            acc = []
+            for j in range(ndiv):
+                v = x + 0.01 * j
+                for _ in range(length):
+                    v = y / (v + 0.5)
+                acc.append(v)
+            for j in range(nmul):
+                v = x + 0.02 * j
+                for _ in range(length):
+                    v = v * y + 0.5
+                acc.append(v * 1e-3)
+            s = acc[0]
+            for a in acc[1:]:
+                s = s + a
+            return s * (1.0 / len(acc)), y
+
+        rng = np.random.default_rng(0)
+        x = jnp.asarray(rng.uniform(0.5, 1.0, shape))
+        y = jnp.asarray(rng.uniform(1 - 1e-6, 1 + 1e-6, shape))
+        f = jax.jit(lambda x, y: jax.lax.fori_loop(0, rounds, body, (x, y))[0]).lower(x, y).compile()
+        return lambda: mean_call_time(f, x, y, min_time=0.05)
+
+    timers = [make(8, 0), make(0, 8), make(8, 8)]
+    return tuple(min(t() for _ in range(3)) for t in timers)
+
+
 def cost_timers(shape) -> dict:
     """Timers of seconds per element-operation by class (module docstring): a division, a
     square root, an exponential each less the simple operation it comes with."""
@@ -244,6 +280,7 @@ def main(argv=None):
         "FFT": lib["fft"],
     }
     bound = sum(parts.values())
+    t_div, t_muladd, t_both = overlap((CHUNK, nodes))
 
     print(f"per-period map, {args.model}, H = {gaits.harmonics}, {nodes} nodes (checked: batch vs chunk "
           f"{agree:.0e}, error vs {2 * nodes} nodes {error:.0e}); load average {os.getloadavg()[0]:.2f}")
@@ -254,6 +291,11 @@ def main(argv=None):
     print(f"  (their sum {ours:.0f}; XLA's cost analysis counts {xla_flops:.0f} flops, the FFT's included)")
     print("measured cost per element-operation here (ns): " + ", ".join(
         f"{k} {v * 1e9:.4f}" for k, v in unit.items()))
+    print(f"divisions and multiply-adds in one kernel: {t_both * 1e3:.2f} ms, against {t_div * 1e3:.2f} + "
+          f"{t_muladd * 1e3:.2f} = {(t_div + t_muladd) * 1e3:.2f} ms alone (no overlap: the costs add)"
+          if t_both >= 0.9 * (t_div + t_muladd) else
+          f"divisions and multiply-adds in one kernel: {t_both * 1e3:.2f} ms, against {t_div * 1e3:.2f} + "
+          f"{t_muladd * 1e3:.2f} ms alone: they overlap, and the sum below overestimates the bound")
     print("the bound, per gait-period:")
     for k, v in parts.items():
         print(f"  {k:34s} {v * 1e6:7.3f} us  ({100 * v / bound:4.1f}%)")
@@ -264,6 +306,7 @@ def main(argv=None):
                   work_per_gait={k: v for k, v in work.items() if isinstance(v, float)}, xla_flops_per_gait=xla_flops,
                   cost_per_op_s=unit, bound_parts_s=parts, bound_s=bound, roofline_rate=1 / bound,
                   rate=1 / t_batch, rate_chunk=1 / t_chunk, fraction_of_roofline=bound / t_batch,
+                  overlap_s=dict(divisions=t_div, multiply_adds=t_muladd, both=t_both),
                   check=dict(batch_vs_chunk=agree, error_vs_double_nodes=error))
     write_json(args.out, "roofline.json", result)
     return result
