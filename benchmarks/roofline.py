@@ -25,7 +25,9 @@ for the program trijax runs, in three steps, and compares it with the program's 
    not run divisions alongside multiplies and adds; a kernel holding both checks that
    (`overlap`).
 
-Then the map itself is timed at batch 10^4 (after checking its result against batch 256).
+The count is checked against XLA's own cost analysis (within 30%: XLA also counts the FFT),
+the map's result at batch 10^4 against the chunk alone and against twice the nodes; then
+the map is timed at batch 10^4, in alternation with the costs.
 The ratio of the two says how far from the bound trijax runs, and the per-class times
 say what the bound is made of (the reason a faster map needs less arithmetic, not better
 kernels, once the ratio is near 1).
@@ -41,7 +43,6 @@ import math
 import os
 import re
 import sys
-import time
 
 import jax
 import jax.numpy as jnp
@@ -260,6 +261,9 @@ def main(argv=None):
     analysis = compiled.cost_analysis()
     analysis = analysis[0] if isinstance(analysis, (list, tuple)) else analysis
     xla_flops = float(analysis.get("flops", float("nan"))) / CHUNK  # XLA's own count, for comparison
+    ours = sum(work.get(k, 0.0) for k in ("simple", "divide", "sqrt", "transcendental", "dot_flops"))
+    if not 0.7 < ours / xla_flops < 1.3:  # the HLO text's format changed, or the classes miss an opcode
+        raise RuntimeError(f"operation count {ours:.0f} per gait against XLA's cost analysis {xla_flops:.0f}")
     unit_timer, lib_timer = cost_timers((CHUNK, nodes)), library_timers(work, CHUNK)
     # The machine's speed drifts (up to 2x within a minute here): the costs and the map are
     # timed in alternation, and each quantity's best round kept (the least disturbed).
@@ -287,7 +291,6 @@ def main(argv=None):
     print("work per gait-period (element-operations):")
     for k in ("simple", "divide", "sqrt", "transcendental", "dot_flops"):
         print(f"  {k:16s} {work.get(k, 0.0):10.0f}")
-    ours = sum(work.get(k, 0.0) for k in ("simple", "divide", "sqrt", "transcendental", "dot_flops"))
     print(f"  (their sum {ours:.0f}; XLA's cost analysis counts {xla_flops:.0f} flops, the FFT's included)")
     print("measured cost per element-operation here (ns): " + ", ".join(
         f"{k} {v * 1e9:.4f}" for k, v in unit.items()))

@@ -4,10 +4,11 @@ In order, in this process (compile times in fresh ones): the scipy baseline
 (`baseline_scipy.py`), the per-period map per model and batch (`bench_period.py`), its
 gradient (`bench_gradient.py`), the diffrax path (`bench_simulate.py`), the surrogate
 (`bench_surrogate.py`), compile times (`bench_compile.py`), the per-stage profile of the
-map (`profile_period.py`), the map's measured roofline (`roofline.py`) and, where SoftMobility is importable, the peer comparison
-(`bench_peer.py`; skipped with one line otherwise, `--no-peer` skips it). Every trijax rate
-is also given as a multiple of the baseline measured here. Ends with the table of the
-issue's targets, met or missed, and writes everything to `benchmarks/results/run_all.json`.
+map (`profile_period.py`), the map's measured roofline (`roofline.py`) and, where
+SoftMobility is importable, the peer comparison (`bench_peer.py`; skipped with one line
+otherwise, `--no-peer` skips it). Every trijax rate is also given as a multiple of the
+baseline measured here. Ends with the table of the issue's targets, met or missed, and
+writes everything to `benchmarks/results/run_all.json`.
 
     python benchmarks/run_all.py [--quick]
 
