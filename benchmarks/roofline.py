@@ -120,77 +120,58 @@ def count_work(hlo: str, batch: int) -> dict:
     return out
 
 
-def _micro(kind: str, shape, chains: int = 8, length: int = 32, rounds: int = 20):
-    """A timer: `() -> seconds per element-operation of kind` (module docstring, step 2),
-    compiled and checked once."""
+# One step of a dependency chain per kind of microkernel, and the HLO opcode it must keep.
+STEPS = {
+    "mul+add": (lambda v, y: v * y + 0.5, " multiply("),
+    "add": (lambda v, y: v + y, " add("),
+    "div+add": (lambda v, y: y / (v + 0.5), " divide("),
+    "sqrt+add": (lambda v, y: jnp.sqrt(v + 0.5), " sqrt("),
+    "exp+mul": (lambda v, y: jnp.exp(-v * y), " exponential("),
+}
+
+
+def _kernel(kinds, shape, length: int = 32, rounds: int = 20):
+    """`(timer, operations)`: a compiled kernel of one dependency chain per entry of `kinds`
+    (`STEPS`; eight entries of a kind give eight independent chains), each `length` steps
+    long, summed at the end of each of `rounds` loop iterations; checked to keep every
+    operation written and to be finite. The timer gives seconds per call."""
     def body(i, c):
         x, y = c
-        acc = []
-        for j in range(chains):
+        s = 0.0
+        for j, kind in enumerate(kinds):
             v = x + 0.01 * j
             for _ in range(length):
-                if kind == "mul+add":
-                    v = v * y + 0.5
-                elif kind == "add":
-                    v = v + y
-                elif kind == "div+add":
-                    v = y / (v + 0.5)
-                elif kind == "sqrt+add":
-                    v = jnp.sqrt(v + 0.5)
-                elif kind == "exp+mul":
-                    v = jnp.exp(-v * y)
-            acc.append(v)
-        s = acc[0]
-        for a in acc[1:]:
-            s = s + a
-        return s * (1.0 / chains), y
+                v = STEPS[kind][0](v, y)
+            s = s + v
+        return s * (1.0 / len(kinds)), y
 
     rng = np.random.default_rng(0)
     x = jnp.asarray(rng.uniform(0.5, 1.0, shape))
-    y = jnp.asarray(rng.uniform(0.5, 1.0, shape) if kind == "exp+mul" else rng.uniform(1 - 1e-6, 1 + 1e-6, shape))
+    # a factor near 1 keeps products and quotients bounded over the chains
+    y = jnp.asarray(rng.uniform(0.5, 1.0, shape) if "exp+mul" in kinds else rng.uniform(1 - 1e-6, 1 + 1e-6, shape))
     f = jax.jit(lambda x, y: jax.lax.fori_loop(0, rounds, body, (x, y))[0]).lower(x, y).compile()
-    op = {"mul+add": " multiply(", "add": " add(", "div+add": " divide(", "sqrt+add": " sqrt(",
-          "exp+mul": " exponential("}[kind]
-    hlo, written = f.as_text(), chains * length
-    if hlo.count(op) < written:
-        raise RuntimeError(f"microkernel {kind}: {hlo.count(op)} of {written} operations left after XLA")
+    hlo = f.as_text()
+    for kind in set(kinds):
+        written = kinds.count(kind) * length
+        if hlo.count(STEPS[kind][1]) < written:
+            raise RuntimeError(f"microkernel {kind}: {hlo.count(STEPS[kind][1])} of {written} operations left after XLA")
     if not bool(jnp.all(jnp.isfinite(f(x, y)))):
-        raise RuntimeError(f"microkernel {kind}: non-finite result")
-    ops = math.prod(shape) * chains * length * rounds
-    return lambda: mean_call_time(f, x, y, min_time=0.05) / ops
+        raise RuntimeError(f"microkernel {kinds}: non-finite result")
+    return (lambda: mean_call_time(f, x, y, min_time=0.05)), math.prod(shape) * len(kinds) * length * rounds
 
 
-def overlap(shape, length: int = 32, rounds: int = 20):
+def _micro(kind: str, shape, chains: int = 8):
+    """A timer: `() -> seconds per element-operation of kind` (module docstring, step 2)."""
+    timer, ops = _kernel([kind] * chains, shape)
+    return lambda: timer() / ops
+
+
+def overlap(shape):
     """`(t_div, t_muladd, t_both)`: eight chains of divisions, eight of multiply-adds, and
     both in one kernel. Adding the classes' costs assumes that XLA's code does not overlap
     the divider with the multiply and add pipes: `t_both` near `t_div + t_muladd` says so,
     near `max` would say the bound should be a maximum instead."""
-    def make(ndiv, nmul):
-        def body(i, c):
-            x, y = c
-            acc = []
-            for j in range(ndiv):
-                v = x + 0.01 * j
-                for _ in range(length):
-                    v = y / (v + 0.5)
-                acc.append(v)
-            for j in range(nmul):
-                v = x + 0.02 * j
-                for _ in range(length):
-                    v = v * y + 0.5
-                acc.append(v * 1e-3)
-            s = acc[0]
-            for a in acc[1:]:
-                s = s + a
-            return s * (1.0 / len(acc)), y
-
-        rng = np.random.default_rng(0)
-        x = jnp.asarray(rng.uniform(0.5, 1.0, shape))
-        y = jnp.asarray(rng.uniform(1 - 1e-6, 1 + 1e-6, shape))
-        f = jax.jit(lambda x, y: jax.lax.fori_loop(0, rounds, body, (x, y))[0]).lower(x, y).compile()
-        return lambda: mean_call_time(f, x, y, min_time=0.05)
-
-    timers = [make(8, 0), make(0, 8), make(8, 8)]
+    timers = [_kernel(kinds, shape)[0] for kinds in (["div+add"] * 8, ["mul+add"] * 8, ["div+add", "mul+add"] * 8)]
     return tuple(min(t() for _ in range(3)) for t in timers)
 
 
