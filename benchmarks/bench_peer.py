@@ -32,7 +32,9 @@ compilation of minutes on this machine); the public `rollout` at the 1e-6 settin
 too and must agree to 1e-12, and its rate is reported beside.
 
 **Speed.** Gait-periods per second, both codes in this process, `jax.jit`, after warm-up,
-best of repeats, `jax.block_until_ready`: trijax at its default accuracy at the peer's batch
+`jax.block_until_ready`, timed in alternating rounds (trijax, then the peer at each
+setting) and each quantity's best round kept, so that the machine's drift does not enter
+the ratios: trijax at its default accuracy at the peer's batch
 and at 10^4 (its throughput), the peer at its batch (`--batch`, vmapped). Gradients of
 `|dZ|^2` (`dZ = dX + i dY`) w.r.t. the `6 H` Fourier coefficients: trijax `jax.grad` of the
 batch sum (`bench_gradient.functions`); the peer forward mode (`jax.jacfwd`, per gait,
@@ -65,7 +67,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import trijax as tj  # noqa: E402
 from _common import (  # noqa: E402
-    RADIUS, RESULTS, benchmark_gaits, best_time, relative_error, take, write_json,
+    RADIUS, RESULTS, benchmark_gaits, mean_call_time, relative_error, take, write_json,
 )
 
 HARMONICS = 2
@@ -312,16 +314,31 @@ def main(argv=None):
     coeffs = designs(g_small)[:, 3:]
     _, peer_grad_compile = _first_call(jac, coeffs, g_small.mean, n6)
 
-    # Timings.
+    # Timings, in alternating rounds: each round times trijax and then the peer at each
+    # setting once, and each quantity keeps its best round. The machine's speed drifts by up
+    # to 2x within minutes, and timing one code after the other would put the drift into
+    # the ratio.
     rep = args.repeats
-    t_tj_small = best_time(tj_fwd, small, repeats=5, min_time=0.2)
     big = take(gait, slice(0, THROUGHPUT_BATCH))
-    t_tj_big = best_time(tj_fwd, big, repeats=5)
-    tj_rate = THROUGHPUT_BATCH / t_tj_big
     _, _, tj_grad_big = functions(robot, big.mean)
-    t_tj_grad = best_time(tj_grad_big, big.cos, big.sin, repeats=5)
+    for f, a in ((tj_fwd, (small,)), (tj_fwd, (big,)), (tj_grad_big, (big.cos, big.sin)), (public, (d_small,))):
+        jax.block_until_ready(f(*a))
+    inf = float("inf")
+    t_tj_small = t_tj_big = t_tj_grad = t_public = inf
+    t_peer = {s["steps"]: inf for s in settings}
+    t_jac = dict(t_peer)
+    for r in range(max(rep, 2)):
+        t_tj_small = min(t_tj_small, mean_call_time(tj_fwd, small, min_time=0.2))
+        t_tj_big = min(t_tj_big, mean_call_time(tj_fwd, big, min_time=0.2))
+        t_tj_grad = min(t_tj_grad, mean_call_time(tj_grad_big, big.cos, big.sin, min_time=0.2))
+        t_public = min(t_public, mean_call_time(public, d_small))
+        for s in settings:
+            n = s["steps"]
+            t_peer[n] = min(t_peer[n], mean_call_time(fwd, d_small, n))
+            if r < max(1, rep - 1):
+                t_jac[n] = min(t_jac[n], mean_call_time(jac, coeffs, g_small.mean, n))
+    tj_rate = THROUGHPUT_BATCH / t_tj_big
     tj_grad_rate = THROUGHPUT_BATCH / t_tj_grad
-    t_public = best_time(public, d_small, repeats=rep)
     print(f"\ntrijax: error {tj_err:.1e} (default nodes); {args.batch / t_tj_small:.3g} gait-periods/s at batch "
           f"{args.batch}, {tj_rate:.3g}/s at {THROUGHPUT_BATCH}; gradients {tj_grad_rate:.3g}/s at {THROUGHPUT_BATCH}")
     print(f"peer compile: forward {peer_compile:.0f} s, public rollout {pub_compile:.0f} s, "
@@ -331,11 +348,9 @@ def main(argv=None):
     rows = []
     for s in settings:
         n = s["steps"]
-        t_peer = best_time(fwd, d_small, n, repeats=rep)
-        t_jac = best_time(jac, coeffs, g_small.mean, n, repeats=max(1, rep - 1))
         pg = np.asarray(jac(coeffs, g_small.mean, n))
         gdiff = float((np.linalg.norm(pg - tj_g, axis=1) / np.linalg.norm(tj_g, axis=1)).max())
-        row = dict(s, peer_rate=args.batch / t_peer, peer_grad_rate=args.grad_batch / t_jac,
+        row = dict(s, peer_rate=args.batch / t_peer[n], peer_grad_rate=args.grad_batch / t_jac[n],
                    grad_rel_diff=gdiff, trijax_rate=tj_rate, trijax_grad_rate=tj_grad_rate)
         row["ratio"] = tj_rate / row["peer_rate"]
         row["grad_ratio"] = tj_grad_rate / row["peer_grad_rate"]
