@@ -65,7 +65,8 @@ def targets(base, period, gradient, simulate, surrogate, compile_rows, peer=None
             lo, hi = g["ratio_range"]
             out.append((f"gradient <= 3x the forward pass (batch {batch})",
                         f"{g['ratio']:.2f}x (median of paired rounds, {lo:.2f}-{hi:.2f})", g["ratio"] <= 3.0))
-    out.append(("surrogate >= 1e7 gaits/s (batch 1e6)", f"{surrogate['rate']:.3g}/s", surrogate["rate"] >= 1e7))
+    out.append((f"surrogate >= 1e7 gaits/s (batch 1e6; this run {surrogate['batch']:.0e})", f"{surrogate['rate']:.3g}/s",
+                surrogate["rate"] >= 1e7))
     fast = [r for r in simulate if r["model"] == "rpy" and r["batch"] == 10_000 and r["max_rel_err"] <= TARGET_ACCURACY]
     if fast:
         best = max(fast, key=lambda r: r["rate"])
