@@ -204,7 +204,8 @@ def _abstract(leaf):
     return (tuple(aval.shape), str(aval.dtype), bool(getattr(aval, "weak_type", False)))
 
 
-def _on_default_device(leaf) -> bool:
+def on_default_device(leaf) -> bool:
+    """Whether `leaf` is a host value or an array placed on JAX's default device alone."""
     sharding = getattr(leaf, "sharding", None)
     return sharding is None or sharding.device_set == {jax.devices()[0]}
 
@@ -298,7 +299,7 @@ class StoredJit:
         bound.apply_defaults()
         statics = tuple((n, bound.arguments[n]) for n in self._static)
         leaves, in_tree = jax.tree_util.tree_flatten(tuple(bound.arguments[n] for n in self._dynamic))
-        if not all(_on_default_device(x) for x in leaves):
+        if not all(on_default_device(x) for x in leaves):
             return None
         try:
             avals = tuple(_abstract(x) for x in leaves)

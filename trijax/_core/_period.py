@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 from equinox.internal import unvmap_any
 
-from .._compile import stored_jit
+from .._compile import on_default_device, stored_jit
 from . import _fourier
 from ._gait import Gait
 from ._robot import Robot
@@ -298,7 +298,7 @@ def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, r
         summary, diag = _refine_rows(gait, robot, nodes, mode, *_eager(gait, robot, nodes, mode, _all))
         out = select(summary)
     elif eager:
-        out, diag = _eager(gait, robot, nodes, mode, select, refine)
+        out, diag = _eager(gait, robot, nodes, mode, select)  # `refine` is false here
     else:
         out, diag = _evaluate(gait, robot, nodes, mode, select, refine)
     if mode == "flag":
@@ -315,22 +315,18 @@ def bucket(size: int) -> int:
     return 1 << max(size - 1, 0).bit_length() if size <= CHUNK else size
 
 
-def _on_one_device(x) -> bool:
-    return not isinstance(x, jax.Array) or (x.is_fully_addressable and len(x.sharding.device_set) == 1)
-
-
-def _eager(gait: Gait, robot: Robot, nodes: int, mode: str, select, refine: bool = False):
+def _eager(gait: Gait, robot: Robot, nodes: int, mode: str, select):
     """`_evaluate` of a concrete batch, flattened and padded to `bucket(size)` rows with
     copies of its last gait (valid wherever the batch is: the guard's verdict on the real
     rows is unchanged), on the host, so that no eager array operation compiles either; the
-    padding is dropped from every output. Batches of a bucket's size, and batches placed on
-    several devices, are evaluated as they are."""
+    padding is dropped from every output. Batches of a bucket's size, and batches placed
+    anywhere but on the default device alone, are evaluated as they are (and where they are)."""
     batch = gait.batch_shape
     size = int(np.prod(batch)) if batch else 0
-    if not batch or bucket(size) == size or not all(_on_one_device(x) for x in jax.tree_util.tree_leaves(gait)):
-        return _evaluate(gait, robot, nodes, mode, select, refine)
+    if not batch or bucket(size) == size or not all(on_default_device(x) for x in jax.tree_util.tree_leaves(gait)):
+        return _evaluate(gait, robot, nodes, mode, select)
     flat = flatten_batch(jax.tree_util.tree_map(np.asarray, gait), len(batch))
-    out = _evaluate(pad_rows(flat, bucket(size)), robot, nodes, mode, select, refine)
+    out = _evaluate(pad_rows(flat, bucket(size)), robot, nodes, mode, select)
     return jax.tree_util.tree_map(lambda y: jnp.asarray(np.asarray(y)[:size].reshape(batch + y.shape[1:])), out)
 
 
