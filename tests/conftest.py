@@ -76,11 +76,21 @@ def pytest_configure(config):
 
 
 _RUN_HOOKS = []  # (before(item), after(item)) around each test, its fixtures' set-up included
+_AFTER_MARKED = {"on": False}  # the previous test of this process was marked `optimised`
 
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
-    compile_level.OPTIMISED["on"] = item.get_closest_marker("optimised") is not None
+    marked = item.get_closest_marker("optimised") is not None
+    if _AFTER_MARKED["on"] and not marked:
+        # JAX's in-memory caches key a program on its function and arguments, not on the
+        # compiler options: a program a marked test compiled at level 2 would otherwise run,
+        # as it is, in every later test of this worker that calls it. Its last bits of
+        # rounding then depend on which files the worker ran before (a resumed optimisation
+        # run, compared bit for bit with one in a subprocess, differed by 2e-15).
+        jax.clear_caches()
+    _AFTER_MARKED["on"] = marked
+    compile_level.OPTIMISED["on"] = marked
     for before, _ in _RUN_HOOKS:
         before(item)
     yield
@@ -111,7 +121,13 @@ def pytest_collection_modifyitems(session, config, items):
                 return i
         return len(_LONG_FIRST)
 
-    items[:] = sorted(items, key=rank)  # stable: the order within a file is kept
+    # Within a file, tests marked `optimised` go last, so that the caches are cleared once
+    # after them (`pytest_runtest_protocol`), not between the file's other tests.
+    first = {}  # each file's place in the collection: files stay whole
+    for i, item in enumerate(items):
+        first.setdefault(item.nodeid.split("::")[0], i)
+    items[:] = sorted(items, key=lambda item: (rank(item), first[item.nodeid.split("::")[0]],
+                                               item.get_closest_marker("optimised") is not None))
 
 
 # TRIJAX_TEST_PROFILE=FOLDER: each worker writes, per test, the seconds JAX spent tracing,
