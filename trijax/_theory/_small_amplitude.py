@@ -107,8 +107,9 @@ def small_amplitude(gait: Gait, robot: Robot, conn: Connection | None = None, *,
     return guarded(_small_amplitude, gait, robot, check, conn=connection(gait.mean, robot) if conn is None else conn)
 
 
-@functools.partial(jax.jit, static_argnames=("mode",))
-def _small_amplitude(gait: Gait, robot: Robot, mode: str, conn: Connection) -> SmallAmplitude:
+def prediction(gait: Gait, conn: Connection) -> SmallAmplitude:
+    """The theory's formulas (module docstring) for `gait` with the connection `conn` at its
+    mean, unguarded: for callers that certify the gait themselves (`optimal_stroke`)."""
     w = averages(gait)
     twist = 0.5 * jnp.einsum("...xji,...ji->...x", conn.F, w)
     n2 = jnp.arange(1, gait.harmonics + 1, dtype=jnp.float64) ** 2
@@ -117,7 +118,7 @@ def _small_amplitude(gait: Gait, robot: Robot, mode: str, conn: Connection) -> S
         + jnp.einsum("n,...in,...ij,...jn->...", n2, gait.sin, conn.G, gait.sin)
     )
     speed = jnp.hypot(twist[..., 0], twist[..., 1])
-    out = SmallAmplitude(
+    return SmallAmplitude(
         twist=twist,
         velocity=twist[..., :2],
         omega=twist[..., 2],
@@ -126,6 +127,9 @@ def _small_amplitude(gait: Gait, robot: Robot, mode: str, conn: Connection) -> S
         mean_power=power,
         net=se2_exp(2.0 * jnp.pi * twist),
     )
-    return guard_at_nodes(out, gait, robot, mode, "small_amplitude", result=(twist, power))
 
 
+@functools.partial(jax.jit, static_argnames=("mode",))
+def _small_amplitude(gait: Gait, robot: Robot, mode: str, conn: Connection) -> SmallAmplitude:
+    out = prediction(gait, conn)
+    return guard_at_nodes(out, gait, robot, mode, "small_amplitude", result=(out.twist, out.mean_power))

@@ -20,7 +20,7 @@ from .._core._robot import Robot
 from .._core._validate import validate as validate_gait
 from .._precision import as_float64
 from .._typing import Array, Float
-from ._small_amplitude import connection, small_amplitude
+from ._small_amplitude import connection, prediction
 
 # The objectives `optimal_stroke` solves in closed form.
 STROKE_OBJECTIVES = ("speed", "speed-zero-rotation", "rotation", "pure-rotation")
@@ -142,7 +142,9 @@ def _optimal_stroke(conn, mean, robot, amplitude, direction, objective):
     s = jnp.linalg.solve(chol.T, sw)
     scale = amplitude / jnp.max(jnp.hypot(c, s) / mean)
     gait = Gait(mean, (scale * c)[:, None], (scale * s)[:, None])
-    pred = small_amplitude(gait, robot, conn, validate=False, check=False)
+    # Unguarded: `optimal_stroke` certifies the gait over its whole period afterwards, and
+    # the guard's node check would be most of this program to compile.
+    pred = prediction(gait, conn)
     value = (jnp.abs(pred.omega) if objective in ("rotation", "pure-rotation") else pred.speed) / pred.mean_power
     return OptimalStroke(gait=gait, value=value, twist=pred.twist, mean_power=pred.mean_power, objective=objective)
 
