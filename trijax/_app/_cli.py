@@ -1015,5 +1015,27 @@ def main(argv=None) -> int:
         return 70
 
 
+def run() -> None:
+    """The `trijax` console script and `python -m trijax`: `main`, then the process ends at
+    once with its exit status.
+
+    The interpreter's own teardown (freeing the compiled programs, the modules, the XLA
+    client) took 0.4-0.9 s after the last line of output, a tenth of a warm `trijax
+    optimize`; nothing of the job needs it: its files are written and closed, its run
+    folder's lock released and its ahead-of-time compilations settled by then (the
+    background thread is waited for here once more), and the output streams are flushed
+    first. `main` itself returns normally, for callers in a Python process."""
+    code = main()
+    from .._io import _ahead
+
+    _ahead.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe or a stream `main` closed
+            pass
+    os._exit(code if isinstance(code, int) else 0)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

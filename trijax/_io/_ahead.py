@@ -54,3 +54,13 @@ def settle(ticket: concurrent.futures.Future | None) -> None:
     ahead-of-time work outlives the job."""
     if ticket is not None and not ticket.cancel():
         ticket.result()
+
+
+def shutdown() -> None:
+    """Wait until the background thread has finished its tasks, then stop it (before a
+    process exits without the interpreter's teardown, which would otherwise join it)."""
+    global _POOL
+    with _LOCK:
+        pool, _POOL = _POOL, None
+    if pool is not None:
+        pool.shutdown(wait=True)
