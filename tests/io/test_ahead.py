@@ -34,6 +34,19 @@ def test_settle_drops_a_task_not_started_and_waits_for_a_running_one():
     assert ran == ["running"] and queued.cancelled()
 
 
+def test_shutdown_waits_for_the_running_and_queued_tasks_and_the_pool_comes_back():
+    # The console script calls `shutdown` before `os._exit` (trijax/_app/_cli.py, `run`):
+    # a compilation still running then would be cut off in the middle of its cache write.
+    started, gate, ran = threading.Event(), threading.Event(), []
+    _ahead.submit(lambda: (started.set(), gate.wait(5), time.sleep(0.05), ran.append("running")))
+    _ahead.submit(lambda: ran.append("queued"))
+    assert started.wait(5)
+    threading.Timer(0.05, gate.set).start()
+    _ahead.shutdown()
+    assert ran == ["running", "queued"]
+    assert _ahead.wait(_ahead.submit(lambda: "again")) == "again"  # a later job gets a new thread
+
+
 def test_a_program_compiled_ahead_is_the_one_the_call_runs():
     f = jax.jit(lambda x: jnp.sin(x) * 2.0 + x)
     x = jnp.linspace(0.0, 1.0, 5)
