@@ -1020,11 +1020,11 @@ def run() -> None:
     once with its exit status.
 
     The interpreter's own teardown (freeing the compiled programs, the modules, the XLA
-    client) took 0.4-0.9 s after the last line of output, a tenth of a warm `trijax
-    optimize`; nothing of the job needs it: its files are written and closed, its run
-    folder's lock released and its ahead-of-time compilations settled by then (the
-    background thread is waited for here once more), and the output streams are flushed
-    first. `main` itself returns normally, for callers in a Python process."""
+    client) is a noticeable part of a short run (README, "Where the main job's time goes"),
+    and nothing of the job needs it: its files are written and closed, its run folder's
+    lock released and its ahead-of-time compilations settled by then (the background
+    thread is waited for here once more), and the output streams are flushed first. `main`
+    itself returns normally, for callers in a Python process."""
     code = main()
     from .._io import _ahead
 

@@ -143,7 +143,7 @@ def _optimal_stroke(conn, mean, robot, amplitude, direction, objective):
     scale = amplitude / jnp.max(jnp.hypot(c, s) / mean)
     gait = Gait(mean, (scale * c)[:, None], (scale * s)[:, None])
     # Unguarded: `optimal_stroke` certifies the gait over its whole period afterwards, and
-    # the guard's node check would be most of this program to compile.
+    # the guard's node check, a lax.cond over the nodes, would only add to this program.
     pred = prediction(gait, conn)
     value = (jnp.abs(pred.omega) if objective in ("rotation", "pure-rotation") else pred.speed) / pred.mean_power
     return OptimalStroke(gait=gait, value=value, twist=pred.twist, mean_power=pred.mean_power, objective=objective)
