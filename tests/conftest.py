@@ -57,6 +57,7 @@ os.environ.update(
     JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="-1",
 )
 jax.config.update("jax_compilation_cache_dir", CACHE_DIR)
+xla_cache.write_entries_whole()  # the workers read each other's entries as they are written
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
 
@@ -79,6 +80,27 @@ _RUN_HOOKS = []  # (before(item), after(item)) around each test, its fixtures' s
 _AFTER_MARKED = {"on": False}  # the previous test of this process was marked `optimised`
 
 
+def _drop_compiled_programs():
+    """Drop JAX's compiled programs held in memory, and keep its traces and lowered
+    modules: what follows then reads each program from the persistent cache, compiled at
+    its own level (the compiler's options are in that key), without tracing it again
+    (`jax.clear_caches()`, which also drops the traces, cost the suite about 14 s of
+    tracing and lowering). Where these private names are missing (another jax), all of
+    JAX's caches are cleared."""
+    try:
+        from jax._src import pjit
+        from jax._src.interpreters import pxla
+        from jax._src.lib import _jax
+
+        pxla.clear_in_memory_compilation_cache()  # executables, by lowered module
+        pjit._pjit_lower.cache_clear()  # lowerings that hold their compiled executable
+        pjit._cpp_pjit_cache_fun_only.clear()  # the C++ dispatch paths' executables
+        pjit._cpp_pjit_cache_explicit_attributes.clear()
+        _jax.PjitFunctionCache.clear_all()
+    except (ImportError, AttributeError):
+        jax.clear_caches()
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
     marked = item.get_closest_marker("optimised") is not None
@@ -88,7 +110,7 @@ def pytest_runtest_protocol(item, nextitem):
         # as it is, in every later test of this worker that calls it. Its last bits of
         # rounding then depend on which files the worker ran before (a resumed optimisation
         # run, compared bit for bit with one in a subprocess, differed by 2e-15).
-        jax.clear_caches()
+        _drop_compiled_programs()
     _AFTER_MARKED["on"] = marked
     compile_level.OPTIMISED["on"] = marked
     for before, _ in _RUN_HOOKS:
