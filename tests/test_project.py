@@ -183,6 +183,39 @@ def test_the_optimised_mark_compiles_at_level_2():
     np.testing.assert_allclose(float(marked(x)), float(plain(x)), rtol=1e-14)
 
 
+def test_cache_entries_are_written_whole(tmp_path):
+    # tests/xla_cache.py: JAX's cache writes each entry to a temporary file and renames it,
+    # so the other worker never reads half an entry; nothing else is left in the folder.
+    from jax._src import lru_cache
+    from jax._src.compilation_cache import compress_executable
+
+    import xla_cache
+
+    assert xla_cache.write_entries_whole() and lru_cache.LRUCache.put._trijax_whole
+    cache = lru_cache.LRUCache(str(tmp_path), max_size=-1)
+    data = compress_executable(np.random.default_rng(1).bytes(50000))
+    cache.put("k", data)
+    cache.put("k", b"other")  # an existing entry is kept, as by JAX's own put
+    assert cache.get("k") == data
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["k-cache"]
+    # A writer stopped before its rename (killed) leaves no entry to misread, only its
+    # temporary file, which the next session's clean-up removes.
+    real_replace = os.replace
+
+    def killed(*args):
+        raise KeyboardInterrupt
+
+    os.replace = killed
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            cache.put("j", data)
+    finally:
+        os.replace = real_replace
+    assert cache.get("j") is None
+    assert xla_cache.drop_unreadable(tmp_path) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["k-cache"]
+
+
 def test_unreadable_cache_entries_are_dropped(tmp_path):
     # The lasting compilation cache (tests/xla_cache.py): an entry truncated by a killed
     # writer is deleted before a session; whole entries stay.

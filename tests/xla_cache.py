@@ -18,17 +18,22 @@ def folder_bytes(folder):
 
 
 def drop_unreadable(folder):
-    """Delete the entries of `folder` that do not decompress; returns how many. JAX writes an
-    entry in place, so a process killed while writing one (tests/test_reliability.py kills
-    some) leaves it truncated, and JAX then warns and recompiles at every read but never
-    rewrites it. About 0.5 s for a full run's entries."""
+    """Delete the entries of `folder` that do not decompress, and the temporary files of
+    writers killed before renaming them (`write_entries_whole`); returns how many. JAX
+    writes an entry in place, so a process killed while writing one (tests/test_reliability.py
+    kills some; subprocesses do not use `write_entries_whole`) leaves it truncated, and JAX
+    then warns and recompiles at every read but never rewrites it. About 0.5 s for a full
+    run's entries."""
     try:
         from jax._src.compilation_cache import decompress_executable
     except ImportError:  # a JAX without the private helper: entries are not checked
         return 0
     dropped = 0
     for entry in os.scandir(folder):
-        if entry.is_file():
+        if entry.is_file() and entry.name.endswith(".tmp"):  # a writer killed before its rename
+            os.remove(entry.path)
+            dropped += 1
+        elif entry.is_file():
             try:
                 with open(entry.path, "rb") as f:
                     decompress_executable(f.read())
@@ -36,6 +41,46 @@ def drop_unreadable(folder):
                 os.remove(entry.path)
                 dropped += 1
     return dropped
+
+
+def write_entries_whole():
+    """Make this process's JAX write each cache entry whole: to a temporary file in the
+    folder, then renamed onto its name. JAX writes an entry in place, so a worker that
+    reads an entry while the other is still writing it reads a truncated stream: a
+    warning, and the program compiled again (seen once in a cold run of the suite, for
+    `jit_true_divide`). A temporary file left by a killed process is never read, and
+    `drop_unreadable` deletes it. Returns whether installed (not for another jax, nor for
+    JAX's evicting cache, which locks its folder)."""
+    try:
+        from jax._src import lru_cache
+    except ImportError:
+        return False
+    cls, suffix = getattr(lru_cache, "LRUCache", None), getattr(lru_cache, "_CACHE_SUFFIX", None)
+    if cls is None or suffix is None:
+        return False
+    original = cls.put
+    if getattr(original, "_trijax_whole", False):
+        return True
+
+    def put(self, key, value):
+        try:
+            folder = os.fspath(self.path)  # a local folder (not a remote epath)
+        except TypeError:
+            folder = None
+        if folder is None or getattr(self, "eviction_enabled", True) or not key:
+            return original(self, key, value)
+        path = os.path.join(folder, f"{key}{suffix}")
+        if os.path.exists(path):
+            return None
+        tmp = os.path.join(folder, f".{key}.{os.getpid()}.tmp")
+        with open(tmp, "wb") as f:
+            f.write(value)
+        os.replace(tmp, path)
+        return None
+
+    put._trijax_whole = True
+    cls.put = put
+    return True
 
 
 def kept_folder():
