@@ -8,9 +8,9 @@ suite's level 0 (a Brownian ensemble's 7.4 times), for a compilation 1.75 times 
 `jax.jit(..., compiler_options=...)` also uses (`jax._src.compiler.get_compile_options`'s
 `env_options_overrides`), which the persistent cache's key includes. A program compiled in
 an unmarked test and called again in a marked one is reused as it is (the levels change the
-last bits of rounding only); the other way round, tests/conftest.py clears JAX's in-memory
-caches after the marked tests, so that no program compiled at level 2 runs in an unmarked
-test. Where this private hook is missing (another jax), the mark does nothing, and
+last bits of rounding only); the other way round, tests/conftest.py drops the compiled
+programs JAX holds in memory after the marked tests, so that no program compiled at level 2
+runs in an unmarked test. Where this private hook is missing (another jax), the mark does nothing, and
 `INSTALLED` is False.
 """
 
