@@ -183,7 +183,7 @@ def test_the_optimised_mark_compiles_at_level_2():
     np.testing.assert_allclose(float(marked(x)), float(plain(x)), rtol=1e-14)
 
 
-def test_cache_entries_are_written_whole(tmp_path):
+def test_cache_entries_are_written_whole(tmp_path, monkeypatch):
     # tests/xla_cache.py: JAX's cache writes each entry to a temporary file and renames it,
     # so the other worker never reads half an entry; nothing else is left in the folder.
     from jax._src import lru_cache
@@ -200,17 +200,13 @@ def test_cache_entries_are_written_whole(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["k-cache"]
     # A writer stopped before its rename (killed) leaves no entry to misread, only its
     # temporary file, which the next session's clean-up removes.
-    real_replace = os.replace
-
     def killed(*args):
         raise KeyboardInterrupt
 
-    os.replace = killed
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            cache.put("j", data)
-    finally:
-        os.replace = real_replace
+    monkeypatch.setattr(os, "replace", killed)
+    with pytest.raises(KeyboardInterrupt):
+        cache.put("j", data)
+    monkeypatch.undo()
     assert cache.get("j") is None
     assert xla_cache.drop_unreadable(tmp_path) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["k-cache"]
