@@ -44,6 +44,48 @@ def test_on_grid_is_the_polynomial_at_the_grid_points(rng, xp):
                                rtol=0, atol=1e-15)
 
 
+def _direct_rate(cos, sin, tau):
+    """`p'(tau)` term by term: shape `cos.shape[:-1] + (N,)`."""
+    out = np.empty(cos.shape[:-1] + (len(tau),))
+    for idx in np.ndindex(cos.shape[:-1]):
+        for j, t in enumerate(tau):
+            out[idx + (j,)] = sum((n + 1) * (sin[idx + (n,)] * math.cos((n + 1) * t)
+                                             - cos[idx + (n,)] * math.sin((n + 1) * t)) for n in range(cos.shape[-1]))
+    return out
+
+
+def test_at_nodes_and_its_derivatives_are_the_sums_term_by_term(rng):
+    # `at_nodes` is written out for the forward pass and its derivative as matrix products
+    # (`_at_nodes_jvp`): both against the sums term by term, forward and reverse mode, on a
+    # batch of two gaits with three harmonics.
+    nodes, h = 12, 3
+    tau = 2 * np.pi * np.arange(nodes) / nodes
+    mean = 1.0 + 0.1 * rng.standard_normal((2, 3))
+    cos, sin = 0.05 * rng.standard_normal((2, 2, 3, h))
+    dmean = rng.standard_normal((2, 3))
+    dcos, dsin = rng.standard_normal((2, 2, 3, h))
+    f = jax.jit(lambda *a: _fourier.at_nodes(*a, nodes))
+    sides, rates = f(mean, cos, sin)
+    np.testing.assert_allclose(np.stack(sides, -2), _direct(mean, cos, sin, tau), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(np.stack(rates, -2), _direct_rate(cos, sin, tau), rtol=0, atol=1e-15)
+    # The map is affine: its derivative along (dmean, dcos, dsin) is the sums of the tangents.
+    _, (ds, dr) = jax.jit(lambda p, t: jax.jvp(f, p, t))((mean, cos, sin), (dmean, dcos, dsin))
+    np.testing.assert_allclose(np.stack(ds, -2), _direct(dmean, dcos, dsin, tau), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(np.stack(dr, -2), _direct_rate(dcos, dsin, tau), rtol=0, atol=1e-14)
+    # Reverse mode is its transpose: <bar, J t> = <J^T bar, t> for random cotangents.
+    bars = tuple(rng.standard_normal((2, nodes)) for _ in range(6))
+    _, pull = jax.vjp(f, mean, cos, sin)
+    gm, gc, gs = pull((bars[:3], bars[3:]))
+    lhs = sum(np.sum(b * np.asarray(t)) for b, t in zip(bars, (*ds, *dr)))
+    rhs = np.sum(gm * dmean) + np.sum(gc * dcos) + np.sum(gs * dsin)
+    np.testing.assert_allclose(rhs, lhs, rtol=1e-13)
+    # Second order through the rule: the Hessian of q = sum of squared sides along dcos is
+    # 2 sum_k (dcos . cos(n tau_k))(tau_k) cos(n tau_k).
+    q = lambda c: sum(jnp.sum(x**2) for x in _fourier.at_nodes(mean, c, sin, nodes)[0])  # noqa: E731
+    hvp = jax.jvp(jax.grad(q), (cos,), (dcos,))[1]
+    along = _direct(np.zeros((2, 3)), dcos, np.zeros_like(dsin), tau)
+    np.testing.assert_allclose(hvp, 2 * along @ np.cos(np.outer(tau, np.arange(1, h + 1))), rtol=1e-12, atol=1e-13)
+
 def test_peak_bounds_bracket_the_true_peak(rng):
     # `peak` samples from below, `peak_bound` certifies from above: the true maximum of |p|
     # (here on 2^16 points, far finer than either grid) lies between them.

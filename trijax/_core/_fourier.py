@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -73,13 +74,17 @@ def derivatives(cos, sin, tau):
     return jnp.einsum("nh,...h->...n", c * n, sin) - jnp.einsum("nh,...h->...n", s * n, cos)
 
 
+@functools.partial(jax.custom_jvp, nondiff_argnums=(3,))
 def at_nodes(mean, cos, sin, nodes: int):
     """Sides and side rates of a gait (`mean` `(..., 3)`, `cos`/`sin` `(..., 3, H)`) at `nodes`
     equispaced times: two 3-tuples of `(..., N)` arrays (the *component layout*).
 
     The harmonic sum is written out (H terms, the basis a compile-time constant) rather than
     a matrix product: with the node axis last it fuses with the constraint solve into one
-    elementwise kernel.
+    elementwise kernel. Its derivative (`_at_nodes_jvp`, the same linear map) is written as
+    matrix products instead, so that reverse mode's transpose, the sums over the nodes
+    `a_bar_n = sum_k s_bar(tau_k) cos(n tau_k) + ...`, is one matrix product per side and
+    kind rather than reductions along the node axis.
     """
     _, cb, sb = grid(cos.shape[-1], nodes)
     sides, rates = [], []
@@ -93,6 +98,29 @@ def at_nodes(mean, cos, sin, nodes: int):
         sides.append(s)
         rates.append(r)
     return tuple(sides), tuple(rates)
+
+
+@functools.lru_cache(maxsize=64)
+def _node_matrices(harmonics: int, nodes: int):
+    """`(cos(n tau_k), sin(n tau_k), n cos(n tau_k), -n sin(n tau_k))` as `(H, N)` arrays: a
+    side is `a @ C + b @ S`, its rate `b @ nC + a @ (-nS)`."""
+    _, cb, sb = grid(harmonics, nodes)
+    n = np.arange(1, harmonics + 1)[:, None]
+    return cb.T, sb.T, n * cb.T, -(n * sb.T)
+
+
+@at_nodes.defjvp
+def _at_nodes_jvp(nodes, primals, tangents):
+    mean, cos, sin = primals
+    dmean, dcos, dsin = tangents
+    out = at_nodes(mean, cos, sin, nodes)
+    c, s, nc, ns = _node_matrices(cos.shape[-1], nodes)
+    # One product per side and kind: stacking the six into one product made XLA fuse the
+    # stacking of their cotangents with the twist adjoint that produces them, recomputing
+    # that adjoint for every element (README, "Where the time goes").
+    ds = tuple(dmean[..., i, None] + dcos[..., i, :] @ c + dsin[..., i, :] @ s for i in range(3))
+    dr = tuple(dsin[..., i, :] @ nc + dcos[..., i, :] @ ns for i in range(3))
+    return out, (ds, dr)
 
 
 def at_time(mean, cos, sin, tau):
