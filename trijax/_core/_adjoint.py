@@ -40,6 +40,7 @@ import jax.numpy as jnp
 from jax.extend.core import Primitive
 from jax.interpreters import ad, batching, mlir
 
+from ._fusion import in_pairs
 from ._geometry import body_components
 from ._linalg import solve_sym3
 from ._models import SIDE_ENDS
@@ -264,6 +265,7 @@ def _lin_transpose(cts, *args, model):
         return [None] * 14
     want_radius = ad.is_undefined_primal(tangents[6])
     bars = _adjoint(*primals, cts, model=model, want_radius=want_radius)
+    bars = (*in_pairs(bars[:6], primals[0] / primals[0]), bars[6])  # one kernel per pair
     return [None] * 7 + [b if ad.is_undefined_primal(t) else None for b, t in zip(bars, tangents)]
 
 
