@@ -60,19 +60,25 @@ def diagnose(mean, cos, sin, sides, radius, result=None, collinear=False) -> Dia
     batch = sides[0].shape[:-1]
     finite = (jnp.all(jnp.isfinite(mean), axis=-1) & jnp.all(jnp.isfinite(cos), axis=(-2, -1))
               & jnp.all(jnp.isfinite(sin), axis=(-2, -1)))
-    for x in sides:
-        finite = finite & jnp.all(jnp.isfinite(x), axis=-1)
-
     ok_result = jnp.ones(batch, bool)
     for r in result or ():
         ok_result = ok_result & jnp.all(jnp.isfinite(r).reshape(batch + (-1,)), axis=-1)
     # Plain minima decide validity; where the worst violation lies (an argmin over the
     # nodes, several times their cost in the per-period map) is computed only when some
-    # gait of the batch is invalid.
-    # (A non-finite side makes these minima NaN, and `finite` then decides the code.)
+    # gait of the batch is invalid. The sides' three checks are one reduction over the
+    # nodes, which XLA fuses with the sides (separate `jnp.min`s each read the sides from
+    # memory in a library kernel: the map ran about 5% slower, README). A non-finite side
+    # makes the minima NaN or meaningless, and `finite` then decides the code.
     total = sides[0] + sides[1] + sides[2]
-    gap_min = jnp.min(jnp.stack([jnp.min(x, axis=-1) for x in sides]), axis=0) - 2.0 * radius
-    tri_min = jnp.min(jnp.stack([jnp.min(total - 2.0 * x, axis=-1) for x in sides]), axis=0)
+    per_node = jax.lax.stop_gradient((
+        jnp.minimum(jnp.minimum(sides[0], sides[1]), sides[2]),
+        jnp.minimum(jnp.minimum(total - 2.0 * sides[0], total - 2.0 * sides[1]), total - 2.0 * sides[2]),
+        jnp.where(jnp.isfinite(sides[0]) & jnp.isfinite(sides[1]) & jnp.isfinite(sides[2]), 1.0, 0.0)))
+    low_side, tri_min, all_finite = jax.lax.reduce(
+        per_node, (jnp.inf, jnp.inf, 1.0), lambda a, b: tuple(jnp.minimum(x, y) for x, y in zip(a, b)),
+        (len(batch),))
+    finite = finite & (all_finite == 1.0)
+    gap_min = low_side - 2.0 * radius
     overlap, triangle = gap_min < 0.0, tri_min <= 0.0
     if collinear:
         triangle = jnp.zeros_like(overlap)
