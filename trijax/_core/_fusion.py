@@ -2,9 +2,9 @@
 
 XLA's CPU compiler fuses an elementwise producer into every consumer that reads it, so a
 computation with several outputs (the twist solve's four, its adjoint's six) becomes one
-kernel per output, each recomputing everything the outputs share; it has no multi-output
-loop fusion, and it removes `lax.optimization_barrier` before fusing
-(`cse_barrier_expander`). It does not duplicate an expensive instruction, such as a
+kernel per output, each recomputing everything the outputs share (it made no
+multi-output loop fusion of them in jaxlib 0.10.2), and it removes
+`lax.optimization_barrier` before fusing (its pass `cse_barrier_expander`). It does not duplicate an expensive instruction, such as a
 division, into several consumers: that instruction ends a kernel and its result is written
 once. `in_pairs` packs two results into one complex array divided by `1 + 0i`, so that
 both come out of one kernel that computes their shared work once; the consumers read the
