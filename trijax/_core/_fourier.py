@@ -102,11 +102,11 @@ def at_nodes(mean, cos, sin, nodes: int):
 
 @functools.lru_cache(maxsize=64)
 def _node_matrices(harmonics: int, nodes: int):
-    """`(cos(n tau_k), sin(n tau_k), n cos(n tau_k), -n sin(n tau_k))` as `(H, N)` arrays: a
-    side is `a @ C + b @ S`, its rate `b @ nC + a @ (-nS)`."""
+    """`([cos(n tau_k); sin(n tau_k)], [-n sin(n tau_k); n cos(n tau_k)])`, `(2H, N)` each: a
+    side is `[a, b] @ S`, its rate `[a, b] @ R`."""
     _, cb, sb = grid(harmonics, nodes)
     n = np.arange(1, harmonics + 1)[:, None]
-    return cb.T, sb.T, n * cb.T, -(n * sb.T)
+    return np.concatenate([cb.T, sb.T]), np.concatenate([-(n * sb.T), n * cb.T])
 
 
 @at_nodes.defjvp
@@ -114,12 +114,14 @@ def _at_nodes_jvp(nodes, primals, tangents):
     mean, cos, sin = primals
     dmean, dcos, dsin = tangents
     out = at_nodes(mean, cos, sin, nodes)
-    c, s, nc, ns = _node_matrices(cos.shape[-1], nodes)
-    # One product per side and kind: stacking the six into one product made XLA fuse the
-    # stacking of their cotangents with the twist adjoint that produces them, recomputing
-    # that adjoint for every element (README, "Where the time goes").
-    ds = tuple(dmean[..., i, None] + dcos[..., i, :] @ c + dsin[..., i, :] @ s for i in range(3))
-    dr = tuple(dsin[..., i, :] @ nc + dcos[..., i, :] @ ns for i in range(3))
+    side, rate = _node_matrices(cos.shape[-1], nodes)
+    # Two products per side, of its `2H` coefficients: their transposes read each side's and
+    # rate's cotangent once. Stacking the six node-sized tangents into one product instead
+    # made XLA fuse the stacking of their cotangents with the twist adjoint that produces
+    # them, recomputing that adjoint for every element (README, "Where the time goes").
+    ab = [jnp.concatenate([dcos[..., i, :], dsin[..., i, :]], axis=-1) for i in range(3)]
+    ds = tuple(dmean[..., i, None] + ab[i] @ side for i in range(3))
+    dr = tuple(ab[i] @ rate for i in range(3))
     return out, (ds, dr)
 
 
