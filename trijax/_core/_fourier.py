@@ -83,8 +83,8 @@ def at_nodes(mean, cos, sin, nodes: int):
     a matrix product: with the node axis last it fuses with the constraint solve into one
     elementwise kernel. Its derivative (`_at_nodes_jvp`, the same linear map) is written as
     matrix products instead, so that reverse mode's transpose, the sums over the nodes
-    `a_bar_n = sum_k s_bar(tau_k) cos(n tau_k) + ...`, is one matrix product per side and
-    kind rather than reductions along the node axis.
+    `a_bar_n = sum_k s_bar(tau_k) cos(n tau_k) + ...`, is two matrix products per side (its
+    cotangent and its rate's) rather than reductions along the node axis.
     """
     _, cb, sb = grid(cos.shape[-1], nodes)
     sides, rates = [], []
