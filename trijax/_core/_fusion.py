@@ -13,9 +13,10 @@ real and imaginary parts.
 The division by exactly `1 + 0i` leaves finite parts unchanged (a zero may lose its sign);
 an infinite part makes its partner NaN, where the computation has failed already. The
 `one` must be a run-time value (a side length over itself), or XLA folds the division away.
-Used where it measured faster: the twist adjoint's six cotangents (`_adjoint`); the forward
-twist and the rotation's `cos`/`sin`, packed the same way, ran slower or no faster (README,
-"Where the time goes").
+Used where it measured faster: the twist adjoint's six cotangents (`_adjoint`) and the
+rotation's `cos`/`sin` in their derivative rule (`_trig`); the forward twist, and the
+rotation in the forward pass, packed the same way ran slower or no faster (README, "Where
+the time goes").
 """
 
 from __future__ import annotations

@@ -22,6 +22,8 @@ import math
 import jax
 import jax.numpy as jnp
 
+from ._fusion import in_pairs
+
 _INV_PIO2 = 6.36619772367581382433e-01
 _PIO2_1 = 1.57079632673412561417e00  # first 33 bits of pi/2
 _PIO2_1T = 6.07710050650619224932e-11  # pi/2 - _PIO2_1
@@ -74,7 +76,12 @@ def cos_sin(x):
 
 @cos_sin.defjvp
 def _cos_sin_jvp(primals, tangents):
-    c, s = cos_sin(primals[0])
+    x = primals[0]
+    # In a derivative both values are read by several kernels (the rotation, its tangent,
+    # its transpose): computed once, as one complex pair (`_fusion.in_pairs`). The
+    # gradient of the per-period map at batch 256 ran 4-8% faster (README); the forward
+    # pass keeps the plain pair, which its one consumer recomputes cheaper.
+    c, s = in_pairs(cos_sin(x), x * 0.0 + 1.0)
     return (c, s), (-s * tangents[0], c * tangents[0])
 
 
