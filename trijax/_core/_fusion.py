@@ -12,7 +12,7 @@ real and imaginary parts.
 
 The division by exactly `1 + 0i` leaves finite parts unchanged (a zero may lose its sign);
 an infinite part makes its partner NaN, where the computation has failed already. The
-`one` must be a run-time value (a side length over itself), or XLA folds the division away.
+`one` must be a run-time value, or XLA folds the division away.
 Used where it measured faster: the twist adjoint's six cotangents (`_adjoint`) and the
 rotation's `cos`/`sin` in their derivative rule (`_trig`); the forward twist, and the
 rotation in the forward pass, packed the same way ran slower or no faster (README, "Where
@@ -27,7 +27,8 @@ import jax.numpy as jnp
 
 def in_pairs(values, one):
     """`values` (an even number of real arrays of one shape), each pair computed in one
-    kernel; `one` an array equal to 1 that XLA cannot fold (`k / k` for a side `k > 0`)."""
+    kernel; `one` an array equal to 1 that XLA cannot fold (`k / k` for a side `k > 0`, or
+    `x * 0 + 1` for a finite `x`)."""
     divisor = jax.lax.complex(one, jnp.zeros_like(one))
     pairs = [jax.lax.complex(values[i], values[i + 1]) / divisor for i in range(0, len(values), 2)]
     return [part for p in pairs for part in (jnp.real(p), jnp.imag(p))]

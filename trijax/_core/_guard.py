@@ -67,7 +67,7 @@ def diagnose(mean, cos, sin, sides, radius, result=None, collinear=False) -> Dia
     # nodes, several times their cost in the per-period map) is computed only when some
     # gait of the batch is invalid. The sides' three checks are one reduction over the
     # nodes, which XLA fuses with the sides (separate `jnp.min`s each read the sides from
-    # memory in a library kernel: the map ran about 5% slower, README). A non-finite side
+    # memory in a library kernel, and the map ran slower: README). A non-finite side
     # makes the minima NaN or meaningless, and `finite` then decides the code.
     total = sides[0] + sides[1] + sides[2]
     per_node = jax.lax.stop_gradient((

@@ -78,9 +78,9 @@ def cos_sin(x):
 def _cos_sin_jvp(primals, tangents):
     x = primals[0]
     # In a derivative both values are read by several kernels (the rotation, its tangent,
-    # its transpose): computed once, as one complex pair (`_fusion.in_pairs`). The
-    # gradient of the per-period map at batch 256 ran 4-8% faster (README); the forward
-    # pass keeps the plain pair, which its one consumer recomputes cheaper.
+    # its transpose): computed once, as one complex pair (`_fusion.in_pairs`), which made
+    # the per-period map's gradient faster. The forward pass keeps the plain pair: packed
+    # there, it measured slower (README, "Where the time goes").
     c, s = in_pairs(cos_sin(x), x * 0.0 + 1.0)
     return (c, s), (-s * tangents[0], c * tangents[0])
 
