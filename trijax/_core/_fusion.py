@@ -2,17 +2,18 @@
 
 XLA's CPU compiler fuses an elementwise producer into every consumer that reads it, so a
 computation with several outputs (the twist solve's four, its adjoint's six) becomes one
-kernel per output, each recomputing everything the outputs share (it made no
-multi-output loop fusion of them in jaxlib 0.10.2), and it removes
-`lax.optimization_barrier` before fusing (its pass `cse_barrier_expander`). It does not duplicate an expensive instruction, such as a
-division, into several consumers: that instruction ends a kernel and its result is written
-once. `in_pairs` packs two results into one complex array divided by `1 + 0i`, so that
-both come out of one kernel that computes their shared work once; the consumers read the
-real and imaginary parts.
+kernel per output, each recomputing everything the outputs share (it made no multi-output
+loop fusion of them in jaxlib 0.10.2), and it removes `lax.optimization_barrier` before
+fusing (its pass `cse_barrier_expander`). It does not duplicate an expensive instruction,
+such as a division, into several consumers: that instruction ends a kernel and its result
+is written once. `in_pairs` packs two results into one complex array divided by `1 + 0i`,
+so that both come out of one kernel that computes their shared work once; the consumers
+read the real and imaginary parts.
 
 The division by exactly `1 + 0i` leaves finite parts unchanged (a zero may lose its sign);
 an infinite part makes its partner NaN, where the computation has failed already. The
 `one` must be a run-time value, or XLA folds the division away.
+
 Used where it measured faster: the twist adjoint's six cotangents (`_adjoint`) and the
 rotation's `cos`/`sin` in their derivative rule (`_trig`); the forward twist, and the
 rotation in the forward pass, packed the same way ran slower or no faster (README, "Where
