@@ -45,13 +45,9 @@ def test_on_grid_is_the_polynomial_at_the_grid_points(rng, xp):
 
 
 def _direct_rate(cos, sin, tau):
-    """`p'(tau)` term by term: shape `cos.shape[:-1] + (N,)`."""
-    out = np.empty(cos.shape[:-1] + (len(tau),))
-    for idx in np.ndindex(cos.shape[:-1]):
-        for j, t in enumerate(tau):
-            out[idx + (j,)] = sum((n + 1) * (sin[idx + (n,)] * math.cos((n + 1) * t)
-                                             - cos[idx + (n,)] * math.sin((n + 1) * t)) for n in range(cos.shape[-1]))
-    return out
+    """`p'(tau)`: the polynomial with coefficients `(n b_n, -n a_n)`, summed by `_direct`."""
+    n = np.arange(1, cos.shape[-1] + 1)
+    return _direct(np.zeros(cos.shape[:-1]), n * sin, -n * cos, tau)
 
 
 def test_at_nodes_and_its_derivatives_are_the_sums_term_by_term(rng):

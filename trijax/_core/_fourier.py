@@ -105,7 +105,7 @@ def _node_matrices(harmonics: int, nodes: int):
     """`([cos(n tau_k); sin(n tau_k)], [-n sin(n tau_k); n cos(n tau_k)])`, `(2H, N)` each: a
     side is `[a, b] @ S`, its rate `[a, b] @ R`."""
     _, cb, sb = grid(harmonics, nodes)
-    n = np.arange(1, harmonics + 1)[:, None]
+    n = harmonics_range(harmonics)[:, None]
     return np.concatenate([cb.T, sb.T]), np.concatenate([-(n * sb.T), n * cb.T])
 
 
