@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import collections
 import glob
+import linecache
 import os
 import re
 import sys
@@ -63,8 +64,10 @@ def _parse_hlo(text):
         block = re.search(name + r"\n(.*?)\n\n", text, re.S)
         return {int(m.group(1)): m.groups()[1:] for m in re.finditer(pattern, block.group(1))} if block else {}
 
+    files = {k: v[0] for k, v in table("FileNames", r'(\d+) "(.*)"').items()}
     functions = {k: v[0] for k, v in table("FunctionNames", r'(\d+) "(.*)"').items()}
-    locations = {k: int(v[0]) for k, v in table("FileLocations", r"(\d+) \{file_name_id=\d+ function_name_id=(\d+)").items()}
+    locations = {k: (functions.get(int(v[1]), "?"), files.get(int(v[0]), ""), int(v[2])) for k, v in table(
+        "FileLocations", r"(\d+) \{file_name_id=(\d+) function_name_id=(\d+) line=(\d+)").items()}
     frames = {k: (int(v[0]), int(v[1])) for k, v in table("StackFrames", r"(\d+) \{file_location_id=(\d+) parent_frame_id=(\d+)").items()}
     computations, current = {}, None
     instr = re.compile(r"^\s*(?:ROOT )?%([\w.\-]+) = .*? ([a-z\-]+)\((.*)$")
@@ -85,11 +88,18 @@ def _parse_hlo(text):
             by_name[name] = (op, frame, calls)
 
     def chain(frame):
+        """The frames' names, innermost first. A frame whose source line calls a listed
+        function counts as that function: the ops of a derivative rule or a transpose keep
+        only the line that called the differentiated function (the Fourier sums' reverse
+        pass, for instance, points at `_fourier.at_nodes(...)` in `_quadrature`)."""
         names, seen = [], set()
         while frame in frames and frame not in seen:
             seen.add(frame)
             loc, parent = frames[frame]
-            names.append(functions.get(locations.get(loc), "?"))
+            fn, path, line = locations.get(loc, ("?", "", 0))
+            source = linecache.getline(path, line) if path else ""
+            names += [key for key, _ in STAGES if re.search(r"\b" + re.escape(key) + r"\(", source)]
+            names.append(fn)
             frame = parent - 1  # the printed parent ids are one above the frame ids
         return names
 
