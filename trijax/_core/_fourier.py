@@ -48,9 +48,19 @@ def grid(harmonics: int, nodes: int):
 def on_grid(const, cos, sin, nodes: int):
     """`p` on the `nodes` points of `grid`: shape `(..., nodes)` for `const` `(...)` (or a
     scalar) and `cos`/`sin` `(..., H)`. numpy in, numpy out; jax arrays (traced or not) in,
-    jax arrays out."""
+    jax arrays out.
+
+    numpy takes matrix products. For jax arrays the sum over the harmonics is written out
+    (the basis a compile-time constant), so that a reduction over the grid (a minimum, a
+    peak) fuses with it into one kernel instead of reading a `(..., nodes)` array that a
+    matrix product of `H` columns writes first (README, "Sampling and masks")."""
     _, c, s = grid(cos.shape[-1], nodes)
-    return const[..., None] + cos @ c.T + sin @ s.T if np.ndim(const) else const + cos @ c.T + sin @ s.T
+    if isinstance(cos, np.ndarray) and isinstance(sin, np.ndarray) and not isinstance(const, jax.Array):
+        return const[..., None] + cos @ c.T + sin @ s.T if np.ndim(const) else const + cos @ c.T + sin @ s.T
+    out = (const[..., None] if jnp.ndim(const) else const) + np.zeros(nodes)
+    for h in range(cos.shape[-1]):
+        out = out + cos[..., h, None] * c[:, h] + sin[..., h, None] * s[:, h]
+    return out
 
 
 def basis(tau, harmonics: int):

@@ -34,7 +34,7 @@ from . import _fourier
 from ._gait import Gait
 from ._robot import Robot
 from ._se2 import MeanMotion, mean_motion_from_net
-from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over_devices, pad_rows
+from ._sharding import flatten_batch, in_chunks, local_part, over_devices, pad_rows
 from ._adjoint import twist_and_power
 from ._trig import cos_sin, sinc
 from .._precision import require_float64
@@ -247,17 +247,8 @@ def _over_batch(fn, gait: Gait):
         return fn(gait)
     flat = flatten_batch(gait, len(batch))
 
-    def chunked(g):
-        # Equal chunks of at most CHUNK gaits, the batch padded by fewer gaits than there
-        # are chunks: one compiled loop body and no separate remainder.
-        size = batch_size(g)
-        chunks, per = equal_chunks(size, CHUNK)
-        if chunks == 1:  # its residuals are one chunk's already: nothing to rematerialise
-            return jax.vmap(fn)(g)
-        out = jax.lax.map(jax.checkpoint(fn), pad_rows(g, per), batch_size=per)
-        return jax.tree_util.tree_map(lambda x: x[:size], out)
-
-    out = over_devices(chunked)(flat)
+    # One chunk keeps its residuals (they are one chunk's already: nothing to rematerialise).
+    out = over_devices(lambda g: in_chunks(fn, g, CHUNK, remat=True))(flat)
     return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
 
 

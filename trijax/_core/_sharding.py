@@ -57,6 +57,22 @@ def equal_chunks(size: int, most: int) -> tuple[int, int]:
     return chunks, -(-size // chunks)
 
 
+def in_chunks(fn, flat, most: int, remat: bool = False):
+    """`jax.vmap(fn)` over the leading axis of `flat`, at most `most` rows at a time.
+
+    The rows are split into equal chunks (`equal_chunks`; the batch padded with its last
+    row, the padding dropped from the result), vmapped and looped over (`lax.map`), so that
+    one chunk's intermediates stay in cache and one loop body is compiled. `remat`: each
+    chunk is rematerialised under reverse-mode differentiation (`jax.checkpoint`), so that
+    the gradient's memory is one chunk's too. One chunk is vmapped alone."""
+    size = batch_size(flat)
+    chunks, per = equal_chunks(size, most)
+    if chunks == 1:
+        return jax.vmap(fn)(flat)
+    out = jax.lax.map(jax.checkpoint(fn) if remat else fn, pad_rows(flat, per), batch_size=per)
+    return jax.tree_util.tree_map(lambda x: x[:size], out)
+
+
 def pad_rows(tree, multiple: int):
     """Pad the leading axis of every leaf to a multiple of `multiple` with its last row
     (numpy leaves with numpy, so that nothing is compiled for them)."""

@@ -29,6 +29,7 @@ import numpy as np
 from . import _fourier
 from ._linalg import is_positive_definite
 from ._models import interaction_matrix
+from ._sharding import flatten_batch, in_chunks
 
 SPHERES = {0: "k (spheres 1-3)", 1: "l (spheres 1-2)", 2: "m (spheres 2-3)"}
 DEFAULT_TRIANGLE_MARGIN = 1e-3
@@ -199,8 +200,21 @@ def _constraint_polynomials(gait, margin):
     return const, cos, sin
 
 
+# Gaits per chunk of `_mask`: a batch's grid values, `(B, 6, nodes)`, are never written
+# whole (README, "Sampling and masks").
+_MASK_CHUNK = 256
+
+
 @functools.partial(jax.jit, static_argnames=("nodes",))
 def _mask(gait, robot, margin, nodes: int):
+    batch = gait.batch_shape
+    if not batch:
+        return _mask_one(gait, robot, margin, nodes)
+    flat = flatten_batch(gait, len(batch))
+    return in_chunks(lambda g: _mask_one(g, robot, margin, nodes), flat, _MASK_CHUNK).reshape(batch)
+
+
+def _mask_one(gait, robot, margin, nodes: int):
     const, cos, sin = _constraint_polynomials(gait, margin)
     vals = _fourier.on_grid(const, cos, sin, nodes)  # (..., 6, nodes)
     lower = jnp.min(vals, axis=-1) - _fourier.interpolation_slack(cos, sin, nodes, jnp)
