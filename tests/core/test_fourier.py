@@ -22,7 +22,7 @@ def _direct(const, cos, sin, tau):
     return out
 
 
-@pytest.mark.parametrize("xp", ["numpy", "jax", "jit"])
+@pytest.mark.parametrize("xp", ["numpy", "jax", "jit", "jit-summed"])
 def test_on_grid_is_the_polynomial_at_the_grid_points(rng, xp):
     const = 1.0 + 0.1 * rng.standard_normal((2, 3))
     cos, sin = 0.05 * rng.standard_normal((2, 2, 3, 4))
@@ -34,14 +34,17 @@ def test_on_grid_is_the_polynomial_at_the_grid_points(rng, xp):
         assert isinstance(got, np.ndarray)
     else:
         args = [jnp.asarray(x) for x in (const, cos, sin)]
-        f = lambda *a: _fourier.on_grid(*a, nodes)  # noqa: E731
-        got = (jax.jit(f) if xp == "jit" else f)(*args)
+        summed = xp == "jit-summed"  # the harmonic sum written out (`is_valid`'s form)
+        f = lambda *a: _fourier.on_grid(*a, nodes, summed=summed)  # noqa: E731
+        got = (jax.jit(f) if xp.startswith("jit") else f)(*args)
         assert isinstance(got, jax.Array)
     assert got.shape == (2, 3, nodes)
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-15)
     # A scalar constant broadcasts over the batch (the form `peak` and `peak_bound` use).
     np.testing.assert_allclose(_fourier.on_grid(0.0, cos, sin, nodes), _direct(np.zeros((2, 3)), cos, sin, tau),
                                rtol=0, atol=1e-15)
+    np.testing.assert_allclose(_fourier.on_grid(0.0, jnp.asarray(cos), jnp.asarray(sin), nodes, summed=True),
+                               _direct(np.zeros((2, 3)), cos, sin, tau), rtol=0, atol=1e-15)
 
 
 def _direct_rate(cos, sin, tau):

@@ -28,7 +28,7 @@ def test_mask_agrees_with_the_certified_validation(model):
     # touch at sides 0.6): the mask never passes an invalid gait, and refuses a valid one
     # only within the grid's interpolation slack of a bound.
     rng = np.random.default_rng(7)
-    n = 300
+    n = 301  # two chunks of `_mask` (`_validate._MASK_CHUNK` = 256), one row padded
     raw = tj.Gait(np.ones(3), rng.normal(size=(n, 3, 2)), rng.normal(size=(n, 3, 2)))
     gaits = raw.with_amplitude(rng.uniform(0.05, 0.7, n))
     robot = tj.Robot(0.3, model)

@@ -45,17 +45,18 @@ def grid(harmonics: int, nodes: int):
     return tau, np.cos(arg), np.sin(arg)
 
 
-def on_grid(const, cos, sin, nodes: int):
+def on_grid(const, cos, sin, nodes: int, *, summed: bool = False):
     """`p` on the `nodes` points of `grid`: shape `(..., nodes)` for `const` `(...)` (or a
     scalar) and `cos`/`sin` `(..., H)`. numpy in, numpy out; jax arrays (traced or not) in,
     jax arrays out.
 
-    numpy takes matrix products. For jax arrays the sum over the harmonics is written out
-    (the basis a compile-time constant), so that a reduction over the grid (a minimum, a
-    peak) fuses with it into one kernel instead of reading a `(..., nodes)` array that a
-    matrix product of `H` columns writes first (README, "Sampling and masks")."""
+    The values are matrix products of the basis. `summed=True` (jax) writes the sum over the
+    harmonics out instead, so that a reduction over the grid fuses with it into one kernel:
+    the faster form for a few hundred gaits at a time (`is_valid`'s chunks), the slower for
+    a large batch at once, whose fused reduction XLA hands to a library kernel (README,
+    "Sampling and masks")."""
     _, c, s = grid(cos.shape[-1], nodes)
-    if isinstance(cos, np.ndarray) and isinstance(sin, np.ndarray) and not isinstance(const, jax.Array):
+    if not summed:
         return const[..., None] + cos @ c.T + sin @ s.T if np.ndim(const) else const + cos @ c.T + sin @ s.T
     out = (const[..., None] if jnp.ndim(const) else const) + np.zeros(nodes)
     for h in range(cos.shape[-1]):

@@ -216,7 +216,7 @@ def _mask(gait, robot, margin, nodes: int):
 
 def _mask_one(gait, robot, margin, nodes: int):
     const, cos, sin = _constraint_polynomials(gait, margin)
-    vals = _fourier.on_grid(const, cos, sin, nodes)  # (..., 6, nodes)
+    vals = _fourier.on_grid(const, cos, sin, nodes, summed=True)  # (..., 6, nodes), per chunk
     lower = jnp.min(vals, axis=-1) - _fourier.interpolation_slack(cos, sin, nodes, jnp)
     threshold = jnp.concatenate([jnp.full(3, 2.0 * robot.radius), jnp.zeros(3)])
     if robot.collinear:  # the sides only (no triangle inequalities), and k = l + m
