@@ -105,3 +105,22 @@ def test_certified_minimum_brackets_true_minimum(rng):
         ok_below, *_ = _fourier.certified_minimum(np.zeros(1), c, s, threshold=true_min - 1e-6)
         ok_above, *_ = _fourier.certified_minimum(np.zeros(1), c, s, threshold=true_min + 1e-6)
         assert ok_below[0] and not ok_above[0]
+
+
+def test_certified_minimum_from_given_starting_values(rng):
+    # `validate` hands over the starting grid's values (`first`) where it has them; the
+    # verdicts, minima and their times are those of the evaluation it replaces, for rows
+    # proven at once, disproven at once, and refined (thresholds near the true minima).
+    h, b = 3, 400
+    const, c, s = 1.0 + 0.1 * rng.standard_normal(b), 0.2 * rng.standard_normal((b, h)), 0.2 * rng.standard_normal((b, h))
+    start = _fourier.default_grid(h)
+    first = _fourier.on_grid(const, c, s, start)
+    for t in (0.2, 0.5, np.median(first.min(axis=-1))):
+        plain = _fourier.certified_minimum(const, c, s, threshold=t)
+        given = _fourier.certified_minimum(const, c, s, threshold=t, start_nodes=start, first=first)
+        for x, y in zip(plain, given):
+            np.testing.assert_allclose(y, x, rtol=0, atol=1e-15)
+    assert 0 < plain[0].sum() < b  # both verdicts occur at the median threshold
+    # The values are used, not recomputed: shifted values change the verdict.
+    moved = _fourier.certified_minimum(const, c, s, threshold=t, start_nodes=start, first=first - 1.0)
+    assert not moved[0].any()

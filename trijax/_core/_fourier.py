@@ -57,7 +57,12 @@ def on_grid(const, cos, sin, nodes: int, *, summed: bool = False):
     "Sampling and masks")."""
     _, c, s = grid(cos.shape[-1], nodes)
     if not summed:
-        return const[..., None] + cos @ c.T + sin @ s.T if np.ndim(const) else const + cos @ c.T + sin @ s.T
+        if isinstance(cos, np.ndarray) and cos.ndim > 2:  # one 2-D product: numpy's stacked ones are slower
+            h = cos.shape[-1]
+            waves = (cos.reshape(-1, h) @ c.T + np.asarray(sin).reshape(-1, h) @ s.T).reshape(cos.shape[:-1] + (nodes,))
+        else:
+            waves = cos @ c.T + sin @ s.T
+        return const[..., None] + waves if np.ndim(const) else const + waves
     out = (const[..., None] if jnp.ndim(const) else const) + np.zeros(nodes)
     for h in range(cos.shape[-1]):
         out = out + cos[..., h, None] * c[:, h] + sin[..., h, None] * s[:, h]
@@ -180,12 +185,14 @@ def peak(cos, sin, samples: int = 4096, xp=np):
     return xp.max(xp.abs(on_grid(0.0, cos, sin, samples)), axis=-1)
 
 
-def certified_minimum(const, cos, sin, threshold=0.0, start_nodes=None):
+def certified_minimum(const, cos, sin, threshold=0.0, start_nodes=None, first=None):
     """Certify `p(tau) >= threshold` for every `tau` (module docstring), on the host.
 
     Arrays `const` `(B,)`, `cos`/`sin` `(B, H)`. Returns `(ok, grid_min, argmin_tau)`: `ok` is
     False where a grid point violates the bound, or where the bound could not be certified
-    at `MAX_NODES` points (a minimum within ~1e-8 of the threshold).
+    at `MAX_NODES` points (a minimum within ~1e-8 of the threshold). `first`: `p` on the
+    starting grid, `(B, start_nodes)`, where the caller has it already (`validate` derives
+    the triangle inequalities' values from the sides' instead of evaluating them again).
     """
     const, cos, sin = (np.asarray(x, np.float64) for x in (const, cos, sin))
     b, h = cos.shape
@@ -194,10 +201,14 @@ def certified_minimum(const, cos, sin, threshold=0.0, start_nodes=None):
     gmin = np.full(b, np.inf)
     gtau = np.zeros(b)
     n = start_nodes or default_grid(h)
+    start = n
     while pending.any() and n <= MAX_NODES:
         idx = np.nonzero(pending)[0]
         tau = grid(h, n)[0]
-        vals = on_grid(const[idx], cos[idx], sin[idx], n)
+        if n == start and first is not None:
+            vals = np.asarray(first, np.float64)[idx]
+        else:
+            vals = on_grid(const[idx], cos[idx], sin[idx], n)
         j = np.argmin(vals, axis=-1)
         mn = vals[np.arange(idx.size), j]
         gmin[idx], gtau[idx] = mn, tau[j]

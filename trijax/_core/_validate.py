@@ -100,9 +100,14 @@ def _check_collinear(mean, cos, sin, batch):
 
 
 def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
+    # The sides on the starting grid, once: every check below starts from them (the
+    # triangle inequalities' values are sums of the sides' values).
+    start = _fourier.default_grid(cos.shape[-1])
+    sides = _fourier.on_grid(mean, cos, sin, start)  # (B, 3, start)
     # Contact: side_i - 2R >= 0.
     for i in range(3):
-        ok, mn, tau = certified_minimum(mean[:, i], cos[:, i], sin[:, i], threshold=2 * radius)
+        ok, mn, tau = certified_minimum(mean[:, i], cos[:, i], sin[:, i], threshold=2 * radius, start_nodes=start,
+                                        first=sides[:, i])
         if not ok.all():
             j = int(np.argmin(ok))
             raise ValueError(
@@ -111,12 +116,13 @@ def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
             )
     # Triangle inequality with margin: s_j + s_k - s_i >= margin * perimeter.
     perim = mean.sum(axis=-1)
+    total = sides.sum(axis=1)
     for i in range(3 if margin is not None else 0):
         sign = np.ones(3)
         sign[i] = -1.0
         const = mean @ sign - margin * perim
-        ok, mn, tau = certified_minimum(const, np.einsum("i,bih->bh", sign, cos),
-                                        np.einsum("i,bih->bh", sign, sin))
+        ok, mn, tau = certified_minimum(const, np.einsum("i,bih->bh", sign, cos), np.einsum("i,bih->bh", sign, sin),
+                                        start_nodes=start, first=total - 2.0 * sides[:, i] - (margin * perim)[:, None])
         if not ok.all():
             j = int(np.argmin(ok))
             others = [SPHERES[o].split()[0] for o in range(3) if o != i]
@@ -127,19 +133,16 @@ def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
                 f"{margin * perim[j]:.3g} (= {margin:g} x mean perimeter) near tau = {tau[j]:.4f}"
             )
     if not model.always_definite:
-        unsure = ~model.certifies_definite(_lower_bound(mean, cos, sin), radius)
+        unsure = ~model.certifies_definite(_lower_bound(sides, cos, sin), radius)
         if unsure.any():
             idx = np.nonzero(unsure)[0]
             _check_definite(mean[idx], cos[idx], sin[idx], radius, model, batch, offset, idx)
 
 
-def _lower_bound(mean, cos, sin):
-    """Certified lower bounds of the three sides over the period, `(B, 3)`: the minimum on
-    the starting grid minus its interpolation slack."""
-    h = cos.shape[-1]
-    n = _fourier.default_grid(h)
-    vals = _fourier.on_grid(mean, cos, sin, n)  # (B, 3, n)
-    return vals.min(axis=-1) - _fourier.interpolation_slack(cos, sin, n)
+def _lower_bound(sides, cos, sin):
+    """Certified lower bounds of the three sides over the period, `(B, 3)`: the minimum of
+    `sides`, their values on the starting grid `(B, 3, n)`, minus its interpolation slack."""
+    return sides.min(axis=-1) - _fourier.interpolation_slack(cos, sin, sides.shape[-1])
 
 
 def _check_definite(mean, cos, sin, radius, model, batch, offset, rows):
