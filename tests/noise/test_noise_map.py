@@ -97,3 +97,33 @@ def test_bad_input():
         tj.period_noise(g, ROBOT, -1.0)
     with pytest.raises(ValueError, match="multiple of save_every"):
         tj.random_walk(None, None, 10, 10, save_every=3)
+
+
+def test_centroid_path_by_fft_is_the_sum_over_modes():
+    # `Z_j = sum_n g_n E(Omega_bar + n, tau_j)` with `E(a, t) = int_0^t exp(i a s) ds`,
+    # summed term by term in closed form (the Nyquist coefficient split between +-N/2),
+    # against `_centroid_path`'s inverse FFT: mean rotations near zero (where the mode
+    # `n = 0` has `a -> 0`), near and at whole turns per period (the mode `n = -1`), and
+    # half-way between two modes.
+    import jax.numpy as jnp
+
+    from trijax._noise._map import _centroid_path
+
+    nodes = 16
+    rng = np.random.default_rng(4)
+    g_hat = rng.standard_normal(nodes) + 1j * rng.standard_normal(nodes)
+    tau = 2 * np.pi * np.arange(nodes) / nodes
+    freq = np.fft.fftfreq(nodes, d=1.0 / nodes)
+
+    def e(a, t):  # (exp(i a t) - 1) / (i a), without its cancellation at small a
+        return t * np.exp(0.5j * a * t) * np.sinc(a * t / (2 * np.pi))
+
+    for omega_bar in (0.0, 1e-13, -3e-9, 0.3, -0.5, 0.5, 0.999999, 1.0, -1.7):
+        direct = np.zeros(nodes, complex)
+        for n, g in zip(freq, g_hat):
+            if n == -(nodes // 2):
+                direct += g * 0.5 * (e(omega_bar + n, tau) + e(omega_bar - n, tau))
+            else:
+                direct += g * e(omega_bar + n, tau)
+        got = np.asarray(_centroid_path(jnp.asarray(omega_bar), jnp.asarray(g_hat), nodes))
+        np.testing.assert_allclose(got, direct, rtol=0, atol=1e-13 * np.abs(g_hat).sum(), err_msg=str(omega_bar))

@@ -118,6 +118,29 @@ def _ad(x, y, theta):
     return jnp.stack([jnp.stack([c, -s, y], -1), jnp.stack([s, c, -x], -1), jnp.stack([z, z, o], -1)], -2)
 
 
+def _centroid_path(omega_bar, g_hat, nodes: int):
+    """`Z_j = sum_n g_n E(Omega_bar + n, tau_j)` on the `nodes` nodes (module docstring),
+    the Nyquist coefficient split evenly between `+-N/2` as in `_period`.
+
+    With `E(a, t) = (exp(i a t) - 1) / (i a)` and `c_n = g_n / (i (Omega_bar + n))`,
+    `Z_j = exp(i Omega_bar tau_j) sum_n c_n exp(i n tau_j) - sum_n c_n`: one inverse FFT
+    instead of `N^2` values of `E`. The one mode `m` nearest `-Omega_bar` (where
+    `Omega_bar + m` may vanish) is left out of `c` and added as `g_m E(Omega_bar + m, tau_j)`
+    in the closed form with `sinc`; every other `|Omega_bar + n| >= 1/2`."""
+    tau = 2.0 * np.pi * np.arange(nodes) / nodes
+    freq = np.fft.fftfreq(nodes, d=1.0 / nodes)
+    half = nodes // 2
+    a = omega_bar + freq
+    near = jnp.argmin(jnp.abs(a))
+    is_near = np.arange(nodes) == near
+    inv = jnp.where(freq == -half, 0.5 * (1.0 / (1j * (omega_bar - half)) + 1.0 / (1j * (omega_bar + half))),
+                    1.0 / (1j * jnp.where(is_near, 1.0, a)))
+    c = jnp.where(is_near, 0.0, g_hat * inv)
+    a_near = a[near]
+    e_near = tau * jnp.exp(0.5j * a_near * tau) * sinc(a_near * tau / (2.0 * np.pi))
+    return jnp.exp(1j * omega_bar * tau) * (nodes * jnp.fft.ifft(c)) - jnp.sum(c) + g_hat[near] * e_near
+
+
 def _one_gait(gait: Gait, robot: Robot, nodes: int):
     """`(net, int Ad M_b Ad^T ds, <M_b>)` of one gait (module docstring)."""
     sides, rates = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, nodes)
@@ -127,17 +150,7 @@ def _one_gait(gait: Gait, robot: Robot, nodes: int):
     omega_bar = jnp.mean(om)
     theta_p = _antiderivative(om - omega_bar)
     g = jnp.exp(1j * theta_p) * (vx + 1j * vy)
-    g_hat = jnp.fft.fft(g) / nodes
-    freq = np.fft.fftfreq(nodes, d=1.0 / nodes)
-
-    def e(n):  # E(Omega_bar + n, tau_j), (N nodes, N modes)
-        a = omega_bar + n[None, :]
-        t = tau[:, None]
-        return t * jnp.exp(0.5j * a * t) * sinc(a * t / (2.0 * np.pi))
-
-    nyq = freq == -(nodes // 2)
-    weights = jnp.where(nyq[None, :], 0.5 * (e(freq) + e(-freq)), e(freq))
-    z = weights @ g_hat
+    z = _centroid_path(omega_bar, jnp.fft.fft(g) / nodes, nodes)
     mob = rigid_mobility(jnp.stack(sides, axis=-1), robot)  # (N, 3, 3)
     ad = _ad(z.real, z.imag, omega_bar * tau + theta_p)
     f = ad @ mob @ jnp.swapaxes(ad, -1, -2)

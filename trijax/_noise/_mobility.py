@@ -37,6 +37,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from .._core._geometry import body_positions
+from .._core._fusion import in_pairs
 from .._core._linalg import solve_sym3
 from .._core._models import SIDE_ENDS, resistance_matrix
 from .._core._solve import _Shape
@@ -155,8 +156,13 @@ def rigid_mobility(sides: Sides, robot, point=None) -> Float[Array, "... 3 3"]:
     Twists `(V_x, V_y, Omega)` per generalised force `(F_x, F_y, torque)`, in units of
     `1/(6 pi eta R)` and `1/(6 pi eta R L^2)`. Jittable, vmappable and differentiable
     (`rigid_mobility_components`; `rigid_mobility_dense` is the dense route)."""
-    m = rigid_mobility_components(tuple(sides[..., i] for i in range(3)), robot)
-    m = jnp.stack([jnp.stack(r, axis=-1) for r in m], axis=-2)
+    k = tuple(sides[..., i] for i in range(3))
+    m = rigid_mobility_components(k, robot)
+    # Its six entries two per kernel (`in_pairs`). Stacked as they come, XLA fused the
+    # stacking with the solve and computed every entry's solve for every element.
+    m00, m01, m02, m11, m12, m22 = in_pairs([m[0][0], m[0][1], m[0][2], m[1][1], m[1][2], m[2][2]], k[0] / k[0])
+    rows = [[m00, m01, m02], [m01, m11, m12], [m02, m12, m22]]
+    m = jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
     return m if point is None else shift_mobility(m, point)
 
 
