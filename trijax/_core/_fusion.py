@@ -14,10 +14,12 @@ The division by exactly `1 + 0i` leaves finite parts unchanged (a zero may lose 
 an infinite part makes its partner NaN, where the computation has failed already. The
 `one` must be a run-time value, or XLA folds the division away.
 
-Used where it measured faster: the twist adjoint's six cotangents (`_adjoint`) and the
-rotation's `cos`/`sin` in their derivative rule (`_trig`); the forward twist, and the
-rotation in the forward pass, packed the same way ran slower or no faster (README, "Where
-the time goes").
+Used where it measured faster: the twist adjoint's six cotangents (`_adjoint`), the
+rotation's `cos`/`sin` in their derivative rule (`_trig`) and the six entries of the rigid
+mobility before they are stacked into a matrix (`_noise/_mobility`: stacked as they came,
+XLA fused the stacking with the solve and solved every entry for every element); the
+forward twist, and the rotation in the forward pass, packed the same way ran slower or no
+faster (README, "Where the time goes" and "Thermal noise").
 """
 
 from __future__ import annotations
