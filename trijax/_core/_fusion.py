@@ -17,7 +17,7 @@ an infinite part makes its partner NaN, where the computation has failed already
 Used where it measured faster: the twist adjoint's six cotangents (`_adjoint`), the
 rotation's `cos`/`sin` in their derivative rule (`_trig`) and the six entries of the rigid
 mobility before they are stacked into a matrix (`_noise/_mobility`: stacked as they came,
-XLA fused the stacking with the solve and solved every entry for every element); the
+XLA fused the stacking with all nine entries' solves into one slow kernel); the
 forward twist, and the rotation in the forward pass, packed the same way ran slower or no
 faster (README, "Where the time goes" and "Thermal noise").
 """

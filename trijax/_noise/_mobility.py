@@ -158,8 +158,9 @@ def rigid_mobility(sides: Sides, robot, point=None) -> Float[Array, "... 3 3"]:
     (`rigid_mobility_components`; `rigid_mobility_dense` is the dense route)."""
     k = tuple(sides[..., i] for i in range(3))
     m = rigid_mobility_components(k, robot)
-    # Its six entries two per kernel (`in_pairs`). Stacked as they come, XLA fused the
-    # stacking with the solve and computed every entry's solve for every element.
+    # Its six entries two per kernel (`in_pairs`). Stacked as they came, XLA fused the
+    # stacking with all nine entries' solves into one kernel, which ran far slower inside
+    # the per-period kernel's chunks (README, "Thermal noise").
     m00, m01, m02, m11, m12, m22 = in_pairs([m[0][0], m[0][1], m[0][2], m[1][1], m[1][2], m[2][2]], k[0] / k[0])
     rows = [[m00, m01, m02], [m01, m11, m12], [m02, m12, m22]]
     m = jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
