@@ -34,7 +34,7 @@ from . import _fourier
 from ._gait import Gait
 from ._robot import Robot
 from ._se2 import MeanMotion, mean_motion_from_net
-from ._sharding import flatten_batch, in_chunks, local_part, over_devices, pad_rows
+from ._sharding import flatten_batch, local_part, over_batch, pad_rows
 from ._adjoint import twist_and_power
 from ._trig import cos_sin, sinc
 from .._precision import require_float64
@@ -242,14 +242,7 @@ def _over_batch(fn, gait: Gait):
     With several devices the flattened batch is split over them first (`_sharding`); each
     device loops over the chunks of its own slice.
     """
-    batch = gait.batch_shape
-    if not batch:
-        return fn(gait)
-    flat = flatten_batch(gait, len(batch))
-
-    # One chunk keeps its residuals (they are one chunk's already: nothing to rematerialise).
-    out = over_devices(lambda g: in_chunks(fn, g, CHUNK, remat=True))(flat)
-    return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
+    return over_batch(fn, gait, gait.batch_shape, CHUNK, remat=True, split=True)
 
 
 def _all(s: PeriodSummary):

@@ -73,6 +73,18 @@ def in_chunks(fn, flat, most: int, remat: bool = False):
     return jax.tree_util.tree_map(lambda x: x[:size], out)
 
 
+def over_batch(fn, tree, batch: tuple, most: int, *, remat: bool = False, split: bool = False):
+    """`fn` (of one entry) over the leading `batch` axes of `tree`: flattened to one axis,
+    split over the devices where `split` (`over_devices`), `most` rows at a time
+    (`in_chunks`, `remat` as there), and every output reshaped to `batch` again. An empty
+    `batch` is `fn(tree)`."""
+    if not batch:
+        return fn(tree)
+    run = functools.partial(in_chunks, fn, most=most, remat=remat)
+    out = (over_devices(run) if split else run)(flatten_batch(tree, len(batch)))
+    return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
+
+
 def pad_rows(tree, multiple: int):
     """Pad the leading axis of every leaf to a multiple of `multiple` with its last row
     (numpy leaves with numpy, so that nothing is compiled for them)."""

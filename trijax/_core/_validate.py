@@ -29,7 +29,7 @@ import numpy as np
 from . import _fourier
 from ._linalg import is_positive_definite
 from ._models import interaction_matrix
-from ._sharding import flatten_batch, in_chunks
+from ._sharding import over_batch
 
 SPHERES = {0: "k (spheres 1-3)", 1: "l (spheres 1-2)", 2: "m (spheres 2-3)"}
 DEFAULT_TRIANGLE_MARGIN = 1e-3
@@ -210,11 +210,7 @@ _MASK_CHUNK = 256
 
 @functools.partial(jax.jit, static_argnames=("nodes",))
 def _mask(gait, robot, margin, nodes: int):
-    batch = gait.batch_shape
-    if not batch:
-        return _mask_one(gait, robot, margin, nodes)
-    flat = flatten_batch(gait, len(batch))
-    return in_chunks(lambda g: _mask_one(g, robot, margin, nodes), flat, _MASK_CHUNK).reshape(batch)
+    return over_batch(lambda g: _mask_one(g, robot, margin, nodes), gait, gait.batch_shape, _MASK_CHUNK)
 
 
 def _mask_one(gait, robot, margin, nodes: int):
