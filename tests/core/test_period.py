@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from trijax._core._period import _evaluate, bucket
+from trijax._core._period import _evaluate, bucket, needs_more_nodes
 
 from helpers import HARMONICS, MODELS, jax_events, near_limit_gaits, random_gait
 
@@ -162,6 +162,47 @@ def test_default_refines_near_degenerate_triangles():
     h = 1e-5
     fd = (f(g.cos[6] + h * d) - f(g.cos[6] - h * d)) / (2 * h)
     np.testing.assert_allclose(float(slope), float(fd), rtol=1e-6)
+
+
+# Three gaits of `tj.random_gaits(jax.random.key(2012), 10**4, harmonics=2, eps=0.4,
+# robot=tj.Robot(0.1, "rpy"), spectrum="flat", triangle_margin=0.05)` (rows 7351, 7564,
+# 492): they turn 0.3-0.6 rad per period and translate only 4e-4 to 5e-3 L.
+TURNING = tj.Gait(
+    np.ones((3, 3)),
+    [[[0.01900856410883996, -0.24802372795632438], [-0.15926268330543095, -0.1947479531674288],
+      [-0.041874369820153245, 0.23322517952718397]],
+     [[-0.035701530872223636, -0.20710812418245003], [-0.15919467715768104, -0.1186910336507865],
+      [0.198426898761611, 0.10464462874372829]],
+     [[-0.15798790410011768, -0.03030038948401926], [-0.05896566772857534, 0.032857419633562646],
+      [0.02105927190415099, 0.17981498092588927]]],
+    [[[-0.15167309884597213, 0.022677784405454475], [-0.05347140452325, -0.12288874081695562],
+      [-0.13735213438352792, 0.10750507160653361]],
+     [[0.023016415355144686, 0.2539781292301529], [-0.12256887794778688, -0.1632507390223906],
+      [-0.027393818737200346, -0.020866266531186683]],
+     [[-0.010564828241721018, 0.15863366566593737], [-0.18179814059568342, -0.21872817222414576],
+      [-0.06397134683369382, -0.27874469768478927]]])
+
+
+def test_default_refines_gaits_that_turn_more_than_they_translate():
+    """At large amplitude the translation of a gait that turns much more than it translates
+    converges more slowly than its rotation. With the fixed default these gaits'
+    translations are off by more than 1e-9 of themselves, while the estimate is below 1e-6
+    of the largest component (the rotation): a rule comparing it with that component does
+    not refine them. Compared component by component (`needs_more_nodes`) it does, and the
+    default is good to 1e-9 in the translation and in the rotation."""
+    r = robot("rpy")
+    ref = np.asarray(tj.net_motion(TURNING, r, nodes=2048))
+
+    def error(net):  # translation relative to the translation, rotation to the rotation
+        moved = np.hypot(*(net - ref)[:, :2].T) / np.hypot(*ref[:, :2].T)
+        return np.maximum(moved, np.abs(net[:, 2] - ref[:, 2]) / np.abs(ref[:, 2]))
+
+    fixed, est = (np.asarray(x) for x in tj.net_motion_and_error(TURNING, r, nodes=tj.default_nodes(2)))
+    assert np.all(np.abs(ref[:, 2]) > 10 * np.hypot(*ref[:, :2].T))
+    assert np.all(error(fixed) > 1e-9), error(fixed)
+    assert np.all(est.max(axis=-1) < 1e-6 * np.abs(fixed).max(axis=-1))
+    assert np.all(needs_more_nodes(fixed, est, xp=np))
+    assert np.all(error(np.asarray(tj.net_motion(TURNING, r))) < 1e-9)
 
 
 def test_batched_gait_equals_vmap_equals_loop():

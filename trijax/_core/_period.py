@@ -48,9 +48,10 @@ def default_nodes(harmonics: int) -> int:
     at least 64.
 
     From the convergence study (`benchmarks/quadrature_convergence.py`, README): this reaches
-    1e-9 relative accuracy for gaits up to 8 harmonics with side amplitudes up to 40% of the
-    mean side whose triangle inequalities keep a margin of 5% of the mean perimeter. Below
-    that margin, `period_summary`'s refinement (`refine`) keeps 1e-9.
+    1e-9 relative accuracy (translation and rotation each) for gaits up to 8 harmonics with
+    side amplitudes up to 20% of the mean side whose triangle inequalities keep a margin of
+    5% of the mean perimeter, and for all but a few in a thousand at 40%; for those, and
+    below that margin, `period_summary`'s refinement (`refine`) keeps 1e-9.
     """
     return int(max(64, 32 * (harmonics + 1)))
 
@@ -163,13 +164,18 @@ class PeriodSummary(eqx.Module):
         return self.mean.speed / self.mean_power
 
 
-# Refinement of the default quadrature (`period_summary`): where the estimate exceeds
-# `REFINE_RTOL` of the motion (or `REFINE_ATOL`, for gaits that barely move), the gait is
-# evaluated again on `REFINE_FACTOR` times the nodes. Both numbers are empirical, from the
-# table near degenerate triangles (README, "Per-period map"): estimates up to 4e-6 of the
-# motion came with errors up to 3.3e-10, estimates from 4e-3 with errors from 8.7e-6; and 8
-# times the default reaches 3.4e-12 at 1.2 times the least margin `trijax.validate` accepts.
-REFINE_RTOL = 1e-6
+# Refinement of the default quadrature (`period_summary`): where the estimate of the
+# translation exceeds `REFINE_RTOL` of the translation, or that of the rotation `REFINE_RTOL`
+# of the rotation (each also above `REFINE_ATOL`, for a component that barely moves), the
+# gait is evaluated again on `REFINE_FACTOR` times the nodes. Per component, because a gait
+# that turns much more than it translates can have a translation error far above 1e-9 of
+# the translation while its estimate is small beside the rotation. Both numbers are
+# empirical (README, "Per-period map"): on 2000 random valid gaits per cell at amplitude 0.4,
+# H = 1, 2, 3, 5, 8, RPY and oseen-linear, no unrefined gait was off by more than 1.4e-10
+# (up to 2.1e-9 with 1e-6); near degenerate triangles estimates from 4e-3 came with errors
+# from 8.7e-6, and 8 times the default reaches 3.4e-12 at 1.2 times the least margin
+# `trijax.validate` accepts.
+REFINE_RTOL = 3e-7
 REFINE_ATOL = 1e-13
 REFINE_FACTOR = 8
 
@@ -185,12 +191,14 @@ def _quadrature(gait: Gait, robot: Robot, nodes: int):
 
 
 def needs_more_nodes(net, error, xp=jnp):
-    """Per gait: is the estimate `|net(N) - net(N/2)|` above `REFINE_RTOL` of the motion
-    (largest component) and above `REFINE_ATOL`? (`xp=np` on the host.)"""
+    """Per gait: is the estimate `|net(N) - net(N/2)|` of the translation `(dX, dY)` above
+    `REFINE_RTOL` of `|(dX, dY)|`, or that of the rotation above `REFINE_RTOL` of
+    `|dtheta|`, each also above `REFINE_ATOL`? (`xp=np` on the host.)"""
     if xp is jnp:
         net, error = jax.lax.stop_gradient((net, error))
-    scale = xp.max(xp.abs(net), axis=-1)
-    return xp.max(error, axis=-1) > xp.maximum(REFINE_RTOL * scale, REFINE_ATOL)
+    translation = xp.hypot(net[..., 0], net[..., 1])
+    off = xp.hypot(error[..., 0], error[..., 1]) > xp.maximum(REFINE_RTOL * translation, REFINE_ATOL)
+    return off | (error[..., 2] > xp.maximum(REFINE_RTOL * xp.abs(net[..., 2]), REFINE_ATOL))
 
 
 def _one_period(gait: Gait, robot: Robot, nodes: int, refine: bool):
@@ -359,17 +367,21 @@ def period_summary(
     - `nodes`: quadrature nodes (a multiple of 4, default `default_nodes(H)`); the map
       converges spectrally in it, and `error = |net(N) - net(N/2)|` estimates its error
       conservatively.
-    - `refine` (default: called eagerly without `nodes`): where `error` exceeds
-      `REFINE_RTOL` (1e-6) of the motion's largest component (and 1e-13), evaluate the
-      gait again on `REFINE_FACTOR` (8) times the nodes; every field, `error` included, is
-      then that evaluation's. Slow convergence comes near degenerate triangles; refined,
-      every gait that `trijax.validate` accepts is accurate to 1e-9 (README,
-      "Per-period map"). Called eagerly, only those gaits are evaluated again, by a second
-      program compiled when first needed. Under `jit`/`vmap`/`grad` refinement is not the
-      default: the program would hold both node counts, about twice the compile time
-      (forward and gradient), and the fixed default misses 1e-9 only near degenerate
-      triangles, where its `error` says so. `refine=True` there refines each chunk
-      (`CHUNK` gaits, or the whole of a caller's `vmap`) that holds such a gait.
+    - `refine` (default: called eagerly without `nodes`): where `error` of the translation
+      exceeds `REFINE_RTOL` (3e-7) of the translation, or that of the rotation the same
+      fraction of the rotation (each also 1e-13), evaluate the gait again on
+      `REFINE_FACTOR` (8) times the nodes; every field, `error` included, is then that
+      evaluation's. Slow convergence comes near degenerate triangles, and at large
+      amplitude in the translation of a gait that turns much more than it translates;
+      refined, every gait measured (README, "Per-period map": random gaits up to
+      amplitude 0.4, gaits near contact and down to 1.2 times the least triangle margin
+      `trijax.validate` accepts) is accurate to 1e-9 in each component. Called eagerly,
+      only those gaits are evaluated again, by a second program compiled when first
+      needed. Under `jit`/`vmap`/`grad` refinement is not the default: the program would
+      hold both node counts, about twice the compile time (forward and gradient), and the
+      fixed default misses 1e-9 only in those cases, where its `error` says so.
+      `refine=True` there refines each chunk (`CHUNK` gaits, or the whole of a caller's
+      `vmap`) that holds such a gait.
     - `validate`: called eagerly, certify the gait over the whole period first
       (`trijax.validate`, a `ValueError` naming the problem). Traced values cannot be
       validated when tracing; `validate=False` skips it for gaits known to be valid.
