@@ -10,7 +10,8 @@ count that reaches 1e-9, next to the fixed default `trijax.default_nodes(H)` and
 table's sample) at amplitudes 0.2 and 0.4, the error of the fixed default against 2048
 nodes (translation relative to the translation, rotation to the rotation), how many gaits
 miss 1e-9, and which of those the refinement rule (`needs_more_nodes`, per component)
-flags, beside the earlier rule that compared the estimate with the largest component.
+flags, beside the earlier rule that compared the estimate with the largest component; and
+the error of the eager default, which refines the flagged gaits.
 
     python benchmarks/quadrature_convergence.py [--gaits 6] [--tail N] [--out benchmarks/results]
 """
@@ -91,7 +92,8 @@ def tail(count, out):
                 net, est = (np.asarray(x) for x in fixed(g))
                 now, before = np.asarray(needs_more_nodes(net, est, xp=np)), largest_component_rule(net, est)
                 miss = err > 1e-9
-                row = dict(model=model, harmonics=h, amplitude=amp, gaits=count, worst=float(err.max()),
+                eager = per_component_error(np.asarray(tj.net_motion(g, robot)), np.asarray(reference(g)))
+                row = dict(default_refined_worst=float(eager.max()), model=model, harmonics=h, amplitude=amp, gaits=count, worst=float(err.max()),
                            missing=int(miss.sum()), flagged=int(now.sum()), left=int((miss & ~now).sum()),
                            worst_left=float(err[~now].max()), flagged_before=int(before.sum()),
                            left_before=int((miss & ~before).sum()), worst_left_before=float(err[~before].max()))
@@ -100,7 +102,8 @@ def tail(count, out):
                       f"{row['missing']} of {count} above 1e-9; refined {row['flagged']}, unrefined worst "
                       f"{row['worst_left']:.1e} ({row['left']} above 1e-9); largest-component rule: refined "
                       f"{row['flagged_before']}, unrefined worst {row['worst_left_before']:.1e} "
-                      f"({row['left_before']} above 1e-9)", flush=True)
+                      f"({row['left_before']} above 1e-9); the eager default (refined) worst "
+                      f"{row['default_refined_worst']:.1e}", flush=True)
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, "quadrature_tail.json"), "w") as f:
         json.dump(rows, f, indent=1)
