@@ -15,11 +15,11 @@ that choice under `jax.jit`
 - "amp 0.2": the benchmark gait set (10^4 gaits, peak side amplitude 0.2);
 - "amp 0.4": 10^4 random valid gaits (`tj.random_gaits`, flat spectrum, amplitude 0.4,
   triangle margin 0.05), where the convergence table (README) needs 96 nodes;
-- "near limit": seven gaits near contact (`k` down to `2R (1 + gap)`, gaps 0.1, 0.02,
-  0.005) and near a degenerate triangle (`k + l - m` down to 0.1, 0.03, 0.01, 0.0042).
+- "near limit": eight gaits of the benchmark set's kind scaled to 0.999 of the largest
+  amplitude validation accepts (`near_limit_gaits`).
 Then the cost: the first call (compilation included) of the forward map and of the
 gradient of `sum |dZ|^2` (batch 10^4), and their run times on the two large sets, best of
-alternating rounds (every setting once per round).
+alternating rounds (every setting once per round; `_common.best_time` within a round).
 
     python benchmarks/bench_nodes.py [--batch 10000] [--rounds 3]
 """
@@ -37,27 +37,29 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import trijax as tj  # noqa: E402
-from _common import RADIUS, RESULTS, benchmark_gaits, relative_error, write_json  # noqa: E402
+from _common import RADIUS, RESULTS, benchmark_gaits, best_time, relative_error, write_json  # noqa: E402
 
 SETTINGS = {"96 fixed (default)": dict(nodes=96, refine=False), "96 refined": dict(nodes=96, refine=True),
             "64 fixed": dict(nodes=64, refine=False), "64 refined": dict(nodes=64, refine=True)}
 
 
-def near_limit_gaits(radius):
-    """Near contact (gaps 0.1, 0.02, 0.005 of `2R`) and near a degenerate triangle (margins
-    0.1, 0.03, 0.01, 0.0042 with mean `(1, 1, 1.4)`; 1.2 times the least margin
-    `trijax.validate` accepts at `R = 0.1`)."""
-    margins = (0.1, 0.03, 0.01, 0.0042)
-    n = 3 + len(margins)
-    mean, cos, sin = np.ones((n, 3)), np.zeros((n, 3, 2)), np.zeros((n, 3, 2))
-    for i, gap in enumerate((0.1, 0.02, 0.005)):
-        cos[i, 0, 0] = 1 - 2 * radius * (1 + gap)
-        sin[i, 1, 0] = sin[i, 2, 1] = 0.05
-    for i, margin in enumerate(margins, start=3):
-        mean[i, 2] = 1.4
-        cos[i, 2, 0] = 0.6 - margin
-        sin[i, 0, 1], sin[i, 1, 1] = 0.02, -0.01
-    return tj.Gait(mean, cos, sin)
+def near_limit_gaits(robot, count=8):
+    """`count` gaits of the benchmark set's kind, each oscillation scaled to 0.999 of the
+    largest factor that `tj.is_valid` accepts (bisection): every one at the edge of
+    validity, near contact or near a degenerate triangle, whichever its shape meets first."""
+    raw = benchmark_gaits(count)
+    lo, hi = np.ones(count), np.full(count, 20.0)
+    assert np.all(np.asarray(tj.is_valid(raw, robot))) and not np.any(np.asarray(tj.is_valid(scaled(raw, hi), robot)))
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        ok = np.asarray(tj.is_valid(scaled(raw, mid), robot))
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    return scaled(raw, 0.999 * lo)
+
+
+def scaled(gait, factor):
+    f = np.asarray(factor)[:, None, None]
+    return tj.Gait(gait.mean, f * np.asarray(gait.cos), f * np.asarray(gait.sin))
 
 
 def functions(robot, setting):
@@ -76,15 +78,6 @@ def first_call(fn, *args):
     return time.perf_counter() - t0
 
 
-def best(fn, *args, repeats):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--batch", type=int, default=10_000)
@@ -95,7 +88,7 @@ def main(argv=None):
     sets = {"amp 0.2": benchmark_gaits(args.batch),
             "amp 0.4": tj.random_gaits(jax.random.key(2012), args.batch, harmonics=2, eps=0.4, robot=robot,
                                        spectrum="flat", triangle_margin=0.05),
-            "near limit": near_limit_gaits(RADIUS)}
+            "near limit": near_limit_gaits(robot)}
     for g in sets.values():
         tj.validate(g, robot)
     reference = jax.jit(lambda g: tj.net_motion(g, robot, nodes=2048))
@@ -126,8 +119,8 @@ def main(argv=None):
         for label, (forward, grad) in fns.items():
             for name in ("amp 0.2", "amp 0.4"):
                 g = sets[name]
-                times[label, name, "forward"].append(best(forward, g, repeats=3))
-                times[label, name, "gradient"].append(best(grad, g.mean, g.cos, g.sin, repeats=2))
+                times[label, name, "forward"].append(best_time(forward, g, repeats=3))
+                times[label, name, "gradient"].append(best_time(grad, g.mean, g.cos, g.sin, repeats=2))
     print(f"\n  {'setting':20s} {'compile+1st fwd':>15s} {'1st grad':>9s}   forward gait-periods/s   gradient ms"
           f"\n  {'':20s} {'s':>15s} {'s':>9s}   {'amp 0.2':>10s} {'amp 0.4':>10s}   {'amp 0.2':>6s} {'amp 0.4':>7s}")
     for row in rows:
