@@ -29,11 +29,15 @@ from trijax._core._period import REFINE_ATOL, needs_more_nodes
 NODES = [16, 32, 48, 64, 96, 128, 192, 256, 320, 384, 512]
 
 
-def relative_error(net, ref):
-    """The worst over the batch of `max(|dZ - dZ_ref| / |dZ_ref|, |dth - dth_ref| / |dth_ref|)`."""
+def per_component_error(net, ref):
+    """Per gait `max(|dZ - dZ_ref| / |dZ_ref|, |dth - dth_ref| / |dth_ref|)`."""
     trans = np.linalg.norm(net[..., :2] - ref[..., :2], axis=-1) / np.linalg.norm(ref[..., :2], axis=-1)
-    rot = np.abs(net[..., 2] - ref[..., 2]) / np.abs(ref[..., 2])
-    return float(np.max(np.maximum(trans, rot)))
+    return np.maximum(trans, np.abs(net[..., 2] - ref[..., 2]) / np.abs(ref[..., 2]))
+
+
+def relative_error(net, ref):
+    """The worst over the batch of `per_component_error`."""
+    return float(np.max(per_component_error(net, ref)))
 
 
 def main(argv=None):
@@ -67,12 +71,6 @@ def main(argv=None):
         json.dump(rows, f, indent=1)
 
 
-def per_component_error(net, ref):
-    """Per gait `max(|dZ - dZ_ref| / |dZ_ref|, |dth - dth_ref| / |dth_ref|)`."""
-    trans = np.linalg.norm(net[..., :2] - ref[..., :2], axis=-1) / np.linalg.norm(ref[..., :2], axis=-1)
-    return np.maximum(trans, np.abs(net[..., 2] - ref[..., 2]) / np.abs(ref[..., 2]))
-
-
 def largest_component_rule(net, est):
     """The rule before 2026-12-24: the estimate against 1e-6 of the largest component."""
     return est.max(axis=-1) > np.maximum(1e-6 * np.abs(net).max(axis=-1), REFINE_ATOL)
@@ -88,15 +86,17 @@ def tail(count, out):
             for amp in (0.2, 0.4):
                 g = tj.random_gaits(jax.random.key(7 + h), count, harmonics=h, eps=amp, robot=robot,
                                     spectrum="flat", triangle_margin=0.05)
-                err = per_component_error(*(np.asarray(x) for x in (fixed(g)[0], reference(g))))
+                ref = np.asarray(reference(g))
                 net, est = (np.asarray(x) for x in fixed(g))
+                err = per_component_error(net, ref)
                 now, before = np.asarray(needs_more_nodes(net, est, xp=np)), largest_component_rule(net, est)
                 miss = err > 1e-9
-                eager = per_component_error(np.asarray(tj.net_motion(g, robot)), np.asarray(reference(g)))
-                row = dict(default_refined_worst=float(eager.max()), model=model, harmonics=h, amplitude=amp, gaits=count, worst=float(err.max()),
+                eager = per_component_error(np.asarray(tj.net_motion(g, robot)), ref)
+                row = dict(model=model, harmonics=h, amplitude=amp, gaits=count, worst=float(err.max()),
                            missing=int(miss.sum()), flagged=int(now.sum()), left=int((miss & ~now).sum()),
                            worst_left=float(err[~now].max()), flagged_before=int(before.sum()),
-                           left_before=int((miss & ~before).sum()), worst_left_before=float(err[~before].max()))
+                           left_before=int((miss & ~before).sum()), worst_left_before=float(err[~before].max()),
+                           default_refined_worst=float(eager.max()))
                 rows.append(row)
                 print(f"{model:12s} H={h} amp={amp}: default {tj.default_nodes(h)} nodes, worst {row['worst']:.1e}, "
                       f"{row['missing']} of {count} above 1e-9; refined {row['flagged']}, unrefined worst "
