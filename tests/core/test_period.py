@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from trijax._core._period import _evaluate, bucket, needs_more_nodes
+from trijax._core._period import REFINE_ROWS, _evaluate, bucket, needs_more_nodes
 
 from helpers import HARMONICS, MODELS, jax_events, near_limit_gaits, random_gait
 
@@ -149,11 +149,25 @@ def test_default_refines_near_degenerate_triangles():
     err = np.abs(net - ref).max(axis=-1) / scale
     assert np.all(err < 1e-9), err
     assert np.all(est.max(axis=-1) / scale <= 1e-6), est
-    # Under jit refinement is asked for (`refine=True`), inside the program: the batch (one
-    # chunk, refined whole), one gait alone, and its derivative through the refined branch
-    # (forward mode, whose transpose is reverse mode) against central differences.
-    jitted = np.asarray(jax.jit(lambda gg: tj.net_motion(gg, r, refine=True))(g))
-    assert np.all(np.abs(jitted - ref).max(axis=-1) / scale < 1e-9)
+    # Under jit refinement is asked for (`refine=True`), inside the program. A chunk refines
+    # only its flagged rows, `REFINE_ROWS` at a time: 70 rows of which 60 are flagged (two
+    # rounds of 32, a third skipped), the others as without refinement; and the derivative
+    # through the rounds (forward mode, whose transpose is reverse mode) against central
+    # differences. Then one gait alone (refined whole), and its derivative.
+    rows = np.concatenate([np.tile(np.flatnonzero(flagged), 60 // flagged.sum()), np.arange(10) % 3])
+    assert flagged[rows].sum() == 60 and REFINE_ROWS == 32
+    batch = jax.tree_util.tree_map(lambda x: np.asarray(x)[rows], g)
+    refined = jax.jit(lambda gg: tj.net_motion(gg, r, refine=True))
+    jitted = np.asarray(refined(batch))
+    assert np.all(np.abs(jitted - ref[rows]).max(axis=-1) / scale[rows] < 1e-9)
+    np.testing.assert_allclose(jitted[60:], fixed[rows[60:]], rtol=1e-13, atol=1e-17)
+    u = jnp.array([0.3, 1.0, -0.7])
+    fb = jax.jit(lambda c: jnp.sum(tj.net_motion(tj.Gait(batch.mean, c, batch.sin), r, refine=True) @ u))
+    d = jnp.asarray(np.random.default_rng(3).normal(size=batch.cos.shape)) * 1e-2
+    slope = jax.jit(lambda c: jax.jvp(fb, (c,), (d,))[1])(batch.cos)
+    h = 1e-5
+    np.testing.assert_allclose(float(slope), float((fb(batch.cos + h * d) - fb(batch.cos - h * d)) / (2 * h)),
+                               rtol=1e-5)
     w = jnp.array([1.0, -2.0, 0.5])
     f = jax.jit(lambda c: jnp.dot(w, tj.net_motion(tj.Gait(g.mean[6], c, g.sin[6]), r, refine=True)))
     d = jnp.asarray(np.random.default_rng(2).normal(size=g.cos[6].shape))

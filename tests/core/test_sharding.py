@@ -112,3 +112,18 @@ def test_one_device_costs_nothing():
     placed, count = tj.shard_gaits(tj.stack_gaits([gaits, gaits]))
     assert count == 10 and placed.mean.shape == (10, 3)
     assert len(tj.batch_mesh().devices.ravel()) == 1
+
+
+def test_chunks_of_rows_keep_the_order_and_drop_the_padding():
+    # `in_chunks(rows=...)`: a function of a whole chunk (here one that mixes its rows: each
+    # row minus the chunk's first) over 7 rows, 3 at most per chunk (three chunks of 3, the
+    # last padded with copies of row 6), against the chunks written out with numpy.
+    from trijax._core._sharding import in_chunks
+
+    x = np.arange(14.0).reshape(7, 2) ** 2
+    out = np.asarray(in_chunks(None, jnp.asarray(x), 3, rows=lambda c: c - c[:1]))
+    padded = np.concatenate([x, x[-1:], x[-1:]])
+    expected = np.concatenate([c - c[:1] for c in padded.reshape(3, 3, 2)])[:7]
+    np.testing.assert_array_equal(out, expected)
+    one = np.asarray(in_chunks(None, jnp.asarray(x), 8, rows=lambda c: c - c[:1]))  # one chunk, no loop
+    np.testing.assert_array_equal(one, x - x[:1])

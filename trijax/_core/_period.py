@@ -206,16 +206,61 @@ def _one_period(gait: Gait, robot: Robot, nodes: int, refine: bool):
     its run-time `Diagnosis` (`_guard`: the sides at the nodes and a finite result).
 
     `refine`: where `needs_more_nodes`, evaluate again on `REFINE_FACTOR * nodes` nodes.
-    Under `vmap` (the chunks of `_over_batch`, or a caller's) the whole batch is refined
-    when one of its gaits needs it: a `lax.cond` on a per-gait predicate would compute both
-    branches for every gait."""
+    Under a caller's `vmap` the whole batch is refined when one of its gaits needs it: a
+    `lax.cond` on a per-gait predicate would compute both branches for every gait. (The
+    chunks of `_over_batch` refine only their flagged rows: `_chunk_periods`.)"""
     out, sides = _quadrature(gait, robot, nodes)
     if refine:
         more = unvmap_any(needs_more_nodes(out[0], out[3]))
         finer = jax.checkpoint(lambda g, r: _quadrature(g, r, REFINE_FACTOR * nodes)[0])
         out = jax.lax.cond(more, lambda: finer(gait, robot), lambda: out)
-    diag = diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=(out[0],), collinear=robot.collinear)
-    return out, diag
+    return out, _diagnose(gait, sides, out[0], robot)
+
+
+def _diagnose(gait: Gait, sides, net, robot: Robot):
+    return diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=(net,), collinear=robot.collinear)
+
+
+REFINE_ROWS = 32  # flagged gaits of a chunk evaluated again at a time (`_refine_flagged`)
+
+
+def _chunk_periods(gaits: Gait, robot: Robot, nodes: int):
+    """`_one_period(..., refine=True)` of the rows of a chunk (leading axis), with only the
+    flagged rows evaluated again (`_refine_flagged`)."""
+    out, sides = jax.vmap(lambda g: _quadrature(g, robot, nodes))(gaits)
+    out = _refine_flagged(gaits, robot, nodes, out)
+    return out, jax.vmap(lambda g, s, n: _diagnose(g, s, n, robot))(gaits, sides, out[0])
+
+
+def _refine_flagged(gaits: Gait, robot: Robot, nodes: int, out):
+    """`out` (the quadrature of the rows of `gaits` on `nodes` nodes) with the rows that
+    `needs_more_nodes` flags replaced by their quadrature on `REFINE_FACTOR * nodes` nodes.
+
+    The flagged rows are gathered `REFINE_ROWS` at a time (rounds of a `lax.scan`, each
+    skipped by a `lax.cond` once no flagged row is left), evaluated, and scattered back, so
+    that a chunk with a few flagged gaits pays for those few, not for the whole chunk on the
+    finer nodes. The rows that are not flagged keep their values."""
+    flags = needs_more_nodes(out[0], out[3])
+    rows = flags.shape[0]
+    per = min(rows, REFINE_ROWS)
+    rounds = -(-rows // per)
+    order = jnp.nonzero(flags, size=rounds * per, fill_value=rows)[0]  # flagged rows first, then out of range
+    count = jnp.sum(flags)
+    finer = jax.vmap(lambda g: _quadrature(g, robot, REFINE_FACTOR * nodes)[0])
+
+    def one_round(out, start):
+        idx = jax.lax.dynamic_slice(order, (start,), (per,))
+
+        def refine(out):
+            fine = finer(jax.tree_util.tree_map(lambda x: jnp.take(x, idx, axis=0, mode="clip"), gaits))
+            return jax.tree_util.tree_map(lambda o, f: o.at[idx].set(f, mode="drop"), out, fine)
+
+        return jax.lax.cond(unvmap_any(start < count), refine, lambda o: o, out), None
+
+    # Checkpointed rounds: reverse mode stores each round's inputs, not the finer
+    # quadrature's intermediates for every round (written as zeros where it was skipped).
+    out, _ = jax.lax.scan(jax.checkpoint(one_round), out, jnp.arange(rounds) * per)
+    return out
 
 
 def _summary(gait: Gait, robot: Robot, nodes: int, mode: str, refine: bool = False):
@@ -223,7 +268,8 @@ def _summary(gait: Gait, robot: Robot, nodes: int, mode: str, refine: bool = Fal
     output guarded (`_guard.guard`: `mode` `"raise"`, `"nan"` or `"flag"`), and the
     per-gait `Diagnosis`. Callers that need only some fields select them inside their
     `jit`, and XLA drops the rest; the guard's checked scalar stays in every field."""
-    (net, power, angle, error), diag = _over_batch(lambda g: _one_period(g, robot, nodes, refine), gait)
+    rows = functools.partial(_chunk_periods, robot=robot, nodes=nodes) if refine else None
+    (net, power, angle, error), diag = _over_batch(lambda g: _one_period(g, robot, nodes, refine), gait, rows)
     net, power, angle, error = guard((net, power, angle, error), diag, mode, robot.radius, nodes)
     summary = PeriodSummary(net=net, mean_power=power, mean_angle=angle, error=error, mean=mean_motion_from_net(net))
     return summary, diag
@@ -232,7 +278,7 @@ def _summary(gait: Gait, robot: Robot, nodes: int, mode: str, refine: bool = Fal
 CHUNK = 256
 
 
-def _over_batch(fn, gait: Gait):
+def _over_batch(fn, gait: Gait, rows=None):
     """Apply a per-gait `fn` over the batch axes of `gait`, at most `CHUNK` gaits at a time.
 
     The chunks are vmapped and looped over (`lax.map`): the intermediates of one chunk
@@ -248,9 +294,10 @@ def _over_batch(fn, gait: Gait):
     256). The forward pass is unchanged.
 
     With several devices the flattened batch is split over them first (`_sharding`); each
-    device loops over the chunks of its own slice.
+    device loops over the chunks of its own slice. `rows`, if given, evaluates a whole chunk
+    in place of `jax.vmap(fn)` (`_chunk_periods`).
     """
-    return over_batch(fn, gait, gait.batch_shape, CHUNK, remat=True, split=True)
+    return over_batch(fn, gait, gait.batch_shape, CHUNK, remat=True, split=True, rows=rows)
 
 
 def _all(s: PeriodSummary):
@@ -380,8 +427,9 @@ def period_summary(
       needed. Under `jit`/`vmap`/`grad` refinement is not the default: the program would
       hold both node counts, about twice the compile time (forward and gradient), and the
       fixed default misses 1e-9 only in those cases, where its `error` says so.
-      `refine=True` there refines each chunk (`CHUNK` gaits, or the whole of a caller's
-      `vmap`) that holds such a gait.
+      `refine=True` there evaluates again the flagged gaits of each chunk (`CHUNK` gaits),
+      `REFINE_ROWS` at a time (`_refine_flagged`); under a caller's `vmap` of single gaits,
+      the whole vmapped batch when one of them is flagged.
     - `validate`: called eagerly, certify the gait over the whole period first
       (`trijax.validate`, a `ValueError` naming the problem). Traced values cannot be
       validated when tracing; `validate=False` skips it for gaits known to be valid.

@@ -57,30 +57,37 @@ def equal_chunks(size: int, most: int) -> tuple[int, int]:
     return chunks, -(-size // chunks)
 
 
-def in_chunks(fn, flat, most: int, remat: bool = False):
+def in_chunks(fn, flat, most: int, remat: bool = False, rows=None):
     """`jax.vmap(fn)` over the leading axis of `flat`, at most `most` rows at a time.
 
     The rows are split into equal chunks (`equal_chunks`; the batch padded with its last
     row, the padding dropped from the result), vmapped and looped over (`lax.map`), so that
     one chunk's intermediates stay in cache and one loop body is compiled. `remat`: each
     chunk is rematerialised under reverse-mode differentiation (`jax.checkpoint`), so that
-    the gradient's memory is one chunk's too. One chunk is vmapped alone."""
+    the gradient's memory is one chunk's too. One chunk is vmapped alone. `rows`, if given,
+    replaces `jax.vmap(fn)`: a function of a whole chunk (leading axis) that returns one
+    result per row, for work that is shared between the rows of a chunk."""
     size = batch_size(flat)
     chunks, per = equal_chunks(size, most)
     if chunks == 1:
-        return jax.vmap(fn)(flat)
-    out = jax.lax.map(jax.checkpoint(fn) if remat else fn, pad_rows(flat, per), batch_size=per)
+        return (jax.vmap(fn) if rows is None else rows)(flat)
+    if rows is None:
+        out = jax.lax.map(jax.checkpoint(fn) if remat else fn, pad_rows(flat, per), batch_size=per)
+    else:
+        stacked = jax.tree_util.tree_map(lambda x: x.reshape((chunks, per) + x.shape[1:]), pad_rows(flat, per))
+        out = jax.lax.map(jax.checkpoint(rows) if remat else rows, stacked)
+        out = jax.tree_util.tree_map(lambda x: x.reshape((chunks * per,) + x.shape[2:]), out)
     return jax.tree_util.tree_map(lambda x: x[:size], out)
 
 
-def over_batch(fn, tree, batch: tuple, most: int, *, remat: bool = False, split: bool = False):
+def over_batch(fn, tree, batch: tuple, most: int, *, remat: bool = False, split: bool = False, rows=None):
     """`fn` (of one entry) over the leading `batch` axes of `tree`: flattened to one axis,
     split over the devices where `split` (`over_devices`), `most` rows at a time
-    (`in_chunks`, `remat` as there), and every output reshaped to `batch` again. An empty
-    `batch` is `fn(tree)`."""
+    (`in_chunks`, `remat` and `rows` as there), and every output reshaped to `batch`
+    again. An empty `batch` is `fn(tree)`."""
     if not batch:
         return fn(tree)
-    run = functools.partial(in_chunks, fn, most=most, remat=remat)
+    run = functools.partial(in_chunks, fn, most=most, remat=remat, rows=rows)
     out = (over_devices(run) if split else run)(flatten_batch(tree, len(batch)))
     return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
 
