@@ -8,6 +8,11 @@ with `tj.period_summary` and compared. Then the sweep is interrupted after a few
 one. Peak resident memory of this process (`ru_maxrss`) is reported before and after, to
 show that it does not grow with the number of gaits.
 
+Then the accuracy and speed of the refinement a sweep does inside its program: sweeps of
+2 x 10^4 gaits (chunk 10^4) at amplitude 0.2 (the benchmark set) and 0.4 (`tj.random_gaits`,
+flat spectrum, triangle margin 0.05), their worst error against 2048 nodes (translation
+relative to the translation, rotation to the rotation) and their rate, best of three.
+
     python benchmarks/bench_sweep.py [--count 1000000] [--chunk 32768]
 """
 
@@ -21,6 +26,7 @@ import sys
 import tempfile
 import time
 
+import jax
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -107,8 +113,42 @@ def main(argv=None):
           f"{resume_wall:.1f} s: {'equal' if same else 'DIFFERENT'} to the uninterrupted sweep")
     if not (diff < 1e-12 and same):
         raise RuntimeError("sweep check failed")
+    row["refinement"] = refinement(robot)
     write_json(args.out, "bench_sweep.json", row)
     return row
+
+
+def per_component_error(net, ref):
+    trans = np.linalg.norm(net[..., :2] - ref[..., :2], axis=-1) / np.linalg.norm(ref[..., :2], axis=-1)
+    return np.maximum(trans, np.abs(net[..., 2] - ref[..., 2]) / np.abs(ref[..., 2]))
+
+
+def refinement(robot, count=20_000, chunk=10_000):
+    """Sweeps at amplitudes 0.2 and 0.4 (module docstring): worst error and rate."""
+    sets = {0.2: benchmark_gaits(count),
+            0.4: tj.random_gaits(jax.random.key(5), count, harmonics=2, eps=0.4, robot=robot, spectrum="flat",
+                                 triangle_margin=0.05)}
+    reference = jax.jit(lambda g: tj.net_motion(g, robot, nodes=2048))
+    rows = []
+    folder = tempfile.mkdtemp(prefix="trijax-sweep-")
+    try:
+        for amp, g in sets.items():
+            times = []
+            for i in range(3):
+                t0 = time.perf_counter()
+                out = tj.sweep(tj.summary_fields("net"), g, robot, os.path.join(folder, f"{amp}-{i}"), chunk=chunk,
+                               name="net", progress=False)
+                times.append(time.perf_counter() - t0)
+            err = float(per_component_error(out["net"], np.asarray(reference(g))).max())
+            rows.append(dict(amplitude=amp, count=count, worst_error=err, rate=count / min(times[1:]),
+                             first_call_s=times[0]))
+            print(f"sweep of {count} gaits at amplitude {amp}: worst error {err:.1e} (per component, against 2048 "
+                  f"nodes), {count / min(times[1:]):.3g} gaits/s (first call {times[0]:.2f} s)")
+            if err >= 1e-9:
+                raise RuntimeError(f"sweep at amplitude {amp} misses 1e-9")
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    return rows
 
 
 if __name__ == "__main__":
