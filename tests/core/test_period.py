@@ -139,6 +139,7 @@ def test_default_refines_near_degenerate_triangles():
     fixed, est = (np.asarray(x) for x in tj.net_motion_and_error(g, r, nodes=tj.default_nodes(HARMONICS)))
     fixed_err = np.abs(fixed - ref).max(axis=-1) / scale
     flagged = est.max(axis=-1) / scale > 1e-6
+    rule = needs_more_nodes(fixed, est, xp=np)  # what a program with refine=True flags
     # The fixed default misses 1e-9 near degeneracy, and the estimate says so.
     assert np.all(fixed_err[-2:] > 1e-8), fixed_err
     assert np.all(flagged | (fixed_err < 1e-9)), (fixed_err, flagged)
@@ -154,8 +155,8 @@ def test_default_refines_near_degenerate_triangles():
     # rounds of 32, a third skipped), the others as without refinement; and the derivative
     # through the rounds (forward mode, whose transpose is reverse mode) against central
     # differences. Then one gait alone (refined whole), and its derivative.
-    rows = np.concatenate([np.tile(np.flatnonzero(flagged), 60 // flagged.sum()), np.arange(10) % 3])
-    assert flagged[rows].sum() == 60 and REFINE_ROWS == 32
+    rows = np.concatenate([np.tile(np.flatnonzero(rule), 60 // rule.sum()), np.arange(10) % 3])
+    assert rule[rows[:60]].all() and not rule[rows[60:]].any() and REFINE_ROWS == 32
     batch = jax.tree_util.tree_map(lambda x: np.asarray(x)[rows], g)
     refined = jax.jit(lambda gg: tj.net_motion(gg, r, refine=True))
     jitted = np.asarray(refined(batch))
