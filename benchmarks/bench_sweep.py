@@ -31,7 +31,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import trijax as tj  # noqa: E402
-from _common import RADIUS, RESULTS, benchmark_gaits, write_json  # noqa: E402
+from _common import RADIUS, RESULTS, benchmark_gaits, relative_error, write_json  # noqa: E402
 
 
 def peak_mb() -> float:
@@ -118,11 +118,6 @@ def main(argv=None):
     return row
 
 
-def per_component_error(net, ref):
-    trans = np.linalg.norm(net[..., :2] - ref[..., :2], axis=-1) / np.linalg.norm(ref[..., :2], axis=-1)
-    return np.maximum(trans, np.abs(net[..., 2] - ref[..., 2]) / np.abs(ref[..., 2]))
-
-
 def refinement(robot, count=20_000, chunk=10_000):
     """Sweeps at amplitudes 0.2 and 0.4 (module docstring): worst error and rate."""
     sets = {0.2: benchmark_gaits(count),
@@ -139,7 +134,7 @@ def refinement(robot, count=20_000, chunk=10_000):
                 out = tj.sweep(tj.summary_fields("net"), g, robot, os.path.join(folder, f"{amp}-{i}"), chunk=chunk,
                                name="net", progress=False)
                 times.append(time.perf_counter() - t0)
-            err = float(per_component_error(out["net"], np.asarray(reference(g))).max())
+            err = float(relative_error(out["net"], reference(g), floor=0.0).max())
             rows.append(dict(amplitude=amp, count=count, worst_error=err, rate=count / min(times[1:]),
                              first_call_s=times[0]))
             print(f"sweep of {count} gaits at amplitude {amp}: worst error {err:.1e} (per component, against 2048 "

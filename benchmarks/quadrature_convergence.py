@@ -19,20 +19,23 @@ the error of the eager default, which refines the flagged gaits.
 import argparse
 import json
 import os
+import sys
 
 import jax
 import numpy as np
 
-import trijax as tj
-from trijax._core._period import REFINE_ATOL, needs_more_nodes
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import trijax as tj  # noqa: E402
+from _common import relative_error as per_gait_error  # noqa: E402
+from trijax._core._period import REFINE_ATOL, needs_more_nodes  # noqa: E402
 
 NODES = [16, 32, 48, 64, 96, 128, 192, 256, 320, 384, 512]
 
 
 def per_component_error(net, ref):
-    """Per gait `max(|dZ - dZ_ref| / |dZ_ref|, |dth - dth_ref| / |dth_ref|)`."""
-    trans = np.linalg.norm(net[..., :2] - ref[..., :2], axis=-1) / np.linalg.norm(ref[..., :2], axis=-1)
-    return np.maximum(trans, np.abs(net[..., 2] - ref[..., 2]) / np.abs(ref[..., 2]))
+    """Per gait `max(|dZ - dZ_ref| / |dZ_ref|, |dth - dth_ref| / |dth_ref|)` (`_common`'s
+    measure without its floor)."""
+    return per_gait_error(net, ref, floor=0.0)
 
 
 def relative_error(net, ref):
