@@ -201,19 +201,11 @@ def needs_more_nodes(net, error, xp=jnp):
     return off | (error[..., 2] > xp.maximum(REFINE_RTOL * xp.abs(net[..., 2]), REFINE_ATOL))
 
 
-def _one_period(gait: Gait, robot: Robot, nodes: int, refine: bool):
+def _one_period(gait: Gait, robot: Robot, nodes: int):
     """The per-period quantities of one gait, `(net, mean_power, mean_angle, error)`, and
-    its run-time `Diagnosis` (`_guard`: the sides at the nodes and a finite result).
-
-    `refine`: where `needs_more_nodes`, evaluate again on `REFINE_FACTOR * nodes` nodes.
-    Under a caller's `vmap` the whole batch is refined when one of its gaits needs it: a
-    `lax.cond` on a per-gait predicate would compute both branches for every gait. (The
-    chunks of `_over_batch` refine only their flagged rows: `_chunk_periods`.)"""
+    its run-time `Diagnosis` (`_guard`: the sides at the nodes and a finite result). With
+    refinement, `_chunk_periods` takes its place."""
     out, sides = _quadrature(gait, robot, nodes)
-    if refine:
-        more = unvmap_any(needs_more_nodes(out[0], out[3]))
-        finer = jax.checkpoint(lambda g, r: _quadrature(g, r, REFINE_FACTOR * nodes)[0])
-        out = jax.lax.cond(more, lambda: finer(gait, robot), lambda: out)
     return out, _diagnose(gait, sides, out[0], robot)
 
 
@@ -225,8 +217,12 @@ REFINE_ROWS = 32  # flagged gaits of a chunk evaluated again at a time (`_refine
 
 
 def _chunk_periods(gaits: Gait, robot: Robot, nodes: int):
-    """`_one_period(..., refine=True)` of the rows of a chunk (leading axis), with only the
-    flagged rows evaluated again (`_refine_flagged`)."""
+    """`_one_period` of the rows of a chunk (leading axis), with the rows that
+    `needs_more_nodes` flags evaluated again on `REFINE_FACTOR * nodes` nodes
+    (`_refine_flagged`). A single gait is a chunk of one; under a caller's `vmap` of single
+    gaits the refinement's `lax.cond` is taken for the whole vmapped batch when one of them
+    is flagged (a `cond` on a per-gait predicate would compute both branches for every
+    gait)."""
     out, sides = jax.vmap(lambda g: _quadrature(g, robot, nodes))(gaits)
     out = _refine_flagged(gaits, robot, nodes, out)
     return out, jax.vmap(lambda g, s, n: _diagnose(g, s, n, robot))(gaits, sides, out[0])
@@ -268,8 +264,12 @@ def _summary(gait: Gait, robot: Robot, nodes: int, mode: str, refine: bool = Fal
     output guarded (`_guard.guard`: `mode` `"raise"`, `"nan"` or `"flag"`), and the
     per-gait `Diagnosis`. Callers that need only some fields select them inside their
     `jit`, and XLA drops the rest; the guard's checked scalar stays in every field."""
-    rows = functools.partial(_chunk_periods, robot=robot, nodes=nodes) if refine else None
-    (net, power, angle, error), diag = _over_batch(lambda g: _one_period(g, robot, nodes, refine), gait, rows)
+    if refine:
+        rows = functools.partial(_chunk_periods, robot=robot, nodes=nodes)
+        one = lambda g: jax.tree_util.tree_map(lambda x: x[0], rows(jax.tree_util.tree_map(lambda x: x[None], g)))  # noqa: E731
+    else:
+        rows, one = None, functools.partial(_one_period, robot=robot, nodes=nodes)
+    (net, power, angle, error), diag = _over_batch(one, gait, rows)
     net, power, angle, error = guard((net, power, angle, error), diag, mode, robot.radius, nodes)
     summary = PeriodSummary(net=net, mean_power=power, mean_angle=angle, error=error, mean=mean_motion_from_net(net))
     return summary, diag
