@@ -10,7 +10,17 @@ run, each of blocked calls for at least 0.2 s): the ratio is the median of the r
 ratios, so that a drift of the machine's speed between two stages does not enter it; the
 rates are the best rounds'.
 
-    python benchmarks/bench_gradient.py [--batches 10000] [--model rpy]
+`--floor` also times, at every batch above one chunk, what the gradient costs when no
+chunk is rematerialised or stored: the scalar summed chunk by chunk, each chunk's gradient
+taken inside the loop over chunks (`lax.map` of `jax.grad` of one chunk's sum), so that
+its residuals stay in cache and are used at once. Only a scalar that is a sum over gaits
+allows that; a general function of the batch's net motions needs every chunk's
+cotangent before any chunk's backward pass, hence the forward pass again (or its
+residuals stored). So the floor is a lower bound on the gradient's cost for any scalar: the
+forward pass and one chunk's backward pass per chunk. It is checked against the gradient
+first (to 1e-12).
+
+    python benchmarks/bench_gradient.py [--batches 10000] [--model rpy] [--floor]
 """
 
 from __future__ import annotations
@@ -37,6 +47,38 @@ def functions(robot, mean):
 
     forward = jax.jit(lambda cos, sin: tj.net_motion(tj.Gait(mean, cos, sin), robot))
     return loss, forward, jax.jit(jax.grad(loss, argnums=(0, 1)))
+
+
+def chunkwise_gradient(robot, gait, chunk=256):
+    """The floor's gradient (module docstring): `lax.map` over equal chunks of at most
+    `chunk` gaits (the batch padded with its last gait, weighted zero) of `jax.grad` of one
+    chunk's weighted sum of `|dZ|^2`."""
+    size = gait.cos.shape[0]
+    chunks = -(-size // chunk)
+    per = -(-size // chunks)
+    pad = chunks * per - size
+
+    def split(x):
+        x = jnp.concatenate([x, jnp.broadcast_to(x[-1:], (pad,) + x.shape[1:])]) if pad else x
+        return x.reshape((chunks, per) + x.shape[1:])
+
+    weight = split(jnp.concatenate([jnp.ones(size), jnp.zeros(pad)]))
+    mean = split(gait.mean)
+
+    def one(args):
+        m, c, s, w = args
+
+        def loss(c, s):
+            net = tj.net_motion(tj.Gait(m, c, s), robot)
+            return jnp.sum(w * (net[..., 0] ** 2 + net[..., 1] ** 2))
+
+        return jax.grad(loss, argnums=(0, 1))(c, s)
+
+    def grad(cos, sin):
+        gc, gs = jax.lax.map(one, (mean, split(cos), split(sin), weight))
+        return gc.reshape((-1,) + cos.shape[1:])[:size], gs.reshape((-1,) + sin.shape[1:])[:size]
+
+    return jax.jit(grad)
 
 
 def check_gradient(robot, gait, h=1e-6):
@@ -68,6 +110,7 @@ def main(argv=None, base=None):
     p.add_argument("--batches", default="10000")
     p.add_argument("--model", default="rpy")
     p.add_argument("--rounds", type=int, default=7, help="interleaved forward/gradient timing rounds")
+    p.add_argument("--floor", action="store_true", help="also time the chunk-by-chunk gradient of a sum (module docstring)")
     p.add_argument("--out", default=RESULTS)
     args = p.parse_args(argv)
     base = base if base is not None else baseline()
@@ -92,6 +135,20 @@ def main(argv=None, base=None):
         rows.append(r)
         print(f"{b:7d} {b / tf:11.3g} {b / tg:12.3g} {r['ratio']:13.2f} {min(ratios):6.2f}-{max(ratios):<6.2f}"
               f"{fmt_ratio(r['gradient_vs_scipy']):>18s}", flush=True)
+        if args.floor and b > 256:
+            floor = chunkwise_gradient(robot, g)
+            got, want = floor(g.cos, g.sin), grad(g.cos, g.sin)
+            diff = max(float(jnp.max(jnp.abs(x - y)) / jnp.max(jnp.abs(y))) for x, y in zip(got, want))
+            if not diff < 1e-12:
+                raise RuntimeError(f"chunkwise gradient differs from the gradient by {diff:.1e}")
+            _, _, floor_ratios = paired_times(forward, floor, (g.cos, g.sin), rounds=args.rounds)
+            # the gradient again, in rounds with the same forward pass, for a ratio of the two
+            _, _, again = paired_times(forward, grad, (g.cos, g.sin), rounds=args.rounds)
+            r.update(floor_ratio=float(np.median(floor_ratios)), floor_rel_diff=diff,
+                     ratio_again=float(np.median(again)))
+            print(f"{'':7s} floor (chunk by chunk, a sum only): {r['floor_ratio']:.2f}x the forward pass "
+                  f"(rounds {min(floor_ratios):.2f}-{max(floor_ratios):.2f}); the gradient again "
+                  f"{r['ratio_again']:.2f}x; max rel. diff {diff:.1e}", flush=True)
     write_json(args.out, "bench_gradient.json", dict(model=args.model, rows=rows))
     return rows
 
