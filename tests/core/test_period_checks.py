@@ -33,6 +33,27 @@ def test_traced_check_raises_for_every_output():
             jax.block_until_ready(jax.jit(lambda g: getattr(tj.period_summary(g, ROBOT), field))(batch))
 
 
+def test_derivatives_of_an_invalid_gait_raise_also_where_they_skip_the_value():
+    # The gradient of a linear function of an output does not need the output's value, nor
+    # forward mode its tangent's; both must still run the check (once they did not: the
+    # gradient of `sum(net)` came out finite for an overlapping gait, zero in its row).
+    batch, _ = batch_with_bad_row()
+    coef = batch.cos
+    for field in ("net", "mean_power", "mean_angle"):
+        linear = lambda c: jax.numpy.sum(getattr(tj.period_summary(tj.Gait(batch.mean, c, batch.sin), ROBOT), field))  # noqa: E731
+        with pytest.raises(jax.errors.JaxRuntimeError, match=r"invalid gait: gait\[2\]: spheres overlap"):
+            jax.block_until_ready(jax.jit(jax.grad(linear))(coef))
+        with pytest.raises(jax.errors.JaxRuntimeError, match=r"invalid gait: gait\[2\]"):
+            jax.block_until_ready(jax.jit(lambda c, t: jax.jvp(linear, (c,), (t,))[1])(coef, np.ones_like(coef)))
+    # For valid gaits the check leaves the derivative as it is: unchecked, the same numbers
+    # (to the rounding of another program: tests/conftest.py).
+    good = tj.Gait(batch.mean[:2], batch.cos[:2], batch.sin[:2])
+    grads = [jax.jit(jax.grad(lambda c, check=check: jax.numpy.sum(
+        tj.net_motion(tj.Gait(good.mean, c, good.sin), ROBOT, check=check))))(good.cos) for check in (True, False)]
+    np.testing.assert_allclose(np.asarray(grads[0]), np.asarray(grads[1]), rtol=1e-13, atol=1e-16)
+    assert np.isfinite(np.asarray(grads[0])).all() and np.abs(np.asarray(grads[0])).max() > 0
+
+
 def test_unchecked_gives_nan_in_every_output_of_the_bad_rows_only():
     batch, good = batch_with_bad_row()
     s = tj.period_summary(batch, ROBOT, check=False, validate=False)

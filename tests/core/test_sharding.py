@@ -41,6 +41,20 @@ SHARDED = textwrap.dedent(
     grad = jax.jit(jax.grad(lambda c: jnp.sum(tj.net_motion(tj.Gait(ten.mean, c, ten.sin), robot)[:, 0])))(ten.cos)
     swept = tj.sweep(tj.summary_fields("net", "mean_power"), ten, robot, sys.argv[3], chunk=4,
                      progress=False)
+    # An invalid gait under `jit`: every device raises (the process must not hang in a
+    # collective waiting for the device whose check failed, nor abort).
+    bad = tj.Gait(ten.mean, ten.cos.at[7, 0, 0].set(0.9), ten.sin)
+    caught = {}
+    for name, run in (
+            ("net_motion", lambda: jax.jit(lambda g: tj.net_motion(g, robot))(bad)),
+            ("gradient", lambda: jax.jit(jax.grad(lambda c: jnp.sum(tj.net_motion(tj.Gait(bad.mean, c, bad.sin),
+                                                                                 robot))))(bad.cos)),
+            ("simulate", lambda: jax.jit(lambda g: tj.simulate_batch(g, robot, samples_per_period=16).centroid)(bad))):
+        try:
+            jax.block_until_ready(run())
+            caught[name] = None
+        except jax.errors.JaxRuntimeError as e:
+            caught[name] = str(e)
     np.savez(sys.argv[2], net10=np.asarray(tj.net_motion(ten, robot)), net12=np.asarray(net),
              power=np.asarray(summary.mean_power), grad=np.asarray(grad),
              sweep_net=swept["net"], sweep_power=swept["mean_power"],
@@ -52,6 +66,7 @@ SHARDED = textwrap.dedent(
         output_devices=sorted(str(s.device) for s in net.addressable_shards),
         spec=str(net.sharding.spec), summary_spec=str(summary.mean_power.sharding.spec),
         jaxpr_has_shard_map="shard_map" in str(jax.make_jaxpr(lambda g: tj.net_motion(g, robot))(ten)),
+        caught=caught,
     )))
     """
 )
@@ -101,6 +116,13 @@ def test_sharded_equals_unsharded_and_is_split(tmp_path):
     np.testing.assert_allclose(out["sweep_power"], power[:10], rtol=1e-13)
     np.testing.assert_allclose(out["error"], error, rtol=1e-9, atol=1e-16)
     np.testing.assert_allclose(out["grad"], grad, rtol=1e-12, atol=1e-16)
+    # An invalid row raises under `jit` on four devices, naming the row, the side and the time.
+    for name, text in info["caught"].items():
+        assert text is not None, f"{name}: no error for an invalid gait on 4 devices"
+        assert "gait[7]: spheres overlap: side k (spheres 1-3)" in text and "at tau = " in text, (name, text[-500:])
+    assert "for simulate" in info["caught"]["simulate"]
+    # Gathering the diagnosis to one device for its check was the partitioner's fallback.
+    assert "Involuntary full rematerialization" not in stderr
 
 
 def test_one_device_costs_nothing():

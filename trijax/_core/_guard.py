@@ -24,7 +24,10 @@ import jax.numpy as jnp
 import numpy as np
 from equinox.internal import unvmap_any
 
+from jax.sharding import PartitionSpec
+
 from ._gait import Gait
+from ._sharding import batch_mesh
 from ._validate import is_traced, validate as validate_gait
 
 SIDES = ("k (spheres 1-3)", "l (spheres 1-2)", "m (spheres 2-3)")
@@ -154,15 +157,42 @@ def checked_zero(diag: Diagnosis, radius, nodes: int, what: str):
     diag = jax.lax.stop_gradient(diag)
     radius = jax.lax.stop_gradient(jnp.asarray(radius, jnp.float64))
 
-    def check():
-        struct = jax.ShapeDtypeStruct(diag.code.shape, jnp.float64)
-        fn = lambda *a: _raise_if_invalid(nodes, what, *a)  # noqa: E731
-        out = jax.pure_callback(fn, struct, diag.code, diag.side, diag.node, diag.value,
-                                jnp.broadcast_to(radius, diag.code.shape), vmap_method="broadcast_all")
-        return jnp.sum(out)
+    def checked(diag, radius):
+        def check():
+            struct = jax.ShapeDtypeStruct(diag.code.shape, jnp.float64)
+            fn = lambda *a: _raise_if_invalid(nodes, what, *a)  # noqa: E731
+            out = jax.pure_callback(fn, struct, diag.code, diag.side, diag.node, diag.value,
+                                    jnp.broadcast_to(radius, diag.code.shape), vmap_method="broadcast_all")
+            return jnp.sum(out)
 
-    # The callback runs only when some gait is invalid (under `vmap`: in any lane).
-    return jax.lax.cond(unvmap_any(jnp.any(diag.bad)), check, lambda: jnp.zeros((), jnp.float64))
+        # The callback runs only when some gait is invalid (under `vmap`: in any lane).
+        return jax.lax.cond(unvmap_any(jnp.any(diag.bad)), check, lambda: jnp.zeros((), jnp.float64))
+
+    if len(jax.devices()) == 1:
+        return checked(diag, radius)
+    # With several devices, every device checks the whole (gathered) diagnosis and raises
+    # at once. A callback on one device alone (JAX's default placement) stopped that device
+    # while the others waited for it in the program's next collective, until XLA aborted
+    # the process; and gathering the batch to that one device was the partitioner's
+    # "involuntary full rematerialization".
+    replicated = PartitionSpec()
+    return jax.shard_map(checked, mesh=batch_mesh(), in_specs=replicated, out_specs=replicated,
+                         check_vma=False)(diag, radius)
+
+
+@jax.custom_jvp
+def _with_token(x, token):
+    """`x + token`, whose derivative is `(1 + token)` times that of `x` (1 exactly when the
+    check passes): so a derivative depends on the check too, also where it does not need
+    the value of `x` (the gradient of a linear function of the output would otherwise skip
+    the check, and come out finite, and zero for an invalid row)."""
+    return x + token
+
+
+@_with_token.defjvp
+def _with_token_jvp(primals, tangents):
+    x, token = primals
+    return x + token, tangents[0] * (1.0 + token)
 
 
 def guard(out, diag: Diagnosis, mode: str, radius, nodes: int, what: str = ""):
@@ -181,7 +211,8 @@ def guard(out, diag: Diagnosis, mode: str, radius, nodes: int, what: str = ""):
     if mode == "raise":
         token = checked_zero(diag, radius, nodes, what)
         out = jax.tree_util.tree_map(
-            lambda x: x + token.astype(x.dtype) if jnp.issubdtype(jnp.result_type(x), jnp.inexact) else x, out)
+            lambda x: _with_token(x, token.astype(x.dtype)) if jnp.issubdtype(jnp.result_type(x), jnp.inexact) else x,
+            out)
     elif mode not in ("nan", "flag"):
         raise ValueError(f"unknown guard mode {mode!r}")
     return out
