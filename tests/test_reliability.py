@@ -68,6 +68,10 @@ GUARDED = {
     "paper_surrogate.speed under jit": lambda b: jax.jit(lambda g: tj.paper_surrogate(g, ROBOT).speed)(b),
     "paper_surrogate.omega under vmap": lambda b: jax.vmap(lambda g: tj.paper_surrogate(g, ROBOT).omega)(b),
     "small_amplitude.mean_power under jit": lambda b: jax.jit(lambda g: tj.small_amplitude(g, ROBOT).mean_power)(b),
+    "period_noise.covariance under jit": lambda b: jax.jit(lambda g: tj.period_noise(g, ROBOT, 1.0).covariance)(b),
+    # a linear function of the output: its gradient needs none of the output's values
+    "net_motion, gradient of a sum": lambda b: jax.jit(jax.grad(
+        lambda c: jnp.sum(tj.net_motion(tj.Gait(b.mean, c, b.sin), ROBOT))))(b.cos),
 }
 
 
@@ -81,6 +85,7 @@ def test_eager_calls_without_validation_still_name_row_side_time():
     for call in (lambda: tj.period_summary(BATCH, ROBOT, validate=False),
                  lambda: tj.small_amplitude(BATCH, ROBOT, validate=False),
                  lambda: tj.paper_surrogate(BATCH, ROBOT, validate=False),
+                 lambda: tj.period_noise(BATCH, ROBOT, 1.0, validate=False),
                  lambda: tj.simulate_batch(BATCH, ROBOT, validate=False)):
         with pytest.raises(ValueError, match=r"^gait\[2\]: spheres overlap: side k .* near tau = 3\.1416"):
             call()
@@ -89,7 +94,9 @@ def test_eager_calls_without_validation_still_name_row_side_time():
 def test_unchecked_gives_nan_in_every_output_of_the_invalid_rows_only():
     ps = tj.paper_surrogate(BATCH, ROBOT, validate=False, check=False)
     sa = tj.small_amplitude(BATCH, ROBOT, validate=False, check=False)
+    pn = tj.period_noise(BATCH, ROBOT, 1.0, validate=False, check=False)
     outputs = [getattr(ps, f) for f in ps.__dataclass_fields__] + [getattr(sa, f) for f in sa.__dataclass_fields__]
+    outputs += [pn.net, pn.covariance, pn.cholesky, pn.mobility]
     for x in outputs:
         x = np.asarray(x)
         assert np.isnan(x[2:]).all(), x

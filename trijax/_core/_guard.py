@@ -28,9 +28,9 @@ from jax.sharding import PartitionSpec
 
 from ._gait import Gait
 from ._sharding import batch_mesh
+from ._shapes import NAMES as SIDES
 from ._validate import is_traced, validate as validate_gait
 
-SIDES = ("k (spheres 1-3)", "l (spheres 1-2)", "m (spheres 2-3)")
 
 OK, NON_FINITE, OVERLAP, TRIANGLE, RESULT = 0, 1, 2, 3, 4
 

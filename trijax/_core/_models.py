@@ -75,6 +75,7 @@ import numpy as np
 
 from .._registry import instance, register
 from .._typing import Array, Float, Positions
+from ._shapes import check_positions
 
 # The spheres joined by each side, in the order (k, l, m): k = x1 - x3, l = x2 - x1,
 # m = x3 - x2 (tail, head).
@@ -221,27 +222,48 @@ def interaction_matrix(positions: Positions, radius, model: HydroModel) -> Float
     return jnp.concatenate([jnp.concatenate(row, axis=-1) for row in grid], axis=-2)
 
 
-@jax.jit  # one program per shape for eager callers
-def mobility_matrix(positions: Positions, robot) -> Float[Array, "... 6 6"]:
+def mobility_matrix(positions: Positions, robot, *, validate: bool = True) -> Float[Array, "... 6 6"]:
     """Planar 6x6 mobility `v = M f` of `robot`'s spheres at `positions` (`f = -F`, the forces
-    the spheres exert on the fluid)."""
+    the spheres exert on the fluid).
+    `validate`: called eagerly, check the positions first (`_shapes`)."""
+    if validate:
+        check_positions(positions, robot, "mobility_matrix")
+    return _mobility_matrix(positions, robot)
+
+
+@jax.jit  # one program per shape for eager callers
+def _mobility_matrix(positions: Positions, robot) -> Float[Array, "... 6 6"]:
     m = interaction_matrix(positions, robot.radius, robot.model)
     return jnp.linalg.inv(m) if robot.model.resistance else m
 
 
+def resistance_matrix(positions: Positions, robot, *, validate: bool = True) -> Float[Array, "... 6 6"]:
+    """Planar 6x6 resistance `F = -R v` (fluid forces on the spheres) of `robot`'s spheres.
+    `validate`: called eagerly, check the positions first (`_shapes`)."""
+    if validate:
+        check_positions(positions, robot, "resistance_matrix")
+    return _resistance_matrix(positions, robot)
+
+
 @jax.jit  # one program per shape for eager callers
-def resistance_matrix(positions: Positions, robot) -> Float[Array, "... 6 6"]:
-    """Planar 6x6 resistance `F = -R v` (fluid forces on the spheres) of `robot`'s spheres."""
+def _resistance_matrix(positions: Positions, robot) -> Float[Array, "... 6 6"]:
     m = interaction_matrix(positions, robot.radius, robot.model)
     return m if robot.model.resistance else jnp.linalg.inv(m)
 
 
-@jax.jit  # one program per shape for eager callers
-def grand_mobility_matrix(positions: Positions, robot) -> Float[Array, "... 9 9"]:
+def grand_mobility_matrix(positions: Positions, robot, *, validate: bool = True) -> Float[Array, "... 9 9"]:
     """Dense planar 9x9 grand mobility `(u, w) = M (f, t)` of `robot`'s spheres at
     `positions`: ordering `(x1, y1, x2, y2, x3, y3, w1, w2, w3)` (module docstring,
     "Rotational blocks"). A mobility-law model only; the spin solve applies the same blocks
-    element by element, this dense form is for inspection and checks."""
+    element by element, this dense form is for inspection and checks.
+    `validate`: called eagerly, check the positions first (`_shapes`)."""
+    if validate:
+        check_positions(positions, robot, "grand_mobility_matrix")
+    return _grand_mobility_matrix(positions, robot)
+
+
+@jax.jit  # one program per shape for eager callers
+def _grand_mobility_matrix(positions: Positions, robot) -> Float[Array, "... 9 9"]:
     model = robot.model
     if model.resistance:
         raise ValueError(f"the {model.name!r} model is a resistance law with no rotational block")

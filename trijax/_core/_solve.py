@@ -69,6 +69,7 @@ import numpy as np
 from ._geometry import body_components
 from ._models import SIDE_ENDS
 from ._linalg import solve_spd, solve_sym3
+from ._shapes import check_rates, check_sides
 from .._typing import Array, Float, Positions, Sides, Twist
 
 
@@ -392,13 +393,22 @@ def solve_components(sides, rates, robot, with_spins=True):
     return _solve_mobility(shape, tuple(rates))
 
 
-@jax.jit  # one program per shape for eager callers; inlined under an outer jit
-def solve_shape(sides: Sides, rates: Sides, robot) -> Solution:
+def solve_shape(sides: Sides, rates: Sides, robot, *, validate: bool = True) -> Solution:
     """Force- and torque-free solution of `robot` at shape `sides` changing at `rates` (any
     batch shape).
 
-    Pure, jittable, vmappable and differentiable.
+    Pure, jittable, vmappable and differentiable. `validate`: called eagerly, check the
+    shapes first (`_shapes`: a `ValueError` naming the row and side for overlapping spheres,
+    a broken triangle or a non-finite value).
     """
+    if validate:
+        check_sides(sides, robot, "solve_shape")
+        check_rates(rates, "solve_shape")
+    return _solve_shape(sides, rates, robot)
+
+
+@jax.jit  # one program per shape for eager callers; inlined under an outer jit
+def _solve_shape(sides: Sides, rates: Sides, robot) -> Solution:
     s = tuple(sides[..., i] for i in range(3))
     q = tuple(rates[..., i] for i in range(3))
     twist, forces, power, u, torques, spins = solve_components(s, q, robot)
@@ -420,29 +430,43 @@ def body_twist(sides: Sides, rates: Sides, robot) -> Twist:
     return jnp.stack(solve_components(s, q, robot)[0], axis=-1)
 
 
+def local_connection(sides: Sides, robot, *, validate: bool = True) -> Float[Array, "... 3 3"]:
+    """The local connection `A(q)`, `xi = A(q) q_dot` (column `j`: unit rate of side `j`).
+    `validate` as for `solve_shape`."""
+    if validate:
+        check_sides(sides, robot, "local_connection")
+    return _local_connection(sides, robot)
+
+
 @jax.jit  # one program per shape for eager callers; inlined under an outer jit
-def local_connection(sides: Sides, robot) -> Float[Array, "... 3 3"]:
-    """The local connection `A(q)`, `xi = A(q) q_dot` (column `j`: unit rate of side `j`)."""
+def _local_connection(sides: Sides, robot) -> Float[Array, "... 3 3"]:
     batch = sides.shape[:-1]
     eye = jnp.broadcast_to(jnp.eye(3), batch + (3, 3))  # one solve for the three unit rates
     twist = body_twist(jnp.broadcast_to(sides[..., None, :], batch + (3, 3)), eye, robot)
     return jnp.swapaxes(twist, -1, -2)
 
 
-@jax.jit  # one program per shape for eager callers; inlined under an outer jit
-def dissipation_metric(sides: Sides, robot) -> Float[Array, "... 3 3"]:
+def dissipation_metric(sides: Sides, robot, *, validate: bool = True) -> Float[Array, "... 3 3"]:
     """The metric `G(q)` of shape space, power `P = q_dot^T G(q) q_dot` (seed units).
 
     The power is exactly quadratic in the rate, so `G` follows by polarisation from six
     solves, `G_ij = (P(e_i + e_j) - P(e_i) - P(e_j)) / 2`, with no differentiation (which
     keeps derivatives of `G`, needed by the small-amplitude theory, first order).
+    `validate` as for `solve_shape`.
     """
+    if validate:
+        check_sides(sides, robot, "dissipation_metric")
+    return _dissipation_metric(sides, robot)
+
+
+@jax.jit  # one program per shape for eager callers; inlined under an outer jit
+def _dissipation_metric(sides: Sides, robot) -> Float[Array, "... 3 3"]:
     eye = np.eye(3)
     pairs = [(0, 1), (0, 2), (1, 2)]
     rates = np.concatenate([eye, np.stack([eye[i] + eye[j] for i, j in pairs])])  # (6, 3)
     batch = sides.shape[:-1]
     rates = jnp.broadcast_to(jnp.asarray(rates), batch + (6, 3))
-    p = solve_shape(jnp.broadcast_to(sides[..., None, :], batch + (6, 3)), rates, robot).power
+    p = _solve_shape(jnp.broadcast_to(sides[..., None, :], batch + (6, 3)), rates, robot).power
     diag = [p[..., i] for i in range(3)]
     off = {pair: 0.5 * (p[..., 3 + n] - diag[pair[0]] - diag[pair[1]]) for n, pair in enumerate(pairs)}
     rows = [[diag[i] if i == j else off[(min(i, j), max(i, j))] for j in range(3)] for i in range(3)]

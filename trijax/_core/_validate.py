@@ -177,7 +177,7 @@ def _check_grand_definite(mean, cos, sin, robot, batch, offset):
     h = cos.shape[-1]
     tau = _fourier.grid(h, _fourier.default_grid(h))[0]
     sides = np.swapaxes(_fourier.on_grid(mean, cos, sin, tau.size), -1, -2)  # (B, n, 3)
-    mat = np.asarray(grand_mobility_matrix(body_positions(sides, robot.collinear), robot))
+    mat = np.asarray(grand_mobility_matrix(body_positions(sides, robot.collinear), robot, validate=False))
     scale = np.concatenate([np.ones(6), np.full(3, float(robot.radius) * np.sqrt(4.0 / 3.0))])
     lam = np.linalg.eigvalsh(mat * scale[:, None] * scale[None, :]).min(axis=-1)
     bad = ~(lam > 1e-12).all(axis=-1)

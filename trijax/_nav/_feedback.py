@@ -34,7 +34,7 @@ import numpy as np
 
 from .._core._period import check_nodes, period_summary
 from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse, log as se2_log, wrap_angle
-from .._noise._map import _period_noise
+from .._noise._map import period_noise
 from .._precision import as_float64
 from .._typing import Array, Float
 from ._family import Family
@@ -70,7 +70,7 @@ def _arrived(pose, target, tols):
 def _execute(family: Family, cos, sin, pose, root_kt, key, nodes):
     """One period of the gaits `(cos, sin)` (`(R, 3, H)`) from `pose` `(R, 3)` on the full model."""
     gait = family.gait(cos, sin)
-    noise = _period_noise(gait, family.robot, jnp.asarray(1.0), nodes)
+    noise = period_noise(gait, family.robot, 1.0, nodes=nodes, validate=False, check=False)
     power = period_summary(gait, family.robot, validate=False, check=False, refine=False).mean_power
     z = jax.random.normal(key, pose.shape)
     eta = root_kt * jnp.einsum("...ij,...j->...i", noise.cholesky, z)
@@ -143,7 +143,7 @@ def feedback(model: StrokeModel, start, target, *, periods: int, robots: int = 1
 @functools.partial(jax.jit, static_argnames=("nodes", "robots"))
 def _open_loop(family, cos, sin, start, root_kt, key, nodes, robots):
     gait = family.gait(cos, sin)
-    noise = _period_noise(gait, family.robot, jnp.asarray(1.0), nodes)
+    noise = period_noise(gait, family.robot, 1.0, nodes=nodes, validate=False, check=False)
 
     def step(pose, x):
         net, chol, k = x

@@ -47,8 +47,10 @@ import numpy as np
 
 from .._core import _fourier
 from .._core._gait import Gait
+from .._core._guard import diagnose, guard, mode_for, raise_invalid
 from .._core._period import _antiderivative, _over_batch, check_nodes, motion_from_twist
 from .._core._robot import Robot
+from .._core._sharding import local_part
 from .._core._se2 import PERIOD, compose, inverse, log as se2_log
 from .._core._solve import solve_components
 from .._core._trig import cos_sin, sinc
@@ -142,7 +144,8 @@ def _centroid_path(omega_bar, g_hat, nodes: int):
 
 
 def _one_gait(gait: Gait, robot: Robot, nodes: int):
-    """`(net, int Ad M_b Ad^T ds, <M_b>)` of one gait (module docstring)."""
+    """`(net, int Ad M_b Ad^T ds, <M_b>)` of one gait (module docstring), and its run-time
+    `Diagnosis` (`_guard`: the sides at the nodes, a finite result)."""
     sides, rates = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, nodes)
     vx, vy, om = solve_components(sides, rates, robot)[0]
     net = motion_from_twist(vx, vy, om)
@@ -158,20 +161,27 @@ def _one_gait(gait: Gait, robot: Robot, nodes: int):
     f_end = ad_end @ mob[0] @ ad_end.T
     h = 2.0 * np.pi / nodes
     integral = h * (jnp.sum(f, axis=0) + 0.5 * (f_end - f[0]))
-    return net, 0.5 * (integral + integral.T), jnp.mean(mob, axis=0)
+    out = (net, 0.5 * (integral + integral.T), jnp.mean(mob, axis=0))
+    return out, diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=out[:2],
+                         collinear=robot.collinear)
 
 
-@functools.partial(jax.jit, static_argnames=("nodes",))
-def _period_noise(gait, robot, kT, nodes):
-    net, integral, mob = _over_batch(lambda g: _one_gait(g, robot, nodes), gait)
+@functools.partial(jax.jit, static_argnames=("nodes", "mode"))
+def _period_noise(gait, robot, kT, nodes, mode):
+    (net, integral, mob), diag = _over_batch(lambda g: _one_gait(g, robot, nodes), gait)
     cov = 2.0 * kT * integral
-    return PeriodNoise(net=net, covariance=cov, cholesky=jnp.linalg.cholesky(cov), mobility=mob, kT=kT)
+    net, cov, chol, mob = guard((net, cov, jnp.linalg.cholesky(cov), mob), diag, mode, robot.radius, nodes,
+                                "period_noise")
+    return PeriodNoise(net=net, covariance=cov, cholesky=chol, mobility=mob, kT=kT), diag
 
 
-def period_noise(gait: Gait, robot: Robot, kT, *, nodes: int | None = None, validate: bool = True) -> PeriodNoise:
+def period_noise(gait: Gait, robot: Robot, kT, *, nodes: int | None = None, validate: bool = True,
+                 check: bool = True) -> PeriodNoise:
     """The per-period stochastic map of `gait` (any batch shape) for `robot` at thermal energy
     `kT` (in `6 pi eta R L^2 omega`, `trijax.thermal_energy`). `nodes`: quadrature nodes
-    (default as `net_motion`); `validate`: certify the gait first when called eagerly."""
+    (default as `net_motion`); `validate`: certify the gait first when called eagerly;
+    `check`: the run-time guard of `net_motion` (an invalid gait raises, also under `jit`;
+    `check=False`: NaN in its row of every field)."""
     require_float64()
     if not isinstance(gait, Gait) or not isinstance(robot, Robot):
         raise ValueError("period_noise(gait, robot, kT) needs a trijax.Gait and a trijax.Robot")
@@ -181,7 +191,11 @@ def period_noise(gait: Gait, robot: Robot, kT, *, nodes: int | None = None, vali
     nodes = check_nodes(nodes, gait.harmonics)
     if validate and not is_traced(gait, robot):
         validate_gait(gait, robot)
-    return _period_noise(gait, robot, kT, nodes)
+    mode = mode_for(bool(check), gait, robot, kT)
+    noise, diag = _period_noise(gait, robot, kT, nodes, mode)
+    if mode == "flag":
+        raise_invalid(local_part(gait), robot, diag, nodes)
+    return noise
 
 
 def _normals(key, shape):

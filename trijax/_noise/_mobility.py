@@ -40,6 +40,7 @@ from .._core._geometry import body_positions
 from .._core._fusion import in_pairs
 from .._core._linalg import solve_sym3
 from .._core._models import SIDE_ENDS, resistance_matrix
+from .._core._shapes import check_sides
 from .._core._solve import _Shape
 from .._core._units import ROOM_TEMPERATURE, WATER_20C, Units
 from .._typing import Array, Float, Sides
@@ -148,14 +149,17 @@ def rigid_motions(rho) -> Float[Array, "... 6 3"]:
     return jnp.stack(cols, axis=-2)
 
 
-def rigid_mobility(sides: Sides, robot, point=None) -> Float[Array, "... 3 3"]:
+def rigid_mobility(sides: Sides, robot, point=None, *, validate: bool = True) -> Float[Array, "... 3 3"]:
     """Body-frame 3x3 rigid-body mobility `M_b = (K^T R K)^-1` of the assembly at shape
     `sides` (`(..., 3)`), about the centroid or, with `point` (`(..., 2)`, body coordinates
     from the centroid), about that body point: `A_p M_b A_p^T` (module docstring).
 
     Twists `(V_x, V_y, Omega)` per generalised force `(F_x, F_y, torque)`, in units of
     `1/(6 pi eta R)` and `1/(6 pi eta R L^2)`. Jittable, vmappable and differentiable
-    (`rigid_mobility_components`; `rigid_mobility_dense` is the dense route)."""
+    (`rigid_mobility_components`; `rigid_mobility_dense` is the dense route). `validate`:
+    called eagerly, check the shapes first (`_core/_shapes.py`)."""
+    if validate:
+        check_sides(sides, robot, "rigid_mobility")
     k = tuple(sides[..., i] for i in range(3))
     m = rigid_mobility_components(k, robot)
     # Its six entries two per kernel (`in_pairs`). Stacked as they came, XLA fused the

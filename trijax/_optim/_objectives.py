@@ -404,15 +404,19 @@ class Problem(eqx.Module):
                 "tol": float(self.tol)}
 
 
-def towing_drag(sides, robot: Robot, velocity) -> Float[Array, "..."]:
+def towing_drag(sides, robot: Robot, velocity, *, validate: bool = True) -> Float[Array, "..."]:
     """Drag coefficient `c = e^T R_tt e` of the rigid triangle `sides` towed along the body
     frame vector `velocity` (`e = velocity / |velocity|`; `R_tt` the 2x2 translational block
     of the rigid-body resistance, units `6 pi eta R`): the `c` of Lighthill's efficiency.
-    Three non-interacting spheres: `c = 3`."""
+    Three non-interacting spheres: `c = 3`. `validate`: called eagerly, check the shapes
+    first (`_core/_shapes.py`)."""
     from .._core._geometry import body_positions
     from .._core._models import resistance_matrix
+    from .._core._shapes import check_sides
 
-    res = resistance_matrix(body_positions(sides), robot)
+    if validate:
+        check_sides(sides, robot, "towing_drag")
+    res = resistance_matrix(body_positions(sides), robot, validate=False)
     blocks = res.reshape(res.shape[:-2] + (3, 2, 3, 2))
     rtt = jnp.sum(blocks, axis=(-4, -2))
     e = velocity / jnp.linalg.norm(velocity, axis=-1, keepdims=True)

@@ -1,0 +1,79 @@
+"""The shape-level functions check their shapes when called eagerly (`_core/_shapes.py`):
+overlapping spheres, broken triangles, non-finite values and wrong shapes raise a
+`ValueError` naming the function, the row and the side; at contact exactly they compute."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import trijax as tj
+
+ROBOT = tj.Robot(0.1)
+GOOD = np.array([1.0, 1.1, 0.9])
+RATES = np.array([0.1, -0.2, 0.05])
+
+
+def batch(bad_row):
+    return np.stack([GOOD, GOOD, bad_row])
+
+
+SIDE_FUNCTIONS = {
+    "solve_shape": lambda s, **kw: tj.solve_shape(s, np.broadcast_to(RATES, s.shape[:-1] + (3,)), ROBOT, **kw).twist,
+    "local_connection": lambda s, **kw: tj.local_connection(s, ROBOT, **kw),
+    "dissipation_metric": lambda s, **kw: tj.dissipation_metric(s, ROBOT, **kw),
+    "rigid_mobility": lambda s, **kw: tj.rigid_mobility(s, ROBOT, **kw),
+    "towing_drag": lambda s, **kw: tj.towing_drag(s, ROBOT, np.array([1.0, 0.0]), **kw),
+}
+POSITION_FUNCTIONS = {
+    "mobility_matrix": lambda p, **kw: tj.mobility_matrix(p, ROBOT, **kw),
+    "resistance_matrix": lambda p, **kw: tj.resistance_matrix(p, ROBOT, **kw),
+    "grand_mobility_matrix": lambda p, **kw: tj.grand_mobility_matrix(p, ROBOT, **kw),
+}
+
+
+@pytest.mark.parametrize("name", list(SIDE_FUNCTIONS))
+def test_sides_are_checked(name):
+    f = SIDE_FUNCTIONS[name]
+    with pytest.raises(ValueError, match=rf"^{name}: sides\[2\]: spheres overlap: side m \(spheres 2-3\) is 0\.15 < 2R = 0\.2$"):
+        f(batch([1.0, 1.0, 0.15]))
+    with pytest.raises(ValueError, match=rf"^{name}: sides\[2\]: not a triangle: k \+ m - l is -0\.5 <= 0$"):
+        f(batch([1.0, 2.5, 1.0]))
+    with pytest.raises(ValueError, match=rf"^{name}: sides\[2\]: non-finite side length$"):
+        f(batch([1.0, np.nan, 1.0]))
+    with pytest.raises(ValueError, match=rf"^{name}: sides must have shape \(\.\.\., 3\)"):
+        f(np.ones((3, 2)))
+    # At contact exactly (a side of 2R) it computes, finite; `validate=False` skips the check.
+    assert np.isfinite(np.asarray(f(batch([1.0, 1.0, 0.2])))).all()
+    f(batch([1.0, 1.0, 0.15]), validate=False)
+
+
+@pytest.mark.parametrize("name", list(POSITION_FUNCTIONS))
+def test_positions_are_checked(name):
+    f = POSITION_FUNCTIONS[name]
+    good = np.asarray(tj.body_positions(jnp.asarray(GOOD)))
+    close = good.copy()
+    close[2] = close[1] + np.array([0.0, 0.12])  # spheres 2 and 3 at 0.12 < 2R
+    with pytest.raises(ValueError, match=rf"^{name}: positions\[1\]: spheres overlap: side m \(spheres 2-3\) is 0\.12 < 2R = 0\.2$"):
+        f(np.stack([good, close]))
+    nan = good.copy()
+    nan[0, 1] = np.inf
+    with pytest.raises(ValueError, match=rf"^{name}: positions\[1\]: non-finite position$"):
+        f(np.stack([good, nan]))
+    with pytest.raises(ValueError, match=rf"^{name}: positions must have shape \(\.\.\., 3, 2\)"):
+        f(good[:2])
+    f(np.stack([good, close]), validate=False)
+
+
+def test_rates_are_checked_and_traced_shapes_are_not():
+    with pytest.raises(ValueError, match=r"^solve_shape: rates\[1\]: non-finite rate$"):
+        tj.solve_shape(np.stack([GOOD, GOOD]), np.array([RATES, [0.0, np.nan, 0.0]]), ROBOT)
+    with pytest.raises(ValueError, match=r"^solve_shape: rates must have shape"):
+        tj.solve_shape(GOOD, RATES[:2], ROBOT)
+    # Traced shapes cannot be checked on the host: the function computes (the gait-level
+    # functions guard their shapes at run time instead).
+    twist = jax.jit(lambda s: tj.solve_shape(s, RATES, ROBOT).twist)(jnp.asarray([1.0, 1.0, 0.15]))
+    assert twist.shape == (3,)
+    # Valid shapes: the checked call is the unchecked one.
+    np.testing.assert_array_equal(np.asarray(tj.local_connection(GOOD, ROBOT)),
+                                  np.asarray(tj.local_connection(GOOD, ROBOT, validate=False)))

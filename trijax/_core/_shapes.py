@@ -1,0 +1,101 @@
+"""Validity of an instantaneous shape, for the functions that take one instead of a gait.
+
+`solve_shape`, `local_connection`, `dissipation_metric`, `rigid_mobility` and `towing_drag`
+take sides `(..., 3)`; `mobility_matrix`, `resistance_matrix` and `grand_mobility_matrix`
+take sphere positions `(..., 3, 2)`. Called eagerly (`validate=True`, their default), each
+checks its shapes on the host first, with numpy (nothing is compiled), and raises a
+`ValueError` naming the row and the side: finite values, the spheres apart (every side, or
+every distance between two centres, at least `2R`: the models' pair laws are those of
+separate spheres) and, for sides, the triangle inequalities (strict; not for a collinear
+robot, whose sides obey `k = l + m`). Traced shapes (under `jit`, `vmap`, `grad`) are not
+checked: the gait-level functions check their shapes at run time (`_guard`).
+"""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+
+NAMES = ("k (spheres 1-3)", "l (spheres 1-2)", "m (spheres 2-3)")
+
+
+def _traced(*xs) -> bool:
+    return any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(xs))
+
+
+def _row(what: str, name: str, index, batch) -> str:
+    at = "" if not batch else "[" + ", ".join(str(int(i)) for i in np.unravel_index(index, batch)) + "]"
+    return f"{what}: {name}{at}"
+
+
+def _radius(robot):
+    r = np.asarray(robot.radius, dtype=np.float64)
+    return float(r.max()) if r.size else 0.0
+
+
+def check_sides(sides, robot, what: str, name: str = "sides") -> None:
+    """Eagerly: `ValueError` for sides that are not a shape of `robot` (module docstring)."""
+    if _traced(sides, robot.radius):
+        return
+    s = np.asarray(sides, dtype=np.float64)
+    if s.ndim < 1 or s.shape[-1] != 3:
+        raise ValueError(f"{what}: {name} must have shape (..., 3) (k, l, m), got {s.shape}")
+    batch = s.shape[:-1]
+    flat = s.reshape(-1, 3)
+    finite = np.isfinite(flat).all(axis=-1)
+    if not finite.all():
+        raise ValueError(f"{_row(what, name, int(np.argmin(finite)), batch)}: non-finite side length")
+    two_r = 2.0 * _radius(robot)
+    low = flat.argmin(axis=-1)
+    overlap = flat[np.arange(len(flat)), low] < two_r
+    if overlap.any():
+        i = int(np.argmax(overlap))
+        raise ValueError(f"{_row(what, name, i, batch)}: spheres overlap: side {NAMES[low[i]]} is "
+                         f"{flat[i, low[i]]:.6g} < 2R = {two_r:.6g}")
+    if robot.collinear:
+        return
+    margin = flat.sum(axis=-1, keepdims=True) - 2.0 * flat  # s_j + s_k - s_i
+    worst = margin.argmin(axis=-1)
+    broken = margin[np.arange(len(flat)), worst] <= 0.0
+    if broken.any():
+        i = int(np.argmax(broken))
+        others = [NAMES[o].split()[0] for o in range(3) if o != worst[i]]
+        raise ValueError(f"{_row(what, name, i, batch)}: not a triangle: {others[0]} + {others[1]} - "
+                         f"{NAMES[worst[i]].split()[0]} is {margin[i, worst[i]]:.6g} <= 0")
+
+
+def check_rates(rates, what: str) -> None:
+    """Eagerly: `ValueError` for side rates that are not finite `(..., 3)` arrays."""
+    if _traced(rates):
+        return
+    q = np.asarray(rates, dtype=np.float64)
+    if q.ndim < 1 or q.shape[-1] != 3:
+        raise ValueError(f"{what}: rates must have shape (..., 3), got {q.shape}")
+    finite = np.isfinite(q.reshape(-1, 3)).all(axis=-1)
+    if not finite.all():
+        raise ValueError(f"{_row(what, 'rates', int(np.argmin(finite)), q.shape[:-1])}: non-finite rate")
+
+
+def check_positions(positions, robot, what: str) -> None:
+    """Eagerly: `ValueError` for sphere positions `(..., 3, 2)` that are not finite or put
+    two spheres closer than `2R` (module docstring)."""
+    if _traced(positions, robot.radius):
+        return
+    from ._models import SIDE_ENDS  # local: the models module uses this one
+
+    p = np.asarray(positions, dtype=np.float64)
+    if p.ndim < 2 or p.shape[-2:] != (3, 2):
+        raise ValueError(f"{what}: positions must have shape (..., 3, 2), got {p.shape}")
+    batch = p.shape[:-2]
+    flat = p.reshape(-1, 3, 2)
+    finite = np.isfinite(flat).all(axis=(-2, -1))
+    if not finite.all():
+        raise ValueError(f"{_row(what, 'positions', int(np.argmin(finite)), batch)}: non-finite position")
+    dist = np.stack([np.hypot(*(flat[:, a] - flat[:, b]).T) for a, b in SIDE_ENDS], axis=-1)
+    two_r = 2.0 * _radius(robot)
+    low = dist.argmin(axis=-1)
+    overlap = dist[np.arange(len(flat)), low] < two_r
+    if overlap.any():
+        i = int(np.argmax(overlap))
+        raise ValueError(f"{_row(what, 'positions', i, batch)}: spheres overlap: side {NAMES[low[i]]} is "
+                         f"{dist[i, low[i]]:.6g} < 2R = {two_r:.6g}")
