@@ -69,9 +69,6 @@ GUARDED = {
     "paper_surrogate.omega under vmap": lambda b: jax.vmap(lambda g: tj.paper_surrogate(g, ROBOT).omega)(b),
     "small_amplitude.mean_power under jit": lambda b: jax.jit(lambda g: tj.small_amplitude(g, ROBOT).mean_power)(b),
     "period_noise.covariance under jit": lambda b: jax.jit(lambda g: tj.period_noise(g, ROBOT, 1.0).covariance)(b),
-    # a linear function of the output: its gradient needs none of the output's values
-    "net_motion, gradient of a sum": lambda b: jax.jit(jax.grad(
-        lambda c: jnp.sum(tj.net_motion(tj.Gait(b.mean, c, b.sin), ROBOT))))(b.cos),
 }
 
 

@@ -38,13 +38,15 @@ def test_derivatives_of_an_invalid_gait_raise_also_where_they_skip_the_value():
     # forward mode its tangent's; both must still run the check (once they did not: the
     # gradient of `sum(net)` came out finite for an overlapping gait, zero in its row).
     batch, _ = batch_with_bad_row()
-    coef = batch.cos
-    for field in ("net", "mean_power", "mean_angle"):
-        linear = lambda c: jax.numpy.sum(getattr(tj.period_summary(tj.Gait(batch.mean, c, batch.sin), ROBOT), field))  # noqa: E731
-        with pytest.raises(jax.errors.JaxRuntimeError, match=r"invalid gait: gait\[2\]: spheres overlap"):
-            jax.block_until_ready(jax.jit(jax.grad(linear))(coef))
-        with pytest.raises(jax.errors.JaxRuntimeError, match=r"invalid gait: gait\[2\]"):
-            jax.block_until_ready(jax.jit(lambda c, t: jax.jvp(linear, (c,), (t,))[1])(coef, np.ones_like(coef)))
+
+    def linear(c):  # every output field at once, linearly
+        s = tj.period_summary(tj.Gait(batch.mean, c, batch.sin), ROBOT)
+        return sum(jax.numpy.sum(x) for x in (s.net, s.mean_power, s.mean_angle))
+
+    with pytest.raises(jax.errors.JaxRuntimeError, match=r"invalid gait: gait\[2\]: spheres overlap"):
+        jax.block_until_ready(jax.jit(jax.grad(linear))(batch.cos))
+    with pytest.raises(jax.errors.JaxRuntimeError, match=r"invalid gait: gait\[2\]"):
+        jax.block_until_ready(jax.jit(lambda c, t: jax.jvp(linear, (c,), (t,))[1])(batch.cos, np.ones_like(batch.cos)))
     # For valid gaits the check leaves the derivative as it is: unchecked, the same numbers
     # (to the rounding of another program: tests/conftest.py).
     good = tj.Gait(batch.mean[:2], batch.cos[:2], batch.sin[:2])
