@@ -12,8 +12,11 @@ node, by how much), and `guard` applies it to the kernel's outputs in one of thr
   the compiled kernel can be kept in JAX's persistent cache);
 - `"raise"`: the same, plus one checked scalar added to every output: a host callback
   that raises when a gait is invalid, with a message naming its row, side and time. An
-  unused output cannot drop the check, since every output depends on that scalar. Under
-  `jit`/`vmap`/`grad` the caller catches it as `jax.errors.JaxRuntimeError`.
+  unused output cannot drop the check, since every output depends on that scalar, and
+  neither can a derivative that needs no output's value (the scalar also scales each
+  output's derivative, by exactly 1 when the check passes: `_with_token`). With several
+  devices every device runs the callback (`checked_zero`). Under `jit`/`vmap`/`grad` the
+  caller catches it as `jax.errors.JaxRuntimeError`.
 """
 
 from __future__ import annotations
@@ -23,7 +26,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from equinox.internal import unvmap_any
-
 from jax.sharding import PartitionSpec
 
 from ._gait import Gait
