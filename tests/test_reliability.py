@@ -69,6 +69,8 @@ GUARDED = {
     "paper_surrogate.omega under vmap": lambda b: jax.vmap(lambda g: tj.paper_surrogate(g, ROBOT).omega)(b),
     "small_amplitude.mean_power under jit": lambda b: jax.jit(lambda g: tj.small_amplitude(g, ROBOT).mean_power)(b),
     "period_noise.covariance under jit": lambda b: jax.jit(lambda g: tj.period_noise(g, ROBOT, 1.0).covariance)(b),
+    "brownian_trajectories under jit": lambda b: jax.jit(lambda g: tj.brownian_trajectories(
+        g, ROBOT, 1e-3, jax.random.PRNGKey(0), steps_per_period=4).poses)(b),
 }
 
 
@@ -83,6 +85,8 @@ def test_eager_calls_without_validation_still_name_row_side_time():
                  lambda: tj.small_amplitude(BATCH, ROBOT, validate=False),
                  lambda: tj.paper_surrogate(BATCH, ROBOT, validate=False),
                  lambda: tj.period_noise(BATCH, ROBOT, 1.0, validate=False),
+                 lambda: tj.brownian_trajectories(BATCH, ROBOT, 1e-3, jax.random.PRNGKey(0), steps_per_period=4,
+                                                  validate=False),
                  lambda: tj.simulate_batch(BATCH, ROBOT, validate=False)):
         with pytest.raises(ValueError, match=r"^gait\[2\]: spheres overlap: side k .* near tau = 3\.1416"):
             call()

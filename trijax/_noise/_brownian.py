@@ -47,8 +47,10 @@ import numpy as np
 
 from .._core import _fourier
 from .._core._gait import Gait
+from .._core._guard import _default_nodes, checked_zero, diagnose_nodes, mode_for, raise_invalid
 from .._core._robot import Robot
 from .._core._se2 import PERIOD
+from .._core._sharding import local_part
 from .._core._solve import solve_components
 from .._core._validate import is_traced, validate as validate_gait
 from .._precision import as_float64, require_float64
@@ -138,10 +140,21 @@ class _PoseTerm(diffrax.AbstractTerm):
 
 
 @functools.partial(
-    jax.jit, static_argnames=("periods", "realisations", "steps", "samples", "calculus", "brownian", "adjoint")
+    jax.jit,
+    static_argnames=("periods", "realisations", "steps", "samples", "calculus", "brownian", "adjoint", "mode", "batch"),
 )
-def _solve(gait, robot, kT, key, point, pose0, extra, periods, realisations, steps, samples, calculus, brownian, adjoint):
+def _solve(gait, robot, kT, key, point, pose0, extra, periods, realisations, steps, samples, calculus, brownian, adjoint,
+           mode, batch):
     n = gait.mean.shape[0]
+    # The run-time guard of `simulate` (`_guard`): an invalid gait raises before the solve
+    # (`mode="raise"`), or its rows integrate a rigid stand-in and come out as NaN.
+    diag = diagnose_nodes(gait, robot)
+    if mode == "raise":
+        shown = jax.tree_util.tree_map(lambda x: x.reshape(batch), diag)
+        pose0 = pose0 + checked_zero(shown, robot.radius, _default_nodes(gait.harmonics), "brownian_trajectories")
+    bad = diag.bad
+    keep = lambda x, y: jnp.where(bad.reshape((-1,) + (1,) * (x.ndim - 1)), y, x)  # noqa: E731
+    gait = Gait(keep(gait.mean, jnp.maximum(1.0, 10.0 * robot.radius)), keep(gait.cos, 0.0), keep(gait.sin, 0.0))
     t1 = PERIOD * periods
     grid = jnp.linspace(0.0, t1, periods * steps + 1)
     shape = jax.ShapeDtypeStruct((3, n, realisations), jnp.float64)
@@ -159,7 +172,8 @@ def _solve(gait, robot, kT, key, point, pose0, extra, periods, realisations, ste
         stepsize_controller=diffrax.StepTo(ts=grid),
         adjoint=adjoint, max_steps=periods * steps,
     )
-    return sol.ts, jnp.stack([jnp.moveaxis(x, 0, -1) for x in sol.ys], axis=-1)  # (G, R, T, 3)
+    poses = jnp.stack([jnp.moveaxis(x, 0, -1) for x in sol.ys], axis=-1)  # (G, R, T, 3)
+    return sol.ts, jnp.where(bad[:, None, None, None], jnp.nan, poses), diag
 
 
 def brownian_trajectories(
@@ -178,6 +192,7 @@ def brownian_trajectories(
     brownian: str = "tree",
     adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint(),
     validate: bool = True,
+    check: bool = True,
     _extra_drift=None,
 ) -> BrownianTrajectory:
     """Brownian trajectories of the robot swimming with `gait` (one gait or a batch) at
@@ -196,6 +211,9 @@ def brownian_trajectories(
       each increment costs `log2(duration / step)` draws. `"grid"`: one draw per step from
       `fold_in(key, step)`, reproducible from the key for the same steps only; cheaper
       for long runs. Both are differentiable pathwise.
+    - `validate`, `check`: as for `simulate` (certify the gait first when called eagerly;
+      the run-time check of its sides at the nodes, also under `jit`; `check=False`: NaN
+      poses for an invalid gait).
     Returns poses `(..., R, T, 3)` with the gaits' batch axes first."""
     require_float64()
     if not isinstance(gait, Gait) or not isinstance(robot, Robot):
@@ -233,6 +251,10 @@ def brownian_trajectories(
     # The divergence drift is part of the Ito form and implied by the Stratonovich one;
     # `_extra_drift` overrides its factor (tests: left out or counted twice, both wrong).
     extra = jnp.float64((1.0 if calculus == "ito" else 0.0) if _extra_drift is None else _extra_drift)
-    ts, poses = _solve(flat, robot, kT, key, point, pose0, extra, int(periods), int(realisations),
-                       int(steps_per_period), int(samples_per_period), calculus, brownian, adjoint)
+    mode = mode_for(bool(check), gait, robot, kT)
+    ts, poses, diag = _solve(flat, robot, kT, key, point, pose0, extra, int(periods), int(realisations),
+                             int(steps_per_period), int(samples_per_period), calculus, brownian, adjoint, mode, batch)
+    if mode == "flag":
+        raise_invalid(local_part(gait), robot, jax.tree_util.tree_map(lambda x: x.reshape(batch), diag),
+                      _default_nodes(gait.harmonics))
     return BrownianTrajectory(times=ts, poses=poses.reshape(batch + poses.shape[1:]))
