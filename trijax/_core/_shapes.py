@@ -45,13 +45,7 @@ def check_sides(sides, robot, what: str, name: str = "sides") -> None:
     finite = np.isfinite(flat).all(axis=-1)
     if not finite.all():
         raise ValueError(f"{_row(what, name, int(np.argmin(finite)), batch)}: non-finite side length")
-    two_r = 2.0 * _radius(robot)
-    low = flat.argmin(axis=-1)
-    overlap = flat[np.arange(len(flat)), low] < two_r
-    if overlap.any():
-        i = int(np.argmax(overlap))
-        raise ValueError(f"{_row(what, name, i, batch)}: spheres overlap: side {NAMES[low[i]]} is "
-                         f"{flat[i, low[i]]:.6g} < 2R = {two_r:.6g}")
+    _check_apart(flat, robot, what, name, batch)
     if robot.collinear:
         return
     margin = flat.sum(axis=-1, keepdims=True) - 2.0 * flat  # s_j + s_k - s_i
@@ -92,10 +86,16 @@ def check_positions(positions, robot, what: str) -> None:
     if not finite.all():
         raise ValueError(f"{_row(what, 'positions', int(np.argmin(finite)), batch)}: non-finite position")
     dist = np.stack([np.hypot(*(flat[:, a] - flat[:, b]).T) for a, b in SIDE_ENDS], axis=-1)
+    _check_apart(dist, robot, what, "positions", batch)
+
+
+def _check_apart(lengths, robot, what: str, name: str, batch) -> None:
+    """`lengths` `(rows, 3)`: the distances between sphere centres (sides k, l, m), each at
+    least `2R`."""
     two_r = 2.0 * _radius(robot)
-    low = dist.argmin(axis=-1)
-    overlap = dist[np.arange(len(flat)), low] < two_r
+    low = lengths.argmin(axis=-1)
+    overlap = lengths[np.arange(len(lengths)), low] < two_r
     if overlap.any():
         i = int(np.argmax(overlap))
-        raise ValueError(f"{_row(what, 'positions', i, batch)}: spheres overlap: side {NAMES[low[i]]} is "
-                         f"{dist[i, low[i]]:.6g} < 2R = {two_r:.6g}")
+        raise ValueError(f"{_row(what, name, i, batch)}: spheres overlap: side {NAMES[low[i]]} is "
+                         f"{lengths[i, low[i]]:.6g} < 2R = {two_r:.6g}")
