@@ -24,6 +24,15 @@ PERIOD = 2.0 * jnp.pi
 # summary), each is one program, not one per operation; inside other programs they are inlined.
 
 
+def _motions(**named):
+    """Each argument a rigid motion (or twist) `(..., 3)`: a `ValueError` otherwise. Shapes
+    are static, so under `jit` this costs nothing at run time (JAX would otherwise clamp
+    the index 2 of a shape `(..., 2)` and return numbers)."""
+    for name, x in named.items():
+        if jnp.ndim(x) < 1 or jnp.shape(x)[-1] != 3:
+            raise ValueError(f"{name} must have shape (..., 3) (x, y, theta), got {jnp.shape(x)}")
+
+
 @jax.jit
 def wrap_angle(a):
     """The angle `a` brought into `(-pi, pi]`."""
@@ -33,6 +42,7 @@ def wrap_angle(a):
 @jax.jit
 def compose(g1: Motion, g2: Motion) -> Motion:
     """`g1 g2`: first `g1`, then `g2` expressed in the frame reached by `g1`."""
+    _motions(g1=g1, g2=g2)
     c, s = jnp.cos(g1[..., 2]), jnp.sin(g1[..., 2])
     return jnp.stack(
         [
@@ -46,6 +56,8 @@ def compose(g1: Motion, g2: Motion) -> Motion:
 
 @jax.jit
 def inverse(g: Motion) -> Motion:
+    """`g^-1`: `compose(g, inverse(g))` is the identity."""
+    _motions(g=g)
     c, s = jnp.cos(g[..., 2]), jnp.sin(g[..., 2])
     return jnp.stack(
         [-(c * g[..., 0] + s * g[..., 1]), s * g[..., 0] - c * g[..., 1], -g[..., 2]], axis=-1
@@ -60,6 +72,7 @@ def _v_factor(angle):
 @jax.jit
 def exp(xi: Float[Array, "... 3"]) -> Motion:
     """The rigid motion after unit time at constant body twist `xi = (v_x, v_y, omega)`."""
+    _motions(xi=xi)
     p = _v_factor(xi[..., 2]) * (xi[..., 0] + 1j * xi[..., 1])
     return jnp.stack([p.real, p.imag, xi[..., 2]], axis=-1)
 
@@ -67,6 +80,7 @@ def exp(xi: Float[Array, "... 3"]) -> Motion:
 @jax.jit
 def log(g: Motion) -> Float[Array, "... 3"]:
     """The body twist whose unit-time flow is `g` (principal branch, `|theta| < 2 pi`)."""
+    _motions(g=g)
     v = (g[..., 0] + 1j * g[..., 1]) / _v_factor(g[..., 2])
     return jnp.stack([v.real, v.imag, g[..., 2]], axis=-1)
 
@@ -97,6 +111,7 @@ class MeanMotion(eqx.Module):
 @jax.jit
 def mean_motion_from_net(net: Motion) -> MeanMotion:
     """Mean twist, circle centre and radius from a per-period map `net` (`(..., 3)`)."""
+    _motions(net=net)
     xi = log(net) / PERIOD
     v = xi[..., 0] + 1j * xi[..., 1]
     omega = xi[..., 2]
