@@ -95,6 +95,10 @@ def test_bad_robot_and_options():
             tj.net_motion(g, tj.Robot(0.1), nodes=nodes)
     with pytest.raises(ValueError, match="expected a trijax.Robot"):
         tj.net_motion(g, 0.1)
+    with pytest.raises(ValueError, match=r"is_valid\(gait, robot\) needs a trijax.Gait and a trijax.Robot"):
+        tj.is_valid(np.ones(3), tj.Robot(0.1))
+    with pytest.raises(ValueError, match=r"is_valid\(gait, robot\) needs .* got Gait and str"):
+        tj.is_valid(g, "rpy")
     with pytest.raises(ValueError, match="periods must be a positive integer"):
         tj.simulate(g, tj.Robot(0.1), periods=0)
     with pytest.raises(ValueError, match="initial_pose"):

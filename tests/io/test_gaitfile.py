@@ -45,8 +45,12 @@ def test_damaged_or_foreign_files_are_named(tmp_path):
     (tmp_path / "bad.json").write_text("{not json")
     (tmp_path / "other.json").write_text(json.dumps({"hello": 1}))
     (tmp_path / "list.json").write_text("[1, 2]")
+    doc = json.loads(open(tj.save_gait(tmp_path / "g.json", tj.generic_gait(0.1))).read())
+    doc["sin"][1][0] = float("nan")  # json writes and reads NaN
+    (tmp_path / "nan.json").write_text(json.dumps(doc))
     for name, match in (("cut.npz", "not a readable trijax gait file"), ("bad.json", "not a readable JSON"),
-                        ("other.json", "no gait entry"), ("list.json", "not an object"), ("missing.json", "no gait file")):
+                        ("other.json", "no gait entry"), ("list.json", "not an object"), ("missing.json", "no gait file"),
+                        ("nan.json", "non-finite gait coefficients in 'sin'")):
         with pytest.raises(ValueError, match=match) as err:
             tj.load_gait(tmp_path / name)
         assert name in str(err.value)

@@ -257,6 +257,12 @@ def is_valid(gait, robot, *, triangle_margin=DEFAULT_TRIANGLE_MARGIN, nodes: int
     in `validate` (block-Gershgorin certificate, sampled eigenvalues where inconclusive).
     `triangle_margin` is a leaf: changing it does not recompile.
     """
+    from ._gait import Gait  # local: the gait module uses this one
+    from ._robot import Robot
+
+    if not isinstance(gait, Gait) or not isinstance(robot, Robot):
+        raise ValueError(f"is_valid(gait, robot) needs a trijax.Gait and a trijax.Robot, got "
+                         f"{type(gait).__name__} and {type(robot).__name__}")
     h = gait.harmonics
     nodes = int(max(1024, 64 * h)) if nodes is None else int(nodes)
     if nodes < 8:

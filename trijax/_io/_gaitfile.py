@@ -73,9 +73,13 @@ def save_gait(path, gait: Gait, robot: Robot | None = None, *, provenance: dict 
 
 def _gait_from(entry, where: str) -> Gait:
     try:
-        return Gait(np.asarray(entry["mean"], float), np.asarray(entry["cos"], float), np.asarray(entry["sin"], float))
+        fields = {name: np.asarray(entry[name], float) for name in ("mean", "cos", "sin")}
     except (KeyError, TypeError) as e:
         raise ValueError(f"{where}: no gait coefficients (mean, cos, sin) found ({type(e).__name__}: {e})") from None
+    for name, x in fields.items():
+        if not np.isfinite(x).all():
+            raise ValueError(f"{where}: non-finite gait coefficients in {name!r} (a damaged file?)")
+    return Gait(fields["mean"], fields["cos"], fields["sin"])
 
 
 def _robot_from(entry, where: str) -> Robot | None:
