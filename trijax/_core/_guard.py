@@ -30,7 +30,7 @@ from jax.sharding import PartitionSpec
 
 from ._gait import Gait
 from ._sharding import batch_mesh
-from ._shapes import NAMES as SIDES
+from ._shapes import NAMES as SIDES, row_label, triangle_inequality
 from ._validate import is_traced, validate as validate_gait
 
 
@@ -57,11 +57,12 @@ class Diagnosis(eqx.Module):
         return self.code != OK
 
 
-def diagnose(mean, cos, sin, sides, radius, result=None, collinear=False) -> Diagnosis:
-    """The `Diagnosis` of gaits (`mean` `(..., 3)`, `cos`/`sin` `(..., 3, H)`) from their
-    `sides` at `N` nodes (a 3-tuple of `(..., N)` arrays); `result`: arrays of the kernel's
-    result that must be finite (the last axes of each are reduced). `collinear`: a
-    collinear robot (`k = l + m`, certified by `trijax.validate`): no triangle check."""
+def diagnose(gait: Gait, sides, robot, result=None) -> Diagnosis:
+    """The `Diagnosis` of (batched) gaits for `robot` from their `sides` at `N` nodes (a
+    3-tuple of `(..., N)` arrays); `result`: arrays of the kernel's result that must be
+    finite (the last axes of each are reduced). A collinear robot (`k = l + m`, certified by
+    `trijax.validate`) has no triangle check."""
+    mean, cos, sin, radius, collinear = gait.mean, gait.cos, gait.sin, robot.radius, robot.collinear
     batch = sides[0].shape[:-1]
     finite = (jnp.all(jnp.isfinite(mean), axis=-1) & jnp.all(jnp.isfinite(cos), axis=(-2, -1))
               & jnp.all(jnp.isfinite(sin), axis=(-2, -1)))
@@ -116,7 +117,7 @@ def diagnose(mean, cos, sin, sides, radius, result=None, collinear=False) -> Dia
 
 def message(code, side, node, value, index, shape, radius, nodes: int) -> str:
     """The one-line description of the invalid gait at flat `index` of a batch `shape`."""
-    where = "gait" if not shape else "gait[" + ", ".join(str(int(i)) for i in np.unravel_index(index, shape)) + "]"
+    where = row_label("gait", index, shape)
     tau = 2.0 * np.pi * int(node) / nodes
     at = f"at tau = {tau:.4f} (quadrature node {int(node)} of {nodes})"
     name = SIDES[int(side)]
@@ -125,9 +126,7 @@ def message(code, side, node, value, index, shape, radius, nodes: int) -> str:
     elif code == OVERLAP:
         text = f"spheres overlap: side {name} reaches {float(value):.6g} < 2R = {2 * float(radius):.6g} {at}"
     elif code == TRIANGLE:
-        others = [SIDES[o].split()[0] for o in range(3) if o != int(side)]
-        text = (f"not a valid triangle: {others[0]} + {others[1]} - {name.split()[0]} reaches "
-                f"{float(value):.6g} <= 0 {at}")
+        text = f"not a valid triangle: {triangle_inequality(int(side))} reaches {float(value):.6g} <= 0 {at}"
     else:
         text = ("the hydrodynamic solve gives a non-finite result (the model's matrix is singular or "
                 "indefinite for this shape?); call trijax.validate(gait, robot) for details")
@@ -239,8 +238,7 @@ def raise_invalid(gait: Gait, robot, diag, nodes: int, offset: int = 0, label=No
         return
     index, code, side, node, value = found
     batch = gait.batch_shape
-    where = label(offset + index) if label else (
-        "gait" if not batch else "gait[" + ", ".join(str(int(i)) for i in np.unravel_index(index, batch)) + "]")
+    where = label(offset + index) if label else row_label("gait", index, batch)
     row = jax.tree_util.tree_map(lambda x: np.asarray(x).reshape((-1,) + x.shape[len(batch):])[index], gait)
     try:
         validate_gait(Gait(row.mean, row.cos, row.sin), robot)
@@ -265,8 +263,7 @@ def diagnose_nodes(gait: Gait, robot, result=()) -> Diagnosis:
 
     sides, _ = _fourier.at_nodes(gait.mean, gait.cos, gait.sin, _default_nodes(gait.harmonics))
     batch = gait.batch_shape
-    return diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius,
-                    result=[jnp.reshape(x, batch + (-1,)) for x in result], collinear=robot.collinear)
+    return diagnose(gait, sides, robot, result=[jnp.reshape(x, batch + (-1,)) for x in result])
 
 
 def guard_at_nodes(out, gait: Gait, robot, mode: str, what: str = "", result=()):

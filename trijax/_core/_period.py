@@ -206,11 +206,7 @@ def _one_period(gait: Gait, robot: Robot, nodes: int):
     its run-time `Diagnosis` (`_guard`: the sides at the nodes and a finite result). With
     refinement, `_chunk_periods` takes its place."""
     out, sides = _quadrature(gait, robot, nodes)
-    return out, _diagnose(gait, sides, out[0], robot)
-
-
-def _diagnose(gait: Gait, sides, net, robot: Robot):
-    return diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=(net,), collinear=robot.collinear)
+    return out, diagnose(gait, sides, robot, result=(out[0],))
 
 
 REFINE_ROWS = 32  # flagged gaits of a chunk evaluated again at a time (`_refine_flagged`)
@@ -225,7 +221,7 @@ def _chunk_periods(gaits: Gait, robot: Robot, nodes: int):
     gait)."""
     out, sides = jax.vmap(lambda g: _quadrature(g, robot, nodes))(gaits)
     out = _refine_flagged(gaits, robot, nodes, out)
-    return out, jax.vmap(lambda g, s, n: _diagnose(g, s, n, robot))(gaits, sides, out[0])
+    return out, jax.vmap(lambda g, s, n: diagnose(g, s, robot, result=(n,)))(gaits, sides, out[0])
 
 
 def _refine_flagged(gaits: Gait, robot: Robot, nodes: int, out):

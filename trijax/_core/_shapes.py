@@ -19,13 +19,26 @@ import numpy as np
 NAMES = ("k (spheres 1-3)", "l (spheres 1-2)", "m (spheres 2-3)")
 
 
+def triangle_inequality(side: int) -> str:
+    """The triangle inequality broken at `side` written out, e.g. `"l + m - k"` for `k`."""
+    short = [n.split()[0] for n in NAMES]
+    others = [short[o] for o in range(3) if o != side]
+    return f"{others[0]} + {others[1]} - {short[side]}"
+
+
 def _traced(*xs) -> bool:
     return any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(xs))
 
 
+def row_label(name: str, index, batch) -> str:
+    """`name` for an unbatched argument, else `name[i, j]` for the flat `index` of `batch`."""
+    if not batch:
+        return name
+    return name + "[" + ", ".join(str(int(i)) for i in np.unravel_index(index, batch)) + "]"
+
+
 def _row(what: str, name: str, index, batch) -> str:
-    at = "" if not batch else "[" + ", ".join(str(int(i)) for i in np.unravel_index(index, batch)) + "]"
-    return f"{what}: {name}{at}"
+    return f"{what}: {row_label(name, index, batch)}"
 
 
 def _radius(robot):
@@ -53,9 +66,8 @@ def check_sides(sides, robot, what: str, name: str = "sides") -> None:
     broken = margin[np.arange(len(flat)), worst] <= 0.0
     if broken.any():
         i = int(np.argmax(broken))
-        others = [NAMES[o].split()[0] for o in range(3) if o != worst[i]]
-        raise ValueError(f"{_row(what, name, i, batch)}: not a triangle: {others[0]} + {others[1]} - "
-                         f"{NAMES[worst[i]].split()[0]} is {margin[i, worst[i]]:.6g} <= 0")
+        raise ValueError(f"{_row(what, name, i, batch)}: not a triangle: {triangle_inequality(int(worst[i]))} is "
+                         f"{margin[i, worst[i]]:.6g} <= 0")
 
 
 def check_rates(rates, what: str) -> None:

@@ -27,11 +27,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fourier
+from ._gait import Gait
 from ._linalg import is_positive_definite
 from ._models import interaction_matrix
+from ._robot import Robot
+from ._shapes import NAMES, row_label, triangle_inequality
 from ._sharding import over_batch
 
-SPHERES = {0: "k (spheres 1-3)", 1: "l (spheres 1-2)", 2: "m (spheres 2-3)"}
 DEFAULT_TRIANGLE_MARGIN = 1e-3
 _CHUNK = 2048
 
@@ -41,9 +43,7 @@ def is_traced(*trees) -> bool:
 
 
 def _where(index, batch_shape):
-    if not batch_shape:
-        return "gait"
-    return "gait[" + ", ".join(str(int(i)) for i in np.unravel_index(index, batch_shape)) + "]"
+    return row_label("gait", index, batch_shape)
 
 
 certified_minimum = _fourier.certified_minimum
@@ -111,7 +111,7 @@ def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
         if not ok.all():
             j = int(np.argmin(ok))
             raise ValueError(
-                f"{_where(offset + j, batch)}: spheres overlap: side {SPHERES[i]} reaches "
+                f"{_where(offset + j, batch)}: spheres overlap: side {NAMES[i]} reaches "
                 f"{mn[j]:.6g} < 2R = {2 * radius:.6g} near tau = {tau[j]:.4f}"
             )
     # Triangle inequality with margin: s_j + s_k - s_i >= margin * perimeter.
@@ -125,10 +125,8 @@ def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
                                         start_nodes=start, first=total - 2.0 * sides[:, i] - (margin * perim)[:, None])
         if not ok.all():
             j = int(np.argmin(ok))
-            others = [SPHERES[o].split()[0] for o in range(3) if o != i]
             raise ValueError(
-                f"{_where(offset + j, batch)}: not a valid triangle: "
-                f"{others[0]} + {others[1]} - {SPHERES[i].split()[0]} reaches "
+                f"{_where(offset + j, batch)}: not a valid triangle: {triangle_inequality(i)} reaches "
                 f"{mn[j] + margin * perim[j]:.6g}, below the margin "
                 f"{margin * perim[j]:.3g} (= {margin:g} x mean perimeter) near tau = {tau[j]:.4f}"
             )
@@ -257,9 +255,6 @@ def is_valid(gait, robot, *, triangle_margin=DEFAULT_TRIANGLE_MARGIN, nodes: int
     in `validate` (block-Gershgorin certificate, sampled eigenvalues where inconclusive).
     `triangle_margin` is a leaf: changing it does not recompile.
     """
-    from ._gait import Gait  # local: the gait module uses this one
-    from ._robot import Robot
-
     if not isinstance(gait, Gait) or not isinstance(robot, Robot):
         raise ValueError(f"is_valid(gait, robot) needs a trijax.Gait and a trijax.Robot, got "
                          f"{type(gait).__name__} and {type(robot).__name__}")

@@ -162,8 +162,7 @@ def _one_gait(gait: Gait, robot: Robot, nodes: int):
     h = 2.0 * np.pi / nodes
     integral = h * (jnp.sum(f, axis=0) + 0.5 * (f_end - f[0]))
     out = (net, 0.5 * (integral + integral.T), jnp.mean(mob, axis=0))
-    return out, diagnose(gait.mean, gait.cos, gait.sin, sides, robot.radius, result=out[:2],
-                         collinear=robot.collinear)
+    return out, diagnose(gait, sides, robot, result=out[:2])
 
 
 @functools.partial(jax.jit, static_argnames=("nodes", "mode"))
