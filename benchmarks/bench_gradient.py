@@ -35,6 +35,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import trijax as tj  # noqa: E402
+from trijax._core._period import CHUNK  # noqa: E402
+from trijax._core._sharding import equal_chunks, pad_rows  # noqa: E402
 from _common import (  # noqa: E402
     RADIUS, RESULTS, baseline, benchmark_gaits, fmt_ratio, mean_call_time, ratio, take, write_json,
 )
@@ -49,20 +51,17 @@ def functions(robot, mean):
     return loss, forward, jax.jit(jax.grad(loss, argnums=(0, 1)))
 
 
-def chunkwise_gradient(robot, gait, chunk=256):
-    """The floor's gradient (module docstring): `lax.map` over equal chunks of at most
-    `chunk` gaits (the batch padded with its last gait, weighted zero) of `jax.grad` of one
-    chunk's weighted sum of `|dZ|^2`."""
+def chunkwise_gradient(robot, gait):
+    """The floor's gradient (module docstring): `lax.map` over the per-period map's own
+    chunks (`CHUNK` gaits at most, `equal_chunks`; the batch padded with its last gait,
+    weighted zero) of `jax.grad` of one chunk's weighted sum of `|dZ|^2`."""
     size = gait.cos.shape[0]
-    chunks = -(-size // chunk)
-    per = -(-size // chunks)
-    pad = chunks * per - size
+    chunks, per = equal_chunks(size, CHUNK)
 
     def split(x):
-        x = jnp.concatenate([x, jnp.broadcast_to(x[-1:], (pad,) + x.shape[1:])]) if pad else x
-        return x.reshape((chunks, per) + x.shape[1:])
+        return pad_rows(x, per).reshape((chunks, per) + x.shape[1:])
 
-    weight = split(jnp.concatenate([jnp.ones(size), jnp.zeros(pad)]))
+    weight = (jnp.arange(chunks * per) < size).astype(jnp.float64).reshape(chunks, per)
     mean = split(gait.mean)
 
     def one(args):
@@ -135,7 +134,7 @@ def main(argv=None, base=None):
         rows.append(r)
         print(f"{b:7d} {b / tf:11.3g} {b / tg:12.3g} {r['ratio']:13.2f} {min(ratios):6.2f}-{max(ratios):<6.2f}"
               f"{fmt_ratio(r['gradient_vs_scipy']):>18s}", flush=True)
-        if args.floor and b > 256:
+        if args.floor and b > CHUNK:
             floor = chunkwise_gradient(robot, g)
             got, want = floor(g.cos, g.sin), grad(g.cos, g.sin)
             diff = max(float(jnp.max(jnp.abs(x - y)) / jnp.max(jnp.abs(y))) for x, y in zip(got, want))
