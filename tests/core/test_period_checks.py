@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
+from trijax._core._guard import kernel_mode, mode_for
 from trijax._core._period import _evaluate, _net
 
 ROBOT = tj.Robot(0.1)
@@ -71,6 +72,7 @@ def test_eager_kernel_has_no_host_callback():
     # JAX does not persist compiled programs with host callbacks; the eager path must not
     # need one (the traced path does: there the error must surface inside the caller's jit).
     g = tj.generic_gait(0.1)
-    eager = _evaluate.lower(g, ROBOT, 96, "flag", _net).as_text()
+    assert kernel_mode(mode_for(True, g, ROBOT)) == kernel_mode(mode_for(False, g, ROBOT)) == "nan"
+    eager = _evaluate.lower(g, ROBOT, 96, "nan", _net).as_text()
     traced = _evaluate.lower(g, ROBOT, 96, "raise", _net).as_text()
     assert "callback" not in eager and "callback" in traced

@@ -5,11 +5,11 @@ be validated that way. Every public kernel therefore also checks, inside the pro
 sides at its quadrature nodes: finite coefficients, no side below the contact distance
 `2R`, every triangle inequality `s_j + s_k - s_i > 0`, and (where the kernel has one) a
 finite result. The check is a `Diagnosis` per gait (what failed, which side, at which
-node, by how much), and `guard` applies it to the kernel's outputs in one of three modes:
+node, by how much), and a public entry point runs in one of three modes (`mode_for`):
 
 - `"nan"`: NaN in every output of an invalid gait's row; the other rows untouched;
-- `"flag"`: the same, and the caller raises on the host (no callback in the program, so
-  the compiled kernel can be kept in JAX's persistent cache);
+- `"flag"`: the same, and the caller raises on the host from the returned `Diagnosis` (no
+  callback in the program, so the compiled kernel can be kept in JAX's persistent cache);
 - `"raise"`: the same, plus one checked scalar added to every output: a host callback
   that raises when a gait is invalid, with a message naming its row, side and time. An
   unused output cannot drop the check, since every output depends on that scalar, and
@@ -17,6 +17,9 @@ node, by how much), and `guard` applies it to the kernel's outputs in one of thr
   output's derivative, by exactly 1 when the check passes: `_with_token`). With several
   devices every device runs the callback (`checked_zero`). Under `jit`/`vmap`/`grad` the
   caller catches it as `jax.errors.JaxRuntimeError`.
+
+The kernels are compiled for two modes only (`kernel_mode`): `"nan"` and `"flag"` differ on
+the host alone, so they run one program, which always returns the `Diagnosis`.
 """
 
 from __future__ import annotations
@@ -209,12 +212,14 @@ def guard(out, diag: Diagnosis, mode: str, radius, nodes: int, what: str = ""):
         return jnp.where(b, jnp.nan, x)
 
     out = jax.tree_util.tree_map(mask, out)
+    if mode == "flag":
+        raise ValueError('a kernel runs in `kernel_mode(mode)`: "flag" is a host mode')
     if mode == "raise":
         token = checked_zero(diag, radius, nodes, what)
         out = jax.tree_util.tree_map(
             lambda x: _with_token(x, token.astype(x.dtype)) if jnp.issubdtype(jnp.result_type(x), jnp.inexact) else x,
             out)
-    elif mode not in ("nan", "flag"):
+    elif mode != "nan":
         raise ValueError(f"unknown guard mode {mode!r}")
     return out
 
@@ -226,6 +231,13 @@ def mode_for(check: bool, *trees) -> str:
     if not check:
         return "nan"
     return "raise" if is_traced(*trees) else "flag"
+
+
+def kernel_mode(mode: str) -> str:
+    """The mode a kernel is compiled for: `"raise"`, or `"nan"` for both `"nan"` and `"flag"`
+    (which differ only in whether the host raises afterwards), so that a program with and
+    without `check` is compiled once."""
+    return "raise" if mode == "raise" else "nan"
 
 
 def raise_invalid(gait: Gait, robot, diag, nodes: int, offset: int = 0, label=None):
@@ -269,7 +281,7 @@ def diagnose_nodes(gait: Gait, robot, result=()) -> Diagnosis:
 def guard_at_nodes(out, gait: Gait, robot, mode: str, what: str = "", result=()):
     """`guard` for a kernel without nodes of its own (the surrogates): the `Diagnosis` of
     the sides at the per-period map's default nodes and finite `result` arrays (batch axes
-    first). Returns the guarded `out`, and with `mode="flag"` also the `Diagnosis`."""
+    first). Returns the guarded `out`, and with `mode="nan"` also the `Diagnosis`."""
     nodes = _default_nodes(gait.harmonics)
     batch = gait.batch_shape
 
@@ -296,7 +308,7 @@ def guard_at_nodes(out, gait: Gait, robot, mode: str, what: str = "", result=())
                & jnp.all(jnp.isfinite(lower), axis=-1))
     diag = jax.lax.cond(unvmap_any(jnp.any(~certain)), at_nodes, certainly_valid)
     out = guard(out, diag, mode, robot.radius, nodes, what)
-    return (out, diag) if mode == "flag" else out
+    return out if mode == "raise" else (out, diag)
 
 
 def guarded(kernel, gait: Gait, robot, check: bool, **kwargs):
@@ -304,8 +316,9 @@ def guarded(kernel, gait: Gait, robot, check: bool, **kwargs):
     in the mode `mode_for(check, ...)` gives; after a `"flag"` kernel, raise on the host
     for an invalid gait."""
     mode = mode_for(check, gait, robot)
-    out = kernel(gait, robot, mode=mode, **kwargs)
-    if mode == "flag":
+    out = kernel(gait, robot, mode=kernel_mode(mode), **kwargs)
+    if mode != "raise":
         out, diag = out
+    if mode == "flag":
         raise_invalid(gait, robot, diag, _default_nodes(gait.harmonics))
     return out

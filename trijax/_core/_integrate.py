@@ -27,7 +27,7 @@ from ._sharding import batch_size, equal_chunks, flatten_batch, local_part, over
 from ._adjoint import twist_and_power
 from ._trig import cos_sin
 from .._typing import Array, Float
-from ._guard import _default_nodes, checked_zero, diagnose_nodes, mode_for, raise_invalid
+from ._guard import _default_nodes, checked_zero, diagnose_nodes, kernel_mode, mode_for, raise_invalid
 from ._validate import is_traced, validate as validate_gait
 
 
@@ -269,7 +269,7 @@ def _simulate(gaits, robot, periods, samples_per_period, rtol, atol, solver, max
         adjoint=adjoint,
         compose=bool(compose),
         chunk=int(chunk),
-        mode="nan" if mode == "flag" else mode,
+        mode=kernel_mode(mode),
         single=bool(single),
     )
 

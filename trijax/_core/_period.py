@@ -39,7 +39,7 @@ from ._adjoint import twist_and_power
 from ._trig import cos_sin, sinc
 from .._precision import require_float64
 from .._typing import Array, Float, Motion
-from ._guard import diagnose, guard, mode_for, raise_invalid
+from ._guard import diagnose, guard, kernel_mode, mode_for, raise_invalid
 from ._validate import is_traced, validate as validate_gait
 
 
@@ -257,7 +257,7 @@ def _refine_flagged(gaits: Gait, robot: Robot, nodes: int, out):
 
 def _summary(gait: Gait, robot: Robot, nodes: int, mode: str, refine: bool = False):
     """The one per-period kernel: the full `PeriodSummary` of a (batched) gait, every
-    output guarded (`_guard.guard`: `mode` `"raise"`, `"nan"` or `"flag"`), and the
+    output guarded (`_guard.guard`: `mode` `"raise"` or `"nan"`), and the
     per-gait `Diagnosis`. Callers that need only some fields select them inside their
     `jit`, and XLA drops the rest; the guard's checked scalar stays in every field."""
     if refine:
@@ -325,17 +325,18 @@ def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, r
     refine = (nodes is None and not traced) if refine is None else bool(refine)
     nodes = _prepare(gait, robot, nodes, validate)
     mode = mode_for(check, gait, robot)
+    kernel = kernel_mode(mode)
     eager = not traced and jax.process_count() == 1
     if refine and eager:
         # Concrete gaits are refined row by row on the host: the finer program is compiled
         # only when some gait needs it, and only those gaits pay for it. The whole summary
         # (one program for every entry point: the estimate is most of what `select` drops).
-        summary, diag = _refine_rows(gait, robot, nodes, mode, *_eager(gait, robot, nodes, mode, _all))
+        summary, diag = _refine_rows(gait, robot, nodes, kernel, *_eager(gait, robot, nodes, kernel, _all))
         out = select(summary)
     elif eager:
-        out, diag = _eager(gait, robot, nodes, mode, select)  # `refine` is false here
+        out, diag = _eager(gait, robot, nodes, kernel, select)  # `refine` is false here
     else:
-        out, diag = _evaluate(gait, robot, nodes, mode, select, refine)
+        out, diag = _evaluate(gait, robot, nodes, kernel, select, refine)
     if mode == "flag":
         raise_invalid(local_part(gait), robot, jax.tree_util.tree_map(local_part, diag), nodes)
     return out

@@ -47,7 +47,7 @@ import numpy as np
 
 from .._core import _fourier
 from .._core._gait import Gait
-from .._core._guard import _default_nodes, checked_zero, diagnose_nodes, mode_for, raise_invalid
+from .._core._guard import _default_nodes, checked_zero, diagnose_nodes, kernel_mode, mode_for, raise_invalid
 from .._core._robot import Robot
 from .._core._se2 import PERIOD
 from .._core._sharding import local_part
@@ -253,7 +253,8 @@ def brownian_trajectories(
     extra = jnp.float64((1.0 if calculus == "ito" else 0.0) if _extra_drift is None else _extra_drift)
     mode = mode_for(bool(check), gait, robot, kT)
     ts, poses, diag = _solve(flat, robot, kT, key, point, pose0, extra, int(periods), int(realisations),
-                             int(steps_per_period), int(samples_per_period), calculus, brownian, adjoint, mode, batch)
+                             int(steps_per_period), int(samples_per_period), calculus, brownian, adjoint,
+                             kernel_mode(mode), batch)
     if mode == "flag":
         raise_invalid(local_part(gait), robot, jax.tree_util.tree_map(lambda x: x.reshape(batch), diag),
                       _default_nodes(gait.harmonics))

@@ -47,7 +47,7 @@ import numpy as np
 
 from .._core import _fourier
 from .._core._gait import Gait
-from .._core._guard import diagnose, guard, mode_for, raise_invalid
+from .._core._guard import diagnose, guard, kernel_mode, mode_for, raise_invalid
 from .._core._period import _antiderivative, _over_batch, check_nodes, motion_from_twist
 from .._core._robot import Robot
 from .._core._sharding import local_part
@@ -191,7 +191,7 @@ def period_noise(gait: Gait, robot: Robot, kT, *, nodes: int | None = None, vali
     if validate and not is_traced(gait, robot):
         validate_gait(gait, robot)
     mode = mode_for(bool(check), gait, robot, kT)
-    noise, diag = _period_noise(gait, robot, kT, nodes, mode)
+    noise, diag = _period_noise(gait, robot, kT, nodes, kernel_mode(mode))
     if mode == "flag":
         raise_invalid(local_part(gait), robot, diag, nodes)
     return noise

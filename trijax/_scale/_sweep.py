@@ -109,15 +109,15 @@ def _as_dict(out) -> dict:
 
 
 @functools.lru_cache(maxsize=32)
-def _evaluator(fn, nodes, refine, check):
+def _evaluator(fn, nodes, refine):
     """The jitted chunk evaluation, cached so that rerunning a sweep does not recompile:
-    `(results, diagnosis)`. With `check`, the guard flags invalid gaits (NaN in all their
-    outputs) and the host refuses the chunk before writing it (`sweep`); no host callback,
-    so the program can be kept in JAX's persistent cache."""
+    `(results, diagnosis)`, NaN in every output of an invalid gait; with `check`, the host
+    refuses the chunk before writing it (`sweep`). No host callback, so the program can be
+    kept in JAX's persistent cache, and one program serves both settings of `check`."""
 
     @jax.jit
     def evaluate(g, r):
-        summary, diag = _summary(g, r, nodes, "flag" if check else "nan", refine)
+        summary, diag = _summary(g, r, nodes, "nan", refine)
         return _as_dict(fn(summary)), diag
 
     return evaluate
@@ -261,7 +261,7 @@ def sweep(
 def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes, refine, check, validate, progress,
          on_chunk):
     """The chunks of `sweep` not yet on disk, computed and written."""
-    evaluate = _evaluator(fn, nodes, refine, bool(check))
+    evaluate = _evaluator(fn, nodes, refine)
     sizes = [min(chunk, count - i * chunk) for i in range(chunks)]
     todo = []
     for i in range(chunks):
