@@ -1,6 +1,7 @@
 """The shape-level functions check their shapes when called eagerly (`_core/_shapes.py`):
 overlapping spheres, broken triangles, non-finite values and wrong shapes raise a
-`ValueError` naming the function, the row and the side; at contact exactly they compute."""
+`ValueError` naming the function, the row and the side; at contact exactly they compute.
+Wrong array shapes raise also unvalidated and under `jit`."""
 
 import jax
 import jax.numpy as jnp
@@ -41,8 +42,11 @@ def test_sides_are_checked(name):
         f(batch([1.0, 2.5, 1.0]))
     with pytest.raises(ValueError, match=rf"^{name}: sides\[2\]: non-finite side length$"):
         f(batch([1.0, np.nan, 1.0]))
-    with pytest.raises(ValueError, match=rf"^{name}: sides must have shape \(\.\.\., 3\)"):
-        f(np.ones((3, 2)))
+    # A wrong shape raises also unvalidated and traced: JAX would clamp the index of a
+    # missing side and compute.
+    for call in (f, lambda s: f(s, validate=False), jax.jit(f)):
+        with pytest.raises(ValueError, match=rf"^{name}: sides must have shape \(\.\.\., 3\)"):
+            call(np.ones((3, 2)))
     # At contact exactly (a side of 2R) it computes, finite; `validate=False` skips the check.
     assert np.isfinite(np.asarray(f(batch([1.0, 1.0, 0.2])))).all()
     f(batch([1.0, 1.0, 0.15]), validate=False)
@@ -60,17 +64,20 @@ def test_positions_are_checked(name):
     nan[0, 1] = np.inf
     with pytest.raises(ValueError, match=rf"^{name}: positions\[1\]: non-finite position$"):
         f(np.stack([good, nan]))
-    with pytest.raises(ValueError, match=rf"^{name}: positions must have shape \(\.\.\., 3, 2\)"):
-        f(good[:2])
+    for call in (f, lambda x: f(x, validate=False), jax.jit(f)):
+        with pytest.raises(ValueError, match=rf"^{name}: positions must have shape \(\.\.\., 3, 2\)"):
+            call(good[:2])
     f(np.stack([good, close]), validate=False)
 
 
-def test_rates_are_checked_and_traced_shapes_are_not():
+def test_rates_are_checked_and_traced_values_are_not():
     with pytest.raises(ValueError, match=r"^solve_shape: rates\[1\]: non-finite rate$"):
         tj.solve_shape(np.stack([GOOD, GOOD]), np.array([RATES, [0.0, np.nan, 0.0]]), ROBOT)
-    with pytest.raises(ValueError, match=r"^solve_shape: rates must have shape"):
-        tj.solve_shape(GOOD, RATES[:2], ROBOT)
-    # Traced shapes cannot be checked on the host: the function computes (the gait-level
+    for call in (tj.solve_shape, lambda s, q, r: tj.solve_shape(s, q, r, validate=False),
+                 jax.jit(tj.solve_shape)):
+        with pytest.raises(ValueError, match=r"^solve_shape: rates must have shape"):
+            call(GOOD, RATES[:2], ROBOT)
+    # Traced values cannot be checked on the host: the function computes (the gait-level
     # functions guard their shapes at run time instead).
     twist = jax.jit(lambda s: tj.solve_shape(s, RATES, ROBOT).twist)(jnp.asarray([1.0, 1.0, 0.15]))
     assert twist.shape == (3,)

@@ -7,8 +7,10 @@ checks its shapes on the host first, with numpy (nothing is compiled), and raise
 `ValueError` naming the row and the side: finite values, the spheres apart (every side, or
 every distance between two centres, at least `2R`: the models' pair laws are those of
 separate spheres) and, for sides, the triangle inequalities (strict; not for a collinear
-robot, whose sides obey `k = l + m`). Traced shapes (under `jit`, `vmap`, `grad`) are not
-checked: the gait-level functions check their shapes at run time (`_guard`).
+robot, whose sides obey `k = l + m`). The array shapes are checked always, traced or not and
+with `validate=False` too: an index past a short last axis would otherwise be clamped by
+JAX and give numbers. Traced values (under `jit`, `vmap`, `grad`) are not checked: the
+gait-level functions check their shapes at run time (`_guard`).
 """
 
 from __future__ import annotations
@@ -46,13 +48,19 @@ def _radius(robot):
     return float(r.max()) if r.size else 0.0
 
 
-def check_sides(sides, robot, what: str, name: str = "sides") -> None:
-    """Eagerly: `ValueError` for sides that are not a shape of `robot` (module docstring)."""
-    if _traced(sides, robot.radius):
+def _shape(x) -> tuple:
+    return tuple(np.shape(x)) if not isinstance(x, jax.core.Tracer) else tuple(x.shape)
+
+
+def check_sides(sides, robot, what: str, name: str = "sides", values: bool = True) -> None:
+    """`ValueError` for sides that are not `(..., 3)`; with `values`, eagerly, also for
+    sides that are not a shape of `robot` (module docstring)."""
+    shape = _shape(sides)
+    if len(shape) < 1 or shape[-1] != 3:
+        raise ValueError(f"{what}: {name} must have shape (..., 3) (k, l, m), got {shape}")
+    if not values or _traced(sides, robot.radius):
         return
     s = np.asarray(sides, dtype=np.float64)
-    if s.ndim < 1 or s.shape[-1] != 3:
-        raise ValueError(f"{what}: {name} must have shape (..., 3) (k, l, m), got {s.shape}")
     batch = s.shape[:-1]
     flat = s.reshape(-1, 3)
     finite = np.isfinite(flat).all(axis=-1)
@@ -70,28 +78,32 @@ def check_sides(sides, robot, what: str, name: str = "sides") -> None:
                          f"{margin[i, worst[i]]:.6g} <= 0")
 
 
-def check_rates(rates, what: str) -> None:
-    """Eagerly: `ValueError` for side rates that are not finite `(..., 3)` arrays."""
-    if _traced(rates):
+def check_rates(rates, what: str, values: bool = True) -> None:
+    """`ValueError` for side rates that are not `(..., 3)`; with `values`, eagerly, also for
+    non-finite ones."""
+    shape = _shape(rates)
+    if len(shape) < 1 or shape[-1] != 3:
+        raise ValueError(f"{what}: rates must have shape (..., 3), got {shape}")
+    if not values or _traced(rates):
         return
     q = np.asarray(rates, dtype=np.float64)
-    if q.ndim < 1 or q.shape[-1] != 3:
-        raise ValueError(f"{what}: rates must have shape (..., 3), got {q.shape}")
     finite = np.isfinite(q.reshape(-1, 3)).all(axis=-1)
     if not finite.all():
         raise ValueError(f"{_row(what, 'rates', int(np.argmin(finite)), q.shape[:-1])}: non-finite rate")
 
 
-def check_positions(positions, robot, what: str) -> None:
-    """Eagerly: `ValueError` for sphere positions `(..., 3, 2)` that are not finite or put
-    two spheres closer than `2R` (module docstring)."""
-    if _traced(positions, robot.radius):
+def check_positions(positions, robot, what: str, values: bool = True) -> None:
+    """`ValueError` for sphere positions that are not `(..., 3, 2)`; with `values`, eagerly,
+    also for positions that are not finite or put two spheres closer than `2R` (module
+    docstring)."""
+    shape = _shape(positions)
+    if len(shape) < 2 or shape[-2:] != (3, 2):
+        raise ValueError(f"{what}: positions must have shape (..., 3, 2), got {shape}")
+    if not values or _traced(positions, robot.radius):
         return
     from ._models import SIDE_ENDS  # local: the models module uses this one
 
     p = np.asarray(positions, dtype=np.float64)
-    if p.ndim < 2 or p.shape[-2:] != (3, 2):
-        raise ValueError(f"{what}: positions must have shape (..., 3, 2), got {p.shape}")
     batch = p.shape[:-2]
     flat = p.reshape(-1, 3, 2)
     finite = np.isfinite(flat).all(axis=(-2, -1))

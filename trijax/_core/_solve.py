@@ -401,9 +401,8 @@ def solve_shape(sides: Sides, rates: Sides, robot, *, validate: bool = True) -> 
     shapes first (`_shapes`: a `ValueError` naming the row and side for overlapping spheres,
     a broken triangle or a non-finite value).
     """
-    if validate:
-        check_sides(sides, robot, "solve_shape")
-        check_rates(rates, "solve_shape")
+    check_sides(sides, robot, "solve_shape", values=validate)
+    check_rates(rates, "solve_shape", values=validate)
     return _solve_shape(sides, rates, robot)
 
 
@@ -433,8 +432,7 @@ def body_twist(sides: Sides, rates: Sides, robot) -> Twist:
 def local_connection(sides: Sides, robot, *, validate: bool = True) -> Float[Array, "... 3 3"]:
     """The local connection `A(q)`, `xi = A(q) q_dot` (column `j`: unit rate of side `j`).
     `validate` as for `solve_shape`."""
-    if validate:
-        check_sides(sides, robot, "local_connection")
+    check_sides(sides, robot, "local_connection", values=validate)
     return _local_connection(sides, robot)
 
 
@@ -454,8 +452,7 @@ def dissipation_metric(sides: Sides, robot, *, validate: bool = True) -> Float[A
     keeps derivatives of `G`, needed by the small-amplitude theory, first order).
     `validate` as for `solve_shape`.
     """
-    if validate:
-        check_sides(sides, robot, "dissipation_metric")
+    check_sides(sides, robot, "dissipation_metric", values=validate)
     return _dissipation_metric(sides, robot)
 
 

@@ -158,8 +158,7 @@ def rigid_mobility(sides: Sides, robot, point=None, *, validate: bool = True) ->
     `1/(6 pi eta R)` and `1/(6 pi eta R L^2)`. Jittable, vmappable and differentiable
     (`rigid_mobility_components`; `rigid_mobility_dense` is the dense route). `validate`:
     called eagerly, check the shapes first (`_core/_shapes.py`)."""
-    if validate:
-        check_sides(sides, robot, "rigid_mobility")
+    check_sides(sides, robot, "rigid_mobility", values=validate)
     k = tuple(sides[..., i] for i in range(3))
     m = rigid_mobility_components(k, robot)
     # Its six entries two per kernel (`in_pairs`). Stacked as they came, XLA fused the

@@ -414,8 +414,7 @@ def towing_drag(sides, robot: Robot, velocity, *, validate: bool = True) -> Floa
     from .._core._models import resistance_matrix
     from .._core._shapes import check_sides
 
-    if validate:
-        check_sides(sides, robot, "towing_drag")
+    check_sides(sides, robot, "towing_drag", values=validate)
     res = resistance_matrix(body_positions(sides), robot, validate=False)
     blocks = res.reshape(res.shape[:-2] + (3, 2, 3, 2))
     rtt = jnp.sum(blocks, axis=(-4, -2))
