@@ -265,7 +265,11 @@ def _iterate(state: State, task: Task, solver: Solver, steps, project, keep):
         cotangents = jax.tree_util.tree_map(lambda a, b: jnp.where(project, a, b), drows, first)
     else:
         cotangents = jax.tree_util.tree_map(lambda g: g[None], dloss)
-    (back,) = jax.vmap(pullback)(cotangents)  # like params, leading axis: the cotangents
+    if max(1, n) == 1:  # one cotangent: the reverse pass traced once, not under `vmap` too
+        (back,) = pullback(jax.tree_util.tree_map(lambda x: x[0], cotangents))
+        back = jax.tree_util.tree_map(lambda x: x[None], back)
+    else:
+        (back,) = jax.vmap(pullback)(cotangents)  # like params, leading axis: the cotangents
 
     def step(_):
         grad = jax.tree_util.tree_map(lambda x: x[0], back)
