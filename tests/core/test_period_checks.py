@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
+from helpers import jax_events
 from trijax._core._guard import kernel_mode, mode_for
 from trijax._core._period import _evaluate, _net
 
@@ -66,6 +67,12 @@ def test_unchecked_gives_nan_in_every_output_of_the_bad_rows_only():
     # The good rows are the good gait's numbers, to the rounding of a program of another
     # shape (tests/conftest.py).
     np.testing.assert_allclose(np.asarray(s.net[0]), np.asarray(tj.net_motion(good, ROBOT)), rtol=1e-13, atol=1e-17)
+    # `check=True` eagerly runs the same compiled program (`_guard.kernel_mode`) and raises
+    # on the host from its diagnosis: nothing is traced again.
+    with jax_events() as events:
+        with pytest.raises(ValueError, match=r"gait\[2\]"):
+            tj.period_summary(batch, ROBOT, validate=False)
+    assert not [name for event, name in events if event.endswith("jaxpr_trace_duration")], events
 
 
 def test_eager_kernel_has_no_host_callback():
