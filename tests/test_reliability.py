@@ -144,6 +144,16 @@ BAD_INPUTS = [
     ("robot radius nan", lambda: tj.Robot(float("nan")), "robot.radius must be positive and finite"),
     ("robot radius inf", lambda: tj.Robot(float("inf")), "robot.radius must be positive and finite"),
     ("robot unknown model", lambda: tj.Robot(0.1, "navier"), "navier"),
+    # a rescaled gait: a silent NaN or a flipped stroke before 2026-12-24
+    ("with_amplitude negative", lambda: GOOD.with_amplitude(-0.1), r"eps must be finite and >= 0, got -0\.1"),
+    ("with_amplitude nan", lambda: GOOD.with_amplitude(float("nan")), "eps must be finite and >= 0"),
+    ("with_amplitude of a rigid gait", lambda: tj.Gait(np.ones((2, 3)), np.stack([GOOD.cos, 0 * GOOD.cos]),
+                                                       np.stack([GOOD.sin, 0 * GOOD.sin])).with_amplitude(0.1),
+     r"^with_amplitude: gait\[1\] does not oscillate"),
+    ("gait times nan", lambda: GOOD * float("nan"), "gait scale factor must be finite"),
+    ("gait over zero", lambda: GOOD / 0, "gait scale factor must be finite, got inf"),
+    ("peclet zero diffusivity", lambda: tj.peclet(1.0, 0.0), r"^peclet: diffusivity must be finite and > 0"),
+    ("peclet negative speed", lambda: tj.peclet(-1.0, 1.0), r"^peclet: speed must be finite and >= 0"),
     # the per-period map
     ("net_motion non-finite gait", lambda: tj.net_motion(NON_FINITE, ROBOT), r"^gait: non-finite value in gait\.cos"),
     ("net_motion overlapping gait", lambda: tj.net_motion(OVERLAP, ROBOT), r"^gait: spheres overlap: side k"),

@@ -17,6 +17,7 @@ import numpy as np
 
 from . import _fourier
 from .._precision import as_float64
+from ._shapes import row_label
 from .._typing import Array, Coefficients, Float, Sides
 
 # Samples of the peak amplitude (`Gait.amplitude`, `Gait.with_amplitude`).
@@ -107,9 +108,21 @@ class Gait(eqx.Module):
     def with_amplitude(self, eps, samples: int = AMPLITUDE_SAMPLES) -> "Gait":
         """The same shape of oscillation rescaled to peak relative amplitude `eps`
         (`amplitude(samples)` of the result is `eps`). `eps` may carry batch axes that
-        broadcast against the gait's."""
+        broadcast against the gait's. Called eagerly, `eps` must be finite and `>= 0`, and
+        the gait must oscillate (a rigid triangle has no shape to rescale: `0/0`)."""
         eps = as_float64(eps, "eps")
-        factor = (eps / self.amplitude(samples))[..., None, None]
+        peak = self.amplitude(samples)
+        if not _is_traced(eps):
+            e = np.asarray(eps)
+            if not (np.isfinite(e).all() and (e >= 0).all()):
+                raise ValueError(f"eps must be finite and >= 0, got {e.tolist()}")
+        if not _is_traced(eps, peak):
+            flat = np.broadcast_to(np.asarray(peak), np.broadcast_shapes(np.shape(peak), np.shape(eps))).reshape(-1)
+            if not (flat > 0).all():
+                i = int(np.argmin(flat > 0))
+                where = row_label("gait", i, np.broadcast_shapes(np.shape(peak), np.shape(eps)))
+                raise ValueError(f"with_amplitude: {where} does not oscillate (amplitude 0): no shape to rescale")
+        factor = (eps / peak)[..., None, None]
         cos, sin = factor * self.cos, factor * self.sin
         return Gait(jnp.broadcast_to(self.mean, cos.shape[:-1]), cos, sin)
 
@@ -123,7 +136,10 @@ class Gait(eqx.Module):
     __array_ufunc__ = None
 
     def __mul__(self, factor) -> "Gait":
-        f = as_float64(factor, "gait scale factor")[..., None, None]
+        f = as_float64(factor, "gait scale factor")
+        if not _is_traced(f) and not np.isfinite(np.asarray(f)).all():
+            raise ValueError(f"gait scale factor must be finite, got {np.asarray(f).tolist()}")
+        f = f[..., None, None]
         return Gait(self.mean, f * self.cos, f * self.sin)
 
     __rmul__ = __mul__
