@@ -154,6 +154,9 @@ BAD_INPUTS = [
     ("gait over zero", lambda: GOOD / 0, "gait scale factor must be finite, got inf"),
     ("peclet zero diffusivity", lambda: tj.peclet(1.0, 0.0), r"^peclet: diffusivity must be finite and > 0"),
     ("peclet negative speed", lambda: tj.peclet(-1.0, 1.0), r"^peclet: speed must be finite and >= 0"),
+    ("validate not a gait", lambda: tj.validate("gait", ROBOT), r"^validate\(gait, robot\) needs a trijax\.Gait"),
+    ("units of a gait that is not one", lambda: tj.Units.of(ROBOT, length=1e-5, frequency=30.0, gait="g"),
+     r"^Units\.of\(robot, gait=\.\.\.\) needs a trijax\.Robot"),
     # the per-period map
     ("net_motion non-finite gait", lambda: tj.net_motion(NON_FINITE, ROBOT), r"^gait: non-finite value in gait\.cos"),
     ("net_motion overlapping gait", lambda: tj.net_motion(OVERLAP, ROBOT), r"^gait: spheres overlap: side k"),

@@ -1,5 +1,7 @@
+import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import trijax as tj
 
@@ -59,3 +61,24 @@ def test_lab_positions_rigid_transform(rng):
     rho = np.asarray(tj.body_positions(s))
     c, sn = np.cos(1.1), np.sin(1.1)
     np.testing.assert_allclose(x, rho @ np.array([[c, sn], [-sn, c]]) + [0.3, -0.7], atol=1e-15)
+
+
+def test_shapes_that_are_not_triangles_are_refused():
+    # A short last axis raises, also under jit (JAX would clamp the index of the missing side).
+    for f in (tj.body_positions, jax.jit(tj.body_positions)):
+        with pytest.raises(ValueError, match=r"^body_positions: sides must have shape \(\.\.\., 3\)"):
+            f(jnp.array([1.0, 1.0]))
+    with pytest.raises(ValueError, match=r"^lab_positions: pose must have shape \(\.\.\., 3\)"):
+        tj.lab_positions(jnp.ones(3), jnp.zeros(2))
+    # Eagerly, a broken triangle is named by row (it gave three spheres on a line whose
+    # distances are not the sides); a flat one is the collinear limit and computes.
+    with pytest.raises(ValueError, match=r"^body_positions: sides\[1\]: not a triangle: k \+ m - l is -1 < 0$"):
+        tj.body_positions(jnp.array([[1.0, 1.0, 1.0], [1.0, 3.0, 1.0]]))
+    with pytest.raises(ValueError, match=r"^lab_positions: sides: side lengths must be finite and positive"):
+        tj.lab_positions(jnp.array([1.0, np.nan, 1.0]), jnp.zeros(3))
+    flat = np.asarray(tj.body_positions(jnp.array([2.0, 1.0, 1.0])))
+    np.testing.assert_allclose(np.linalg.norm(flat[0] - flat[2]), 2.0, rtol=1e-14)
+    np.testing.assert_allclose(flat[:, 1], 0.0, atol=1e-15)
+    # The collinear robot's k is not read.
+    np.testing.assert_allclose(np.asarray(tj.body_positions(jnp.array([0.0, 1.0, 1.0]), collinear=True)), flat,
+                               atol=1e-15)

@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 
 from .._typing import Array, Float, Positions, Sides
+from ._shapes import check_geometry
 
 
 def heron16(sides: Sides) -> Float[Array, "..."]:
@@ -52,12 +53,19 @@ def collinear_components(l, m):
     return (a, z, a - l, z, a - l - m, z)
 
 
+def body_positions(sides: Sides, collinear: bool = False) -> Positions:
+    """Sphere centres `rho` in the body frame, shape `(..., 3, 2)` (see `body_components`;
+    `collinear=True`: `collinear_components`, the gait's `k` not read). Sides that are not
+    `(..., 3)`, and eagerly sides that are not a triangle (`_shapes.check_geometry`), are a
+    `ValueError`."""
+    check_geometry(sides, "body_positions", collinear)
+    return _body_positions(sides, collinear)
+
+
 # Jitted: called eagerly (figures, the robot drawn at a pose) it is one program, not one per
 # operation; inside other programs it is inlined.
 @functools.partial(jax.jit, static_argnames="collinear")
-def body_positions(sides: Sides, collinear: bool = False) -> Positions:
-    """Sphere centres `rho` in the body frame, shape `(..., 3, 2)` (see `body_components`;
-    `collinear=True`: `collinear_components`, the gait's `k` not read)."""
+def _body_positions(sides: Sides, collinear: bool = False) -> Positions:
     if collinear:
         c = collinear_components(sides[..., 1], sides[..., 2])
     else:
@@ -70,10 +78,19 @@ def body_positions_and_velocities(sides: Sides, rates: Sides) -> tuple[Positions
     return jax.jvp(body_positions, (sides,), (rates,))
 
 
-@functools.partial(jax.jit, static_argnames="collinear")
 def lab_positions(sides: Sides, pose: Float[Array, "... 3"], collinear: bool = False) -> Positions:
-    """Lab-frame sphere centres `x_nu = X + Rot(theta) rho_nu` for pose `(X, Y, theta)`."""
-    rho = body_positions(sides, collinear)
+    """Lab-frame sphere centres `x_nu = X + Rot(theta) rho_nu` for pose `(X, Y, theta)`
+    (sides checked as for `body_positions`, the pose's shape `(..., 3)`)."""
+    check_geometry(sides, "lab_positions", collinear)
+    shape = tuple(jnp.shape(pose))
+    if len(shape) < 1 or shape[-1] != 3:
+        raise ValueError(f"lab_positions: pose must have shape (..., 3) (X, Y, theta), got {shape}")
+    return _lab_positions(sides, pose, collinear)
+
+
+@functools.partial(jax.jit, static_argnames="collinear")
+def _lab_positions(sides: Sides, pose: Float[Array, "... 3"], collinear: bool = False) -> Positions:
+    rho = _body_positions(sides, collinear)
     c, s = jnp.cos(pose[..., 2])[..., None], jnp.sin(pose[..., 2])[..., None]
     x = pose[..., 0:1] + c * rho[..., 0] - s * rho[..., 1]
     y = pose[..., 1:2] + s * rho[..., 0] + c * rho[..., 1]

@@ -78,6 +78,35 @@ def check_sides(sides, robot, what: str, name: str = "sides", values: bool = Tru
                          f"{margin[i, worst[i]]:.6g} <= 0")
 
 
+def check_geometry(sides, what: str, collinear: bool = False) -> None:
+    """For the geometry alone (no spheres, `body_positions`): `ValueError` for sides that
+    are not `(..., 3)`; eagerly, also for non-finite or non-positive sides and, unless
+    `collinear` (whose `k` is not read), for sides that break a triangle inequality by more
+    than rounding (a flat triangle is a shape: the collinear limit)."""
+    shape = _shape(sides)
+    if len(shape) < 1 or shape[-1] != 3:
+        raise ValueError(f"{what}: sides must have shape (..., 3) (k, l, m), got {shape}")
+    if _traced(sides):
+        return
+    flat = np.asarray(sides, dtype=np.float64).reshape(-1, 3)
+    used = flat[:, 1:] if collinear else flat
+    ok = np.isfinite(used).all(axis=-1) & (used > 0).all(axis=-1)
+    if not ok.all():
+        i = int(np.argmin(ok))
+        raise ValueError(f"{_row(what, 'sides', i, shape[:-1])}: side lengths must be finite and positive, "
+                         f"got {flat[i].tolist()}")
+    if collinear:
+        return
+    margin = flat.sum(axis=-1, keepdims=True) - 2.0 * flat
+    worst = margin.argmin(axis=-1)
+    low = margin[np.arange(len(flat)), worst]
+    broken = low < -1e-12 * flat.max(axis=-1)
+    if broken.any():
+        i = int(np.argmax(broken))
+        raise ValueError(f"{_row(what, 'sides', i, shape[:-1])}: not a triangle: "
+                         f"{triangle_inequality(int(worst[i]))} is {low[i]:.6g} < 0")
+
+
 def check_rates(rates, what: str, values: bool = True) -> None:
     """`ValueError` for side rates that are not `(..., 3)`; with `values`, eagerly, also for
     non-finite ones."""

@@ -23,6 +23,9 @@ import math
 
 import equinox as eqx
 
+from ._gait import Gait
+from ._robot import Robot
+
 WATER_20C = 1.0016e-3  # Pa s, dynamic viscosity of water at 20 C
 ROOM_TEMPERATURE = 293.15  # K
 BOLTZMANN = 1.380649e-23  # J/K (exact, SI 2019)
@@ -49,6 +52,9 @@ class Units(eqx.Module):
         """The units of `robot` (its radius `R/L` in units of `L`; with `gait`, of that gait's
         `L`) for a robot of side `length` [m] or sphere `radius` [m] (exactly one), stroke
         angular frequency `omega` [1/s] or frequency `frequency` [Hz] (exactly one)."""
+        if not isinstance(robot, Robot) or not (gait is None or isinstance(gait, Gait)):
+            raise ValueError(f"Units.of(robot, gait=...) needs a trijax.Robot and a trijax.Gait (or no gait), got "
+                             f"{type(robot).__name__} and {type(gait).__name__}")
         ratio = float(robot.radius) / (1.0 if gait is None else float(gait.length_scale))
         if (length is None) == (radius is None):
             raise ValueError("give exactly one of length= (L in m) and radius= (R in m)")

@@ -57,6 +57,9 @@ def validate(gait, robot, *, triangle_margin: float = DEFAULT_TRIANGLE_MARGIN) -
     positive definite hydrodynamic matrix (module docstring). Works on batched gaits (the
     message names the first offending batch index).
     """
+    if not isinstance(gait, Gait) or not isinstance(robot, Robot):
+        raise ValueError(f"validate(gait, robot) needs a trijax.Gait and a trijax.Robot, got "
+                         f"{type(gait).__name__} and {type(robot).__name__}")
     mean = np.asarray(gait.mean, dtype=np.float64)
     cos = np.asarray(gait.cos, dtype=np.float64)
     sin = np.asarray(gait.sin, dtype=np.float64)
@@ -144,7 +147,7 @@ def _lower_bound(sides, cos, sin):
 
 
 def _check_definite(mean, cos, sin, radius, model, batch, offset, rows):
-    from ._geometry import body_positions  # local: keeps validation import-light
+    from ._geometry import _body_positions as body_positions  # local: keeps validation import-light; sides checked
 
     h = cos.shape[-1]
     tau = _fourier.grid(h, _fourier.default_grid(h))[0]
@@ -169,7 +172,7 @@ def _check_grand_definite(mean, cos, sin, robot, batch, offset):
     is checked on the validation grid (sampled, as `_check_definite`), the rotational rows
     and columns scaled by `R sqrt(4/3)` (a congruence: the signs of the eigenvalues are kept,
     the self blocks become 1)."""
-    from ._geometry import body_positions
+    from ._geometry import _body_positions as body_positions  # the sides are checked already
     from ._models import grand_mobility_matrix
 
     h = cos.shape[-1]
@@ -232,7 +235,7 @@ def _mask_one(gait, robot, margin, nodes: int):
         certified = model.certifies_definite(lower[..., :3], robot.radius, xp=jnp)
         # Where the bound is inconclusive: the smallest eigenvalue on the validation grid
         # (sampled, as `validate` does), by the signs of the LDL^T pivots.
-        from ._geometry import body_positions
+        from ._geometry import _body_positions as body_positions  # invalid rows replaced below
 
         h = gait.harmonics
         sides = jnp.swapaxes(_fourier.on_grid(gait.mean, gait.cos, gait.sin, _fourier.default_grid(h)), -1, -2)
