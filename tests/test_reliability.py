@@ -154,6 +154,8 @@ BAD_INPUTS = [
     ("gait over zero", lambda: GOOD / 0, "gait scale factor must be finite, got inf"),
     ("peclet zero diffusivity", lambda: tj.peclet(1.0, 0.0), r"^peclet: diffusivity must be finite and > 0"),
     ("peclet negative speed", lambda: tj.peclet(-1.0, 1.0), r"^peclet: speed must be finite and >= 0"),
+    ("random_gaits key of floats", lambda: tj.random_gaits(np.zeros(2), 4, robot=ROBOT),
+     "key must be an integer seed or a jax.random key, got ndarray of dtype float64"),
     ("validate not a gait", lambda: tj.validate("gait", ROBOT), r"^validate\(gait, robot\) needs a trijax\.Gait"),
     ("units of a gait that is not one", lambda: tj.Units.of(ROBOT, length=1e-5, frequency=30.0, gait="g"),
      r"^Units\.of\(robot, gait=\.\.\.\) needs a trijax\.Robot"),

@@ -48,3 +48,12 @@ def test_feedback_rejects_bad_input(stroke_model):
         tj.feedback(stroke_model, START, TARGET, periods=3, kT=-1.0)
     with pytest.raises(ValueError, match="target must be a pose"):
         tj.feedback(stroke_model, START, jnp.zeros(2), periods=3)
+    # Before 2026-12-24: limit nan gave NaN poses, a negative limit ran, a bad key was a
+    # TypeError from inside the compiled step.
+    for options, message in ((dict(limit=float("nan")), r"limit must be a number in \(0, 1\]"),
+                             (dict(limit=-1.0), r"limit must be a number in \(0, 1\]"),
+                             (dict(key="k"), "key must be an integer seed or a jax.random key")):
+        with pytest.raises(ValueError, match=message):
+            tj.feedback(stroke_model, START, TARGET, periods=3, **options)
+    with pytest.raises(ValueError, match="key must be an integer seed or a jax.random key"):
+        tj.open_loop(stroke_model.family, (jnp.zeros((2, 3, 1)), jnp.zeros((2, 3, 1))), START, TARGET, key=1.5)

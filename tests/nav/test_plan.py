@@ -70,6 +70,15 @@ def test_plan_rejects_bad_input(family, stroke_model):
         tj.plan(family, jnp.zeros(3), jnp.array([np.nan, 0.0, 0.0]), 3, stroke_model=stroke_model)
     with pytest.raises(ValueError, match="periods must be a positive integer"):
         tj.plan(family, jnp.zeros(3), jnp.zeros(3), 0, stroke_model=stroke_model)
+    # Before 2026-12-24: init_scale nan gave NaN starts and a NaN plan, a negative polish or
+    # penalty ran, and a key of the wrong type was a TypeError from inside the descent.
+    for options, message in ((dict(init_scale=float("nan")), "init_scale must be a non-negative number"),
+                             (dict(polish=-1), "polish must be a non-negative integer"),
+                             (dict(mu=(-1.0, 1.0)), "mu must be two positive numbers"),
+                             (dict(mu=(float("nan"), 1.0)), "mu must be two positive numbers"),
+                             (dict(key="k"), "key must be an integer seed or a jax.random key")):
+        with pytest.raises(ValueError, match=message):
+            tj.plan(family, jnp.zeros(3), jnp.zeros(3), 3, stroke_model=stroke_model, **options)
 
 
 def test_the_descent_holds_no_host_callback(family):

@@ -105,3 +105,5 @@ def test_bad_input(noise_gaits):
         tj.brownian_trajectories(noise_gaits, ROBOT, float("nan"), jax.random.key(0))
     with pytest.raises(ValueError, match="point must have shape"):
         tj.brownian_trajectories(noise_gaits, ROBOT, 1e-3, jax.random.key(0), point=np.zeros(3))
+    with pytest.raises(ValueError, match="key must be an integer seed or a jax.random key, got str"):
+        tj.brownian_trajectories(noise_gaits, ROBOT, 1e-3, "seed")

@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._core._period import check_nodes, period_summary
+from .._core._sampling import as_key
 from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse, log as se2_log, wrap_angle
 from .._noise._map import period_noise
 from .._precision import as_float64
@@ -119,11 +120,13 @@ def feedback(model: StrokeModel, start, target, *, periods: int, robots: int = 1
     if start.shape not in ((3,), (robots, 3)) or not np.all(np.isfinite(np.asarray(start))):
         raise ValueError(f"start must be a finite pose (x, y, theta) or one per robot ({robots}, 3), got shape "
                          f"{start.shape}")
-    if not (isinstance(gain, (int, float)) and 0 < gain <= 1):
+    if isinstance(gain, bool) or not (isinstance(gain, (int, float)) and 0 < gain <= 1):
         raise ValueError(f"gain must be a number in (0, 1], got {gain!r}")
+    if isinstance(limit, bool) or not (isinstance(limit, (int, float)) and 0 < limit <= 1):
+        raise ValueError(f"limit must be a number in (0, 1] (of the family's amplitude bound), got {limit!r}")
+    k = as_key(key)
     family = model.family
     nodes = check_nodes(nodes, family.harmonics)
-    k = jax.random.PRNGKey(key) if isinstance(key, (int, np.integer)) else key
     tols = jnp.array([tol_position, tol_angle])
     pose = jnp.broadcast_to(start, (robots, 3))
     done = _arrived(pose, target, tols)
@@ -168,7 +171,7 @@ def open_loop(family: Family, sequence, start, target, *, robots: int = 1, kT: f
     start, target = _pose(start, "start"), _pose(target, "target")
     _check_common(robots, int(cos.shape[0]), kT, tol_position, tol_angle)
     nodes = check_nodes(nodes, family.harmonics)
-    k = jax.random.PRNGKey(key) if isinstance(key, (int, np.integer)) else key
+    k = as_key(key)
     poses = _open_loop(family, cos, sin, start, jnp.sqrt(jnp.asarray(kT, jnp.float64)), k, nodes, int(robots))
     tols = jnp.array([tol_position, tol_angle])
     at = _arrived(poses, target, tols)  # (R, T + 1)

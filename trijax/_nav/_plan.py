@@ -42,6 +42,7 @@ import optax
 
 from .._compile import stored_jit
 from .._core._period import period_summary
+from .._core._sampling import as_key
 from .._core._se2 import PERIOD, compose, inverse, log as se2_log, wrap_angle
 from .._typing import Array, Float, Motion
 from ._family import Family, chain, compose_chain
@@ -159,6 +160,15 @@ def plan(family: Family, start, target, periods: int, *, starts: int = 4, steps:
     for name, v in (("tol_position", tol_position), ("tol_angle", tol_angle), ("learning_rate", learning_rate)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be a positive number, got {v!r}")
+    if isinstance(polish, bool) or not isinstance(polish, (int, np.integer)) or polish < 0:
+        raise ValueError(f"polish must be a non-negative integer, got {polish!r}")
+    if isinstance(init_scale, bool) or not (isinstance(init_scale, (int, float)) and math.isfinite(init_scale)
+                                            and init_scale >= 0):
+        raise ValueError(f"init_scale must be a non-negative number, got {init_scale!r}")
+    m = np.asarray(mu, dtype=np.float64) if not isinstance(mu, str) else np.array([np.nan])
+    if m.shape != (2,) or not (np.isfinite(m).all() and (m > 0).all()):
+        raise ValueError(f"mu must be two positive numbers (the penalty's first and last), got {mu!r}")
+    k = as_key(key)
     sm = stroke_model if stroke_model is not None else StrokeModel(family)
     arc = arc_start(sm, start, target, periods)
     seqs = [arc]
@@ -168,7 +178,6 @@ def plan(family: Family, start, target, periods: int, *, starts: int = 4, steps:
             raise ValueError(f"an init sequence has {c.shape[0]} periods, the plan {periods}")
         seqs.append((c, si))
     raws = [family.unbounded(c, s) for c, s in seqs]
-    k = jax.random.PRNGKey(key) if isinstance(key, (int, np.integer)) else key
     n_random = max(0, starts - len(raws))
     if n_random:
         noise = init_scale * jax.random.normal(k, (n_random,) + raws[0].shape)

@@ -49,6 +49,7 @@ from .._core import _fourier
 from .._core._gait import Gait
 from .._core._guard import _default_nodes, checked_zero, diagnose_nodes, kernel_mode, mode_for, raise_invalid
 from .._core._robot import Robot
+from .._core._sampling import as_key
 from .._core._se2 import PERIOD
 from .._core._sharding import local_part
 from .._core._solve import solve_components
@@ -232,6 +233,7 @@ def brownian_trajectories(
     kT = as_float64(kT, "kT")
     if not is_traced(kT) and not (kT.shape == () and float(kT) > 0 and np.isfinite(float(kT))):
         raise ValueError(f"kT must be a positive finite scalar, got {np.asarray(kT).tolist()}")
+    key = as_key(key)
     if validate and not is_traced(gait, robot):
         validate_gait(gait, robot)
     batch = gait.batch_shape
