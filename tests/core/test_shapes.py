@@ -84,3 +84,14 @@ def test_rates_are_checked_and_traced_values_are_not():
     # Valid shapes: the checked call is the unchecked one.
     np.testing.assert_array_equal(np.asarray(tj.local_connection(GOOD, ROBOT)),
                                   np.asarray(tj.local_connection(GOOD, ROBOT, validate=False)))
+
+
+def test_towing_velocity_is_checked():
+    # Only the direction of `velocity` is used: a zero one gave NaN before 2026-12-24.
+    for v, message in ((np.zeros(2), "velocity must be finite and non-zero"),
+                       (np.array([np.nan, 1.0]), "velocity must be finite and non-zero"),
+                       (np.ones(3), r"velocity must have shape \(\.\.\., 2\)")):
+        with pytest.raises(ValueError, match="^towing_drag: " + message):
+            tj.towing_drag(GOOD, ROBOT, v)
+    np.testing.assert_allclose(float(tj.towing_drag(GOOD, ROBOT, np.array([2.0, 0.0]))),
+                               float(tj.towing_drag(GOOD, ROBOT, np.array([0.5, 0.0]))), rtol=1e-15)

@@ -415,6 +415,14 @@ def towing_drag(sides, robot: Robot, velocity, *, validate: bool = True) -> Floa
     from .._core._shapes import check_sides
 
     check_sides(sides, robot, "towing_drag", values=validate)
+    velocity = jnp.asarray(velocity, jnp.float64)
+    if velocity.ndim < 1 or velocity.shape[-1] != 2:
+        raise ValueError(f"towing_drag: velocity must have shape (..., 2), got {velocity.shape}")
+    if not isinstance(velocity, jax.core.Tracer):
+        speed = np.hypot(*np.moveaxis(np.asarray(velocity), -1, 0))
+        if not (np.isfinite(speed).all() and (speed > 0).all()):
+            raise ValueError("towing_drag: velocity must be finite and non-zero (only its direction is used), "
+                             f"got {np.asarray(velocity).tolist()}")
     res = resistance_matrix(body_positions(sides), robot, validate=False)
     blocks = res.reshape(res.shape[:-2] + (3, 2, 3, 2))
     rtt = jnp.sum(blocks, axis=(-4, -2))
