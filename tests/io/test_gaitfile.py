@@ -54,3 +54,13 @@ def test_damaged_or_foreign_files_are_named(tmp_path):
         with pytest.raises(ValueError, match=match) as err:
             tj.load_gait(tmp_path / name)
         assert name in str(err.value)
+
+
+def test_a_gait_that_could_not_be_loaded_back_is_not_written(tmp_path):
+    # `load_gait` refuses non-finite coefficients; before 2026-12-24 `save_gait` wrote them.
+    g = tj.generic_gait(0.1)
+    bad = tj.Gait(g.mean, g.cos.at[0, 1].set(float("nan")), g.sin)
+    for name in ("g.json", "g.npz"):
+        with pytest.raises(ValueError, match=r"^save_gait: non-finite value in gait\.cos; nothing written$"):
+            tj.save_gait(tmp_path / name, bad)
+        assert not (tmp_path / name).exists()

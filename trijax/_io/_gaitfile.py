@@ -55,6 +55,9 @@ def save_gait(path, gait: Gait, robot: Robot | None = None, *, provenance: dict 
     header = {"format": FORMAT, "robot": _robot_entry(robot), "provenance": dict(provenance or {}),
               "versions": software_versions()}
     mean, cos, sin = (np.asarray(x, dtype=np.float64) for x in (gait.mean, gait.cos, gait.sin))
+    for name, x in (("mean", mean), ("cos", cos), ("sin", sin)):
+        if not np.isfinite(x).all():  # `load_gait` refuses such a file: it would be lost work
+            raise ValueError(f"save_gait: non-finite value in gait.{name}; nothing written")
     if path.endswith(".npz"):
         def write(f):
             np.savez(f, mean=mean, cos=cos, sin=sin, header=np.array(json.dumps(header, default=str)))
