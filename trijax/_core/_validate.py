@@ -147,7 +147,7 @@ def _lower_bound(sides, cos, sin):
 
 
 def _check_definite(mean, cos, sin, radius, model, batch, offset, rows):
-    from ._geometry import _body_positions as body_positions  # local: keeps validation import-light; sides checked
+    from ._geometry import _body_positions as body_positions  # local: import-light; sides checked
 
     h = cos.shape[-1]
     tau = _fourier.grid(h, _fourier.default_grid(h))[0]

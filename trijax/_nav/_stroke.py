@@ -89,7 +89,8 @@ class StrokeModel(eqx.Module):
         if not isinstance(limit, jax.core.Tracer):
             lim = np.asarray(limit, dtype=np.float64)
             if not (np.isfinite(lim).all() and (lim > 0).all() and (lim <= 1).all()):
-                raise ValueError(f"stroke: limit must lie in (0, 1] (of the family's amplitude bound), got {lim.tolist()}")
+                raise ValueError(f"stroke: limit must lie in (0, 1] (of the family's amplitude bound), "
+                                 f"got {lim.tolist()}")
         batch = twist.shape[:-1]
         limit = jnp.broadcast_to(jnp.asarray(limit, jnp.float64), batch + (1,) if batch else ())
         # Batches padded to a multiple of 8 twists: one compiled program serves every
