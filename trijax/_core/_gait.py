@@ -213,7 +213,15 @@ def _shift(cos, sin, phase):
 
 
 def stack(gaits) -> Gait:
-    """Stack a sequence of gaits (same `H`) into one batched `Gait`."""
+    """Stack a sequence of gaits (same `H`; `with_harmonics` pads) into one batched `Gait`."""
+    gaits = list(gaits)
+    if not gaits or not all(isinstance(g, Gait) for g in gaits):
+        raise ValueError(f"stack_gaits needs a non-empty sequence of trijax.Gait, got "
+                         f"{[type(g).__name__ for g in gaits] or 'nothing'}")
+    shapes = {(g.mean.shape, g.cos.shape) for g in gaits}
+    if len(shapes) > 1:
+        raise ValueError(f"stack_gaits needs gaits of one shape (pad with Gait.with_harmonics), got "
+                         f"{sorted(str(c) for _, c in shapes)} (cos)")
     return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *gaits)
 
 

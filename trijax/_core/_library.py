@@ -6,6 +6,7 @@ rectilinear self-propulsion" and its remarks on pure rotation.
 
 from __future__ import annotations
 
+import jax
 import numpy as np
 
 from ._gait import Gait
@@ -15,11 +16,27 @@ def _gait(cos, sin, length):
     return Gait(np.full(3, float(length)), np.asarray(cos, float), np.asarray(sin, float))
 
 
+def _check(what: str, eps, length, eps2=None, phase=0.0) -> None:
+    """`ValueError` for an amplitude that is not finite and `>= 0` (a NaN gait, or a stroke
+    flipped by a negative one), a side length that is not finite and positive, or a phase
+    that is not finite."""
+    for name, x, rule, need in (("eps", eps, lambda v: v >= 0, "finite and >= 0"),
+                                ("eps2", eps2, lambda v: v >= 0, "finite and >= 0"),
+                                ("length", length, lambda v: v > 0, "finite and positive"),
+                                ("phase", phase, lambda v: True, "finite")):
+        if x is None or isinstance(x, jax.core.Tracer):
+            continue
+        v = np.asarray(x, dtype=np.float64)
+        if not (np.isfinite(v).all() and np.all(rule(v))):
+            raise ValueError(f"{what}: {name} must be {need}, got {v.tolist()}")
+
+
 def isosceles_gait(eps: float = 0.1, length: float = 1.0) -> Gait:
     """Isosceles oscillations `k~ = l~ = eps cos tau`, `m~ = eps sin tau` (`k~ = l~ != m~`).
 
     Mirror symmetric about the body x-axis: no rotation, motion along sphere 1's axis.
     """
+    _check("isosceles_gait", eps, length)
     a = eps * length
     return _gait([[a], [a], [0.0]], [[0.0], [0.0], [a]], length)
 
@@ -27,6 +44,7 @@ def isosceles_gait(eps: float = 0.1, length: float = 1.0) -> Gait:
 def travelling_wave_gait(eps: float = 0.1, length: float = 1.0) -> Gait:
     """A wave running round the triangle: `side_j = L + eps L cos(tau - 2 pi j / 3)`, j = 0, 1, 2
     for (k, l, m). Three-fold symmetric, so at leading order it only rotates."""
+    _check("travelling_wave_gait", eps, length)
     ph = 2 * np.pi * np.arange(3) / 3
     a = eps * length
     return _gait((a * np.cos(ph))[:, None], (a * np.sin(ph))[:, None], length)
@@ -43,6 +61,7 @@ def fixed_angle_gait(eps: float = 0.1, length: float = 1.0, exact: bool = False,
       first `harmonics` Fourier modes (truncation error below 1e-13 relative at 12 harmonics
       for `eps <= 0.3`); its mean `m` exceeds `L` by `O(eps^2)`.
     """
+    _check("fixed_angle_gait", eps, length)
     if not exact:
         a = eps * length
         return _gait([[a], [0.0], [a / 2]], [[0.0], [a], [a / 2]], length)
@@ -79,6 +98,7 @@ def collinear_gait(mean=(1.0, 1.0), cos=None, sin=None) -> Gait:
 def najafi_golestanian_gait(eps: float = 0.1, phase: float = np.pi / 2, length: float = 1.0, eps2=None) -> Gait:
     """The classical stroke of the collinear swimmer: arms `l = L + eps L cos(tau)` and
     `m = L + eps2 L cos(tau - phase)` (`eps2 = eps` by default), sphere 2 in the middle."""
+    _check("najafi_golestanian_gait", eps, length, eps2=eps2, phase=phase)
     a, b = eps * length, (eps if eps2 is None else eps2) * length
     return collinear_gait((length, length), [[a], [b * np.cos(phase)]], [[0.0], [b * np.sin(phase)]])
 
@@ -90,6 +110,7 @@ _GENERIC_SIN = np.array([[0.0, -0.1], [0.8, 0.2], [0.4, 0.0]])
 def generic_gait(eps: float = 0.1, length: float = 1.0) -> Gait:
     """A generic two-harmonic gait with no symmetry (it both translates and rotates), of
     peak relative side amplitude `eps` as `Gait.amplitude` measures it."""
+    _check("generic_gait", eps, length)
     return _gait(_GENERIC_COS, _GENERIC_SIN, length).with_amplitude(eps)
 
 

@@ -138,6 +138,9 @@ class Family(eqx.Module):
 def continuity_gap(first: Gait, second: Gait) -> Float[Array, "..."]:
     """`max_i |side_i of first at tau = 2 pi - side_i of second at tau = 0|`: the jump in
     shape when `second` follows `first` (zero for two members of one family)."""
+    if not isinstance(first, Gait) or not isinstance(second, Gait):
+        raise ValueError(f"continuity_gap(first, second) needs two trijax.Gait, got {type(first).__name__} "
+                         f"and {type(second).__name__}")
     end = first.sides(jnp.array([PERIOD]))[..., 0, :]
     start = second.sides(jnp.array([0.0]))[..., 0, :]
     return jnp.max(jnp.abs(end - start), axis=-1)

@@ -88,12 +88,35 @@ class PeriodNoise(eqx.Module):
         return d, sigma[..., 2, 2] / (2.0 * PERIOD), jnp.hypot(xi[..., 0], xi[..., 1]), xi[..., 2]
 
     def abp_diffusivity(self) -> Float[Array, "..."]:
-        """`D + V^2 D_r / (2 (D_r^2 + Omega^2))`: the long-time diffusivity of `abp()`."""
-        return abp_diffusivity(*self.abp())
+        """`D + V^2 D_r / (2 (D_r^2 + Omega^2))`: the long-time diffusivity of `abp()` (NaN
+        in the rows that `check=False` made NaN)."""
+        return _abp_diffusivity(*self.abp())
+
+
+def _check_abp(what: str, **values) -> None:
+    """Eagerly: `ValueError` unless the diffusivities, speed and time are finite and `>= 0`,
+    the rotation rate finite, and `D_r` and `Omega` not both zero for a moving particle
+    (ballistic: no finite long-time diffusivity)."""
+    if any(isinstance(x, jax.core.Tracer) for x in values.values()):
+        return
+    v = {k: np.asarray(x, dtype=np.float64) for k, x in values.items()}
+    for name, x in v.items():
+        if not np.isfinite(x).all() or (name != "omega" and (x < 0).any()):
+            raise ValueError(f"{what}: {name} must be finite" + ("" if name == "omega" else " and >= 0")
+                             + f", got {x.tolist()}")
+    if ((v["d_r"] == 0) & (v["omega"] == 0) & (v["v"] != 0)).any():
+        raise ValueError(f"{what}: d_r and omega are both 0 for a moving particle: it is ballistic, with no "
+                         "finite long-time diffusivity")
 
 
 def abp_diffusivity(d, d_r, v, omega):
-    """Long-time diffusivity of a (chiral) active Brownian particle in the plane."""
+    """Long-time diffusivity of a (chiral) active Brownian particle in the plane. Called
+    eagerly, `d`, `d_r`, `v` must be finite and `>= 0`, `omega` finite (`_check_abp`)."""
+    _check_abp("abp_diffusivity", d=d, d_r=d_r, v=v, omega=omega)
+    return _abp_diffusivity(d, d_r, v, omega)
+
+
+def _abp_diffusivity(d, d_r, v, omega):
     return d + v * v * d_r / (2.0 * (d_r * d_r + omega * omega))
 
 
@@ -104,7 +127,9 @@ def abp_msd(t, d, d_r, v, omega=0.0):
         4 d t + 2 v^2 / w^4 [w^2 d_r t + omega^2 - d_r^2
                              + exp(-d_r t) ((d_r^2 - omega^2) cos(omega t) - 2 d_r omega sin(omega t))],
 
-    `w^2 = d_r^2 + omega^2` (for `omega = 0`: `4 d t + 2 v^2/d_r^2 (d_r t - 1 + exp(-d_r t))`)."""
+    `w^2 = d_r^2 + omega^2` (for `omega = 0`: `4 d t + 2 v^2/d_r^2 (d_r t - 1 + exp(-d_r t))`).
+    Called eagerly, the times must be `>= 0` and the rest as for `abp_diffusivity`."""
+    _check_abp("abp_msd", t=t, d=d, d_r=d_r, v=v, omega=omega)
     t = jnp.asarray(t, jnp.float64)
     w2 = d_r * d_r + omega * omega
     e = jnp.exp(-d_r * t)

@@ -34,7 +34,9 @@ constraint that does no in-plane work.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._core._geometry import body_positions
 from .._core._fusion import in_pairs
@@ -197,7 +199,15 @@ def shift_mobility(m, point):
 
 def centre_of_mobility(m) -> Float[Array, "... 2"]:
     """The point `p* = J c / M_thth` about which the mobility (or covariance) `m` has no
-    translation-rotation coupling (`c = m[:2, 2]`)."""
+    translation-rotation coupling (`c = m[:2, 2]`). `m` is `(..., 3, 3)`; called eagerly,
+    finite with `M_thth > 0` (a mobility or covariance has it)."""
+    m = jnp.asarray(m, jnp.float64)
+    if m.ndim < 2 or m.shape[-2:] != (3, 3):
+        raise ValueError(f"centre_of_mobility: m must have shape (..., 3, 3), got {m.shape}")
+    if not isinstance(m, jax.core.Tracer):
+        v = np.asarray(m)
+        if not (np.isfinite(v).all() and (v[..., 2, 2] > 0).all()):
+            raise ValueError("centre_of_mobility: m must be finite with a positive rotational entry m[2, 2]")
     c = m[..., :2, 2]
     return jnp.stack([-c[..., 1], c[..., 0]], axis=-1) / m[..., 2, 2][..., None]
 

@@ -46,13 +46,24 @@ class PoseEnsemble(eqx.Module):
         return self.poses[..., 2]
 
 
+def _poses(poses, what: str, robots: int = 1):
+    """`poses` as a float64 array `(..., R, T, 3)`, or a `ValueError` naming `what`."""
+    x = jnp.asarray(poses, jnp.float64)
+    if x.ndim < 3 or x.shape[-1] != 3:
+        raise ValueError(f"{what}: poses must have shape (..., robots, times, 3) (X, Y, theta), got {x.shape}")
+    if x.shape[-3] < robots:
+        raise ValueError(f"{what}: the standard error needs at least {robots} robots, got {x.shape[-3]}")
+    return x
+
+
 def _positions(poses):
     return poses[..., :2]
 
 
 def msd(poses):
-    """`(mean, standard error)` over robots of `|X(t) - X(0)|^2`, shape `(..., T)` each."""
-    x = _positions(jnp.asarray(poses))
+    """`(mean, standard error)` over robots of `|X(t) - X(0)|^2`, shape `(..., T)` each
+    (`poses` `(..., R, T, 3)`, `R >= 2`)."""
+    x = _positions(_poses(poses, "msd", robots=2))
     d2 = jnp.sum((x - x[..., :1, :]) ** 2, axis=-1)  # (..., R, T)
     n = d2.shape[-2]
     return jnp.mean(d2, axis=-2), jnp.std(d2, axis=-2, ddof=1) / np.sqrt(n)
@@ -62,7 +73,7 @@ def time_averaged_msd(poses, lags):
     """`(mean, standard error)` of `|X(t0 + lag) - X(t0)|^2`, averaged over all origins `t0`
     of each robot, then over robots (error bar from the spread over robots); `lags` in
     samples (integers `>= 1`). Shapes `(..., len(lags))`."""
-    x = _positions(jnp.asarray(poses))
+    x = _positions(_poses(poses, "time_averaged_msd", robots=2))
     means, errors = [], []
     for lag in lags:
         lag = int(lag)
@@ -77,15 +88,19 @@ def time_averaged_msd(poses, lags):
 def effective_diffusivity(poses, times, lag: int):
     """`(D_eff, standard error)`: `MSD(lag) / (4 lag)` from `time_averaged_msd` at `lag`
     samples (choose `lag dt >> 1/D_r`)."""
+    t = np.asarray(times, dtype=np.float64)
+    if t.ndim != 1 or t.size < 2 or not (np.isfinite(t).all() and (np.diff(t) > 0).all()):
+        raise ValueError(f"effective_diffusivity: times must be increasing finite sample times (T,), "
+                         f"got shape {t.shape}")
     m, e = time_averaged_msd(poses, [lag])
-    dt = float(times[1] - times[0])
+    dt = float(t[1] - t[0])
     return m[..., 0] / (4.0 * lag * dt), e[..., 0] / (4.0 * lag * dt)
 
 
 def orientation_correlation(poses):
     """`(mean, standard error)` over robots of `exp(i (theta(t) - theta(0)))` (complex mean;
     the error of its real and imaginary parts combined)."""
-    th = jnp.asarray(poses)[..., 2]
+    th = _poses(poses, "orientation_correlation", robots=2)[..., 2]
     z = jnp.exp(1j * (th - th[..., :1]))
     n = z.shape[-2]
     return jnp.mean(z, axis=-2), jnp.sqrt(jnp.var(z.real, axis=-2, ddof=1) + jnp.var(z.imag, axis=-2, ddof=1)) / np.sqrt(n)
@@ -116,6 +131,8 @@ class ThermalSI(eqx.Module):
 
 def in_si(units: Units, speed, diffusivity, rotational_diffusivity, effective) -> ThermalSI:
     """Convert robot-unit values (`L omega`, `L^2 omega`, `omega`) with `units`."""
+    if not isinstance(units, Units):
+        raise ValueError(f"in_si needs a trijax.Units first, got {type(units).__name__}")
     scale = units.length**2 * units.omega
     return ThermalSI(
         speed=float(units.speed_m_per_s(speed)),

@@ -50,6 +50,14 @@ def max_feasible_eps(mean, robot: Robot, gap: float = 0.0, margin: float = 0.01)
     """Largest `eps_max` for which the amplitude box around `mean` is all valid triangles
     for `robot`'s spheres (module docstring, point 2)."""
     mean = np.asarray(mean, float)
+    if not isinstance(robot, Robot):
+        raise ValueError(f"max_feasible_eps needs a trijax.Robot, got {type(robot).__name__}")
+    if mean.shape != (3,) or not (np.isfinite(mean).all() and (mean > 0).all()):
+        raise ValueError(f"max_feasible_eps: mean must be three positive finite sides, got {mean.tolist()}")
+    for name, v in (("gap", gap), ("margin", margin)):
+        x = np.asarray(v, dtype=np.float64) if not isinstance(v, (bool, str)) else np.array(np.nan)
+        if x.shape != () or not (np.isfinite(x) and x >= 0):
+            raise ValueError(f"max_feasible_eps: {name} must be a finite number >= 0, got {v!r}")
     p = mean.sum()
     contact = 1.0 - (2.0 * float(robot.radius) + gap) / mean.min()
     if robot.collinear:  # a straight robot: contact only (k = l + m is tied, not bounded)
