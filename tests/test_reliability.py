@@ -97,7 +97,8 @@ def test_unchecked_gives_nan_in_every_output_of_the_invalid_rows_only():
     sa = tj.small_amplitude(BATCH, ROBOT, validate=False, check=False)
     pn = tj.period_noise(BATCH, ROBOT, 1.0, validate=False, check=False)
     outputs = [getattr(ps, f) for f in ps.__dataclass_fields__] + [getattr(sa, f) for f in sa.__dataclass_fields__]
-    outputs += [pn.net, pn.covariance, pn.cholesky, pn.mobility]
+    # ... and the quantities derived from them (their own argument checks do not refuse the NaN rows)
+    outputs += [pn.net, pn.covariance, pn.cholesky, pn.mobility, *pn.abp(), pn.abp_diffusivity()]
     for x in outputs:
         x = np.asarray(x)
         assert np.isnan(x[2:]).all(), x

@@ -57,7 +57,7 @@ from .._core._trig import cos_sin, sinc
 from .._core._validate import is_traced, validate as validate_gait
 from .._precision import as_float64, require_float64
 from .._typing import Array, Float, Motion
-from ._mobility import centre_of_mobility, rigid_mobility, shift_mobility
+from ._mobility import _centre_of_mobility, rigid_mobility, shift_mobility
 from ._observables import PoseEnsemble
 
 
@@ -79,7 +79,7 @@ class PeriodNoise(eqx.Module):
         """`(D, D_r, V, Omega)` of the equivalent active Brownian particle, about the centre
         of mobility of `Sigma` (module docstring)."""
         sigma = self.covariance
-        p = centre_of_mobility(sigma)
+        p = _centre_of_mobility(sigma)  # unchecked: NaN rows of `check=False` stay NaN
         star = shift_mobility(sigma, p)
         h = jnp.concatenate([p, jnp.zeros_like(p[..., :1])], axis=-1)
         g = compose(compose(inverse(h), self.net), h)

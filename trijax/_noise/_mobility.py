@@ -208,6 +208,10 @@ def centre_of_mobility(m) -> Float[Array, "... 2"]:
         v = np.asarray(m)
         if not (np.isfinite(v).all() and (v[..., 2, 2] > 0).all()):
             raise ValueError("centre_of_mobility: m must be finite with a positive rotational entry m[2, 2]")
+    return _centre_of_mobility(m)
+
+
+def _centre_of_mobility(m):
     c = m[..., :2, 2]
     return jnp.stack([-c[..., 1], c[..., 0]], axis=-1) / m[..., 2, 2][..., None]
 
