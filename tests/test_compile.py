@@ -206,9 +206,9 @@ def test_stored_outputs_and_warm_ups_are_placed_alike(store):
 
 
 def test_stored_theory_programs_reproduce_the_plain_ones(store):
-    """The closed-form optimum (`connection`, compiled with the classic emitters, and
+    """The closed-form optimum (`_connection`, compiled with the classic emitters, and
     `_optimal_stroke`, with a static objective): stored, loaded again, plain."""
-    from trijax._theory._small_amplitude import connection
+    from trijax._theory._small_amplitude import _connection
     from trijax._theory._strokes import _optimal_stroke
 
     robot = tj.Robot(0.12, "rpy")
@@ -218,14 +218,14 @@ def test_stored_theory_programs_reproduce_the_plain_ones(store):
     keep_programs(store)
     stored = tj.optimal_stroke(mean, robot, "speed-zero-rotation", amplitude=0.05)
     # Where equinox's trees do not survive pickling (equinox 0.13.0), nothing is kept.
-    kept = {"connection", "_optimal_stroke"} if _equinox_trees_survive_pickle() else set()
+    kept = {"_connection", "_optimal_stroke"} if _equinox_trees_survive_pickle() else set()
     assert {name.split("-")[0] for name in _files(store)} == kept
-    for fn in (connection, _optimal_stroke):
+    for fn in (_connection, _optimal_stroke):
         fn._programs.clear()  # a new process
     with jax_events() as events:
         again = tj.optimal_stroke(mean, robot, "speed-zero-rotation", amplitude=0.05)
     if kept:
-        assert not _traced(events, "connection") and not _traced(events, "_optimal_stroke")
+        assert not _traced(events, "_connection") and not _traced(events, "_optimal_stroke")
     for a, b in ((stored, plain), (again, stored)):
         for field in ("value", "twist", "mean_power"):
             np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-13, atol=1e-16)

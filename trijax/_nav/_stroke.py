@@ -40,7 +40,7 @@ from .._core import _fourier
 from .._core._period import period_summary
 from .._core._se2 import PERIOD, exp as se2_exp
 from .._precision import as_float64
-from .._theory._small_amplitude import connection
+from .._theory._small_amplitude import _connection as connection  # the family's shapes are valid
 from .._theory._strokes import _axial
 from .._typing import Motion
 from ._family import Family

@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import typing
 import warnings
 from collections.abc import Callable, Mapping
 from operator import attrgetter
@@ -45,7 +46,21 @@ def summary_fields(*fields: str) -> Callable[[PeriodSummary], dict]:
     give the same function, so sweeps of it share their compiled chunk evaluation."""
     if not fields or not all(isinstance(f, str) and f for f in fields):
         raise ValueError(f"summary_fields needs field names, got {fields!r}")
+    for f in fields:  # a typo fails here, not as an AttributeError inside the first chunk's trace
+        if not _is_field(PeriodSummary, f.split(".")):
+            raise ValueError(f"summary_fields: {f!r} is not a field of PeriodSummary (e.g. net, mean_power, "
+                             "speed_per_power, mean.radius, velocity_mean_axes)")
     return _summary_fields(fields)
+
+
+def _is_field(cls, path) -> bool:
+    """Whether the attribute path names a field or property of `cls` (nested modules
+    followed: `mean.radius`)."""
+    name, rest = path[0], path[1:]
+    if name in getattr(cls, "__dataclass_fields__", {}):
+        sub = typing.get_type_hints(cls).get(name)
+        return not rest or (isinstance(sub, type) and hasattr(sub, "__dataclass_fields__") and _is_field(sub, rest))
+    return isinstance(getattr(cls, name, None), property) and not rest
 
 
 @functools.lru_cache(maxsize=None)

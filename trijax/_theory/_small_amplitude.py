@@ -23,6 +23,7 @@ import jax.numpy as jnp
 from .._core import _fourier
 from .._core._gait import Gait
 from .._core._robot import Robot
+from .._core._shapes import check_sides
 from .._core._se2 import exp as se2_exp
 from .._core._solve import dissipation_metric, local_connection
 from .._core._guard import guard_at_nodes, guarded
@@ -35,6 +36,8 @@ from .._typing import Array, Float
 def averages(gait: Gait) -> Float[Array, "... 3 3"]:
     """`W[j, i] = <q~_j q~_i,tau>` from the Fourier coefficients (no quadrature), see
     `_fourier.rate_averages`; antisymmetric."""
+    if not isinstance(gait, Gait):
+        raise ValueError(f"averages needs a trijax.Gait, got {type(gait).__name__}")
     return _fourier.rate_averages(gait.cos, gait.sin)
 
 
@@ -56,9 +59,18 @@ class Connection(eqx.Module):
 
 
 # Large forward-mode programs: the classic emitters (trijax/_compile.py).
-@stored_jit(cpu_options=CLASSIC_CPU_EMITTERS)
 def connection(mean, robot: Robot) -> Connection:
-    """Connection, curvature and metric at mean sides `mean` (`(..., 3)`), by autodiff."""
+    """Connection, curvature and metric at mean sides `mean` (`(..., 3)`), by autodiff.
+    Called eagerly, `mean` must be a shape of `robot` (`_core/_shapes.check_sides`: finite,
+    the spheres apart, a triangle); its shape is checked always."""
+    if not isinstance(robot, Robot):
+        raise ValueError(f"connection(mean, robot) needs a trijax.Robot, got {type(robot).__name__}")
+    check_sides(mean, robot, "connection", name="mean")
+    return _connection(mean, robot)
+
+
+@stored_jit(cpu_options=CLASSIC_CPU_EMITTERS)
+def _connection(mean, robot: Robot) -> Connection:
 
     def one(q):
         conn = lambda x: local_connection(x, robot)  # noqa: E731
@@ -104,7 +116,7 @@ def small_amplitude(gait: Gait, robot: Robot, conn: Connection | None = None, *,
     require_float64()
     if validate and not is_traced(gait, robot):
         validate_gait(gait, robot)
-    return guarded(_small_amplitude, gait, robot, check, conn=connection(gait.mean, robot) if conn is None else conn)
+    return guarded(_small_amplitude, gait, robot, check, conn=_connection(gait.mean, robot) if conn is None else conn)
 
 
 def prediction(gait: Gait, conn: Connection) -> SmallAmplitude:

@@ -20,7 +20,7 @@ from .._core._robot import Robot
 from .._core._validate import validate as validate_gait
 from .._precision import as_float64
 from .._typing import Array, Float
-from ._small_amplitude import connection, prediction
+from ._small_amplitude import _connection, prediction
 
 # The objectives `optimal_stroke` solves in closed form.
 STROKE_OBJECTIVES = ("speed", "speed-zero-rotation", "rotation", "pure-rotation")
@@ -92,7 +92,7 @@ def optimal_stroke(mean, robot: Robot, objective: str = "speed", amplitude: floa
             raise ValueError(f"direction must be finite, got {float(d)}")
         d = jnp.stack([jnp.cos(d), jnp.sin(d)])
     # The connection (the costly part to compile) is one kernel for every objective.
-    conn = connection(mean, robot)
+    conn = _connection(mean, robot)  # the mean is validated above
     stroke = _optimal_stroke(conn, mean, robot, amp, d, objective)
     try:
         validate_gait(stroke.gait, robot)
