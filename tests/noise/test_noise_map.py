@@ -6,6 +6,8 @@ robots is compared with its prediction within 4 standard errors (estimated from 
 ensemble; a false failure has probability below 1e-4 per check), plus the map's own
 model error where stated."""
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -127,3 +129,23 @@ def test_centroid_path_by_fft_is_the_sum_over_modes():
                 direct += g * e(omega_bar + n, tau)
         got = np.asarray(_centroid_path(jnp.asarray(omega_bar), jnp.asarray(g_hat), nodes))
         np.testing.assert_allclose(got, direct, rtol=0, atol=1e-13 * np.abs(g_hat).sum(), err_msg=str(omega_bar))
+
+
+def test_abp_formulas_at_their_limits():
+    # No rotation and no rotational noise: a still particle diffuses (4 d t; it was 0/0 = NaN
+    # before 2026-12-24), a moving one is ballistic (4 d t + v^2 t^2 under jit; refused
+    # eagerly by abp_diffusivity, which has no finite value for it).
+    t = jnp.array([0.0, 0.5, 2.0])
+    np.testing.assert_allclose(tj.abp_msd(t, 0.3, 0.0, 0.0, 0.0), 4 * 0.3 * t, rtol=1e-15)
+    np.testing.assert_allclose(jax.jit(tj.abp_msd)(t, 0.3, 0.0, 1.5, 0.0), 4 * 0.3 * t + 2.25 * t**2, rtol=1e-15)
+    assert float(tj.abp_diffusivity(0.3, 0.0, 0.0, 0.0)) == 0.3
+    assert float(jax.jit(tj.abp_diffusivity)(0.3, 0.0, 1.5, 0.0)) == np.inf
+    # Long times: MSD / 4t tends to the diffusivity; the small-D_r limit of a straight
+    # swimmer, against the two-term expansion 4 d t + v^2 t^2 - v^2 d_r t^3 / 3.
+    d, d_r, v, omega = 0.3, 0.7, 1.1, 0.4
+    big = 1e7
+    assert float(tj.abp_msd(big, d, d_r, v, omega)) / (4 * big) == pytest.approx(
+        float(tj.abp_diffusivity(d, d_r, v, omega)), rel=1e-6)
+    small = 1e-3
+    np.testing.assert_allclose(float(tj.abp_msd(0.5, d, small, v, 0.0)),
+                               4 * d * 0.5 + v**2 * 0.25 - v**2 * small * 0.125 / 3, rtol=1e-6)

@@ -117,7 +117,9 @@ def abp_diffusivity(d, d_r, v, omega):
 
 
 def _abp_diffusivity(d, d_r, v, omega):
-    return d + v * v * d_r / (2.0 * (d_r * d_r + omega * omega))
+    w2 = d_r * d_r + omega * omega
+    # D_r = Omega = 0: a still particle diffuses with `d`, a moving one is ballistic (inf).
+    return d + jnp.where(w2 == 0, jnp.where(v == 0, 0.0, jnp.inf), v * v * d_r / (2.0 * jnp.where(w2 == 0, 1.0, w2)))
 
 
 def abp_msd(t, d, d_r, v, omega=0.0):
@@ -135,7 +137,11 @@ def abp_msd(t, d, d_r, v, omega=0.0):
     e = jnp.exp(-d_r * t)
     active = w2 * d_r * t + omega * omega - d_r * d_r + e * (
         (d_r * d_r - omega * omega) * jnp.cos(omega * t) - 2.0 * d_r * omega * jnp.sin(omega * t))
-    return 4.0 * d * t + 2.0 * v * v * active / (w2 * w2)
+    # D_r = Omega = 0: ballistic, `v^2 t^2` (refused above when eager, for a moving particle;
+    # 0/0 otherwise, where a still particle only diffuses).
+    ballistic = w2 == 0
+    w4 = jnp.where(ballistic, 1.0, w2 * w2)
+    return 4.0 * d * t + jnp.where(ballistic, v * v * t * t, 2.0 * v * v * active / w4)
 
 
 def _ad(x, y, theta):
