@@ -133,11 +133,12 @@ def test_centroid_path_by_fft_is_the_sum_over_modes():
 
 def test_abp_formulas_at_their_limits():
     # No rotation and no rotational noise: a still particle diffuses (4 d t; it was 0/0 = NaN
-    # before 2026-12-24), a moving one is ballistic (4 d t + v^2 t^2 under jit; refused
-    # eagerly by abp_diffusivity, which has no finite value for it).
+    # before 2026-12-24), a moving one is ballistic (4 d t + v^2 t^2; an infinite
+    # diffusivity, which abp_diffusivity refuses eagerly).
     t = jnp.array([0.0, 0.5, 2.0])
     np.testing.assert_allclose(tj.abp_msd(t, 0.3, 0.0, 0.0, 0.0), 4 * 0.3 * t, rtol=1e-15)
-    np.testing.assert_allclose(jax.jit(tj.abp_msd)(t, 0.3, 0.0, 1.5, 0.0), 4 * 0.3 * t + 2.25 * t**2, rtol=1e-15)
+    for f in (tj.abp_msd, jax.jit(tj.abp_msd)):
+        np.testing.assert_allclose(f(t, 0.3, 0.0, 1.5, 0.0), 4 * 0.3 * t + 2.25 * t**2, rtol=1e-15)
     assert float(tj.abp_diffusivity(0.3, 0.0, 0.0, 0.0)) == 0.3
     assert float(jax.jit(tj.abp_diffusivity)(0.3, 0.0, 1.5, 0.0)) == np.inf
     # Long times: MSD / 4t tends to the diffusivity; the small-D_r limit of a straight

@@ -93,10 +93,10 @@ class PeriodNoise(eqx.Module):
         return _abp_diffusivity(*self.abp())
 
 
-def _check_abp(what: str, **values) -> None:
+def _check_abp(what: str, ballistic: bool = False, **values) -> None:
     """Eagerly: `ValueError` unless the diffusivities, speed and time are finite and `>= 0`,
-    the rotation rate finite, and `D_r` and `Omega` not both zero for a moving particle
-    (ballistic: no finite long-time diffusivity)."""
+    the rotation rate finite, and, unless `ballistic` is allowed, `D_r` and `Omega` not both
+    zero for a moving particle (ballistic: no finite long-time diffusivity)."""
     if any(isinstance(x, jax.core.Tracer) for x in values.values()):
         return
     v = {k: np.asarray(x, dtype=np.float64) for k, x in values.items()}
@@ -104,7 +104,7 @@ def _check_abp(what: str, **values) -> None:
         if not np.isfinite(x).all() or (name != "omega" and (x < 0).any()):
             raise ValueError(f"{what}: {name} must be finite" + ("" if name == "omega" else " and >= 0")
                              + f", got {x.tolist()}")
-    if ((v["d_r"] == 0) & (v["omega"] == 0) & (v["v"] != 0)).any():
+    if not ballistic and ((v["d_r"] == 0) & (v["omega"] == 0) & (v["v"] != 0)).any():
         raise ValueError(f"{what}: d_r and omega are both 0 for a moving particle: it is ballistic, with no "
                          "finite long-time diffusivity")
 
@@ -130,15 +130,15 @@ def abp_msd(t, d, d_r, v, omega=0.0):
                              + exp(-d_r t) ((d_r^2 - omega^2) cos(omega t) - 2 d_r omega sin(omega t))],
 
     `w^2 = d_r^2 + omega^2` (for `omega = 0`: `4 d t + 2 v^2/d_r^2 (d_r t - 1 + exp(-d_r t))`).
-    Called eagerly, the times must be `>= 0` and the rest as for `abp_diffusivity`."""
-    _check_abp("abp_msd", t=t, d=d, d_r=d_r, v=v, omega=omega)
+    Called eagerly, the times must be `>= 0` and the rest as for `abp_diffusivity`; at
+    `D_r = Omega = 0` the particle is ballistic, `4 d t + v^2 t^2`."""
+    _check_abp("abp_msd", ballistic=True, t=t, d=d, d_r=d_r, v=v, omega=omega)
     t = jnp.asarray(t, jnp.float64)
     w2 = d_r * d_r + omega * omega
     e = jnp.exp(-d_r * t)
     active = w2 * d_r * t + omega * omega - d_r * d_r + e * (
         (d_r * d_r - omega * omega) * jnp.cos(omega * t) - 2.0 * d_r * omega * jnp.sin(omega * t))
-    # D_r = Omega = 0: ballistic, `v^2 t^2` (refused above when eager, for a moving particle;
-    # 0/0 otherwise, where a still particle only diffuses).
+    # D_r = Omega = 0: ballistic, `v^2 t^2` (0/0 in the general form).
     ballistic = w2 == 0
     w4 = jnp.where(ballistic, 1.0, w2 * w2)
     return 4.0 * d * t + jnp.where(ballistic, v * v * t * t, 2.0 * v * v * active / w4)
