@@ -88,7 +88,7 @@ def test_active_effective_diffusivity_is_abp(walk, reference, index, kind):
     assert abs(d_eff - theory) < 4 * err + 0.02 * theory, (d_eff, theory, err)
     assert theory - d > 10 * err  # the active part is resolved: a wrong V or D_r would fail
     # The long-time limit of the same model, and the map's own ABP reading of Sigma and G.
-    asymptote = tj.abp_diffusivity(d, d_r, v, omega)
+    asymptote = float(tj.abp_diffusivity(d, d_r, v, omega))
     noise, _ = walk
     assert float(noise.abp_diffusivity()[index]) == pytest.approx(asymptote, rel=0.02)
 
