@@ -73,7 +73,16 @@ def test_transition_between_shapes(family, rng):
     assert float(jnp.max(jnp.abs(tr.motion))) > 1e-5 and float(tr.energy) > 0
 
 
-def test_family_rejects_bad_input():
+def test_family_rejects_bad_input(family):
+    # Before 2026-12-24 a start (2,) was named by an internal argument ("g1") and wrong types
+    # gave an AttributeError.
+    c, s = jnp.full((2, 3, 1), 0.01), jnp.zeros((2, 3, 1))
+    with pytest.raises(ValueError, match=r"^chain: start must be a pose \(x, y, theta\), got shape \(2,\)"):
+        tj.chain(family, c, s, start=jnp.zeros(2))
+    with pytest.raises(ValueError, match="^chain needs a trijax.Family"):
+        tj.chain(ROBOT, c, s)
+    with pytest.raises(ValueError, match=r"^transition\(first, second, robot\) needs two trijax.Gait"):
+        tj.transition("a", tj.generic_gait(0.1), ROBOT)
     with pytest.raises(ValueError, match="largest eps"):
         tj.Family(ROBOT, eps=0.3)
     with pytest.raises(ValueError, match="base must be three positive"):

@@ -79,6 +79,8 @@ def test_plan_rejects_bad_input(family, stroke_model):
                              (dict(key="k"), "key must be an integer seed or a jax.random key")):
         with pytest.raises(ValueError, match=message):
             tj.plan(family, jnp.zeros(3), jnp.zeros(3), 3, stroke_model=stroke_model, **options)
+    with pytest.raises(ValueError, match="periods must be a non-empty sequence of positive integers"):
+        tj.plan_fewest(family, jnp.zeros(3), jnp.zeros(3), [])  # it returned (None, {})
 
 
 def test_the_descent_holds_no_host_callback(family):

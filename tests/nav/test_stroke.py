@@ -43,6 +43,13 @@ def test_match_motion_rejects_bad_target(family, stroke_model):
         tj.match_motion(family, cos, sin, jnp.array([1.0, np.nan, 0.0]))
     with pytest.raises(ValueError, match="finite per-period motion"):
         tj.match_motion(family, cos, sin, jnp.zeros(2))
+    # Before 2026-12-24: no iterations returned the start unchanged, a NaN tolerance ran.
+    with pytest.raises(ValueError, match="iterations must be a positive integer, got 0"):
+        tj.match_motion(family, cos, sin, jnp.array([1e-4, 0.0, 0.0]), iterations=0)
+    with pytest.raises(ValueError, match="tol must be a positive number, got nan"):
+        tj.match_motion(family, cos, sin, jnp.array([1e-4, 0.0, 0.0]), tol=float("nan"))
+    with pytest.raises(ValueError, match="iterations must be a positive integer, got 0"):
+        tj.straight_stroke(family, iterations=0)
 
 
 def test_stroke_rejects_bad_input(stroke_model):

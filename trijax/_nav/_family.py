@@ -179,12 +179,16 @@ def chain(family: Family, cos, sin, start=(0.0, 0.0, 0.0), *, check: bool = True
     # exactly the identity and whose energy is exactly zero) to a power of two, or a
     # multiple of 256: chains of 17 to 32 periods share one compiled kernel and one scan
     # instead of compiling each length anew; the results are sliced back, unchanged.
+    if not isinstance(family, Family):
+        raise ValueError(f"chain needs a trijax.Family, got {type(family).__name__}")
+    start = jnp.asarray(start, jnp.float64)
+    if start.ndim < 1 or start.shape[-1] != 3:
+        raise ValueError(f"chain: start must be a pose (x, y, theta), got shape {start.shape}")
     n = cos.shape[0]
     size = 1 << max(0, n - 1).bit_length() if n <= 256 else 256 * -(-n // 256)
     pad = [(0, size - n)] + [(0, 0)] * (cos.ndim - 1)
     summary = period_summary(family.gait(jnp.pad(cos, pad), jnp.pad(sin, pad)), family.robot, check=check,
                              validate=False)
-    start = jnp.asarray(start, jnp.float64)
     nets = summary.net[:n]
     return Chain(poses=compose_chain(start, summary.net)[: n + 1], nets=nets, energy=PERIOD * summary.mean_power[:n])
 
@@ -203,6 +207,9 @@ def transition(first: Gait, second: Gait, robot: Robot, **simulate_options) -> T
     """The straight-line change of shape from the sides of `first` at `tau = 0` to those of
     `second` at `tau = 0`, over half a period (module docstring), integrated with
     `trijax.simulate` (options passed on)."""
+    if not isinstance(first, Gait) or not isinstance(second, Gait) or not isinstance(robot, Robot):
+        raise ValueError(f"transition(first, second, robot) needs two trijax.Gait and a trijax.Robot, got "
+                         f"{type(first).__name__}, {type(second).__name__} and {type(robot).__name__}")
     qa = first.sides(jnp.array([0.0]))[0]
     qb = second.sides(jnp.array([0.0]))[0]
     if first.batch_shape or second.batch_shape:

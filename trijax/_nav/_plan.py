@@ -212,9 +212,12 @@ def plan_fewest(family: Family, start, target, periods, **options):
     """`(plan, tried)`: the plan with the fewest periods among `periods` (an increasing
     sequence of counts) that reaches the target; `tried` maps each count tried to whether it
     reached. `options` as for `plan`. Returns the last plan tried if none reaches."""
+    counts = [periods] if isinstance(periods, (int, np.integer)) else list(periods)
+    if not counts or any(isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1 for n in counts):
+        raise ValueError(f"periods must be a non-empty sequence of positive integers, got {periods!r}")
     tried = {}
     result = None
-    for n in periods:
+    for n in counts:
         result = plan(family, start, target, int(n), **options)
         tried[int(n)] = result.reached
         if result.reached:
