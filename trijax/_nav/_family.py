@@ -175,15 +175,15 @@ def chain(family: Family, cos, sin, start=(0.0, 0.0, 0.0), *, check: bool = True
     """The exact motion of `N` consecutive periods of the members `(cos[k], sin[k])`
     (`(N, 3, H)`) from the pose `start` (module docstring: a product of per-period maps).
     Differentiable in `cos`, `sin` and `start`."""
-    # Padded with idle periods (zero strokes: the base shape held, whose per-period map is
-    # exactly the identity and whose energy is exactly zero) to a power of two, or a
-    # multiple of 256: chains of 17 to 32 periods share one compiled kernel and one scan
-    # instead of compiling each length anew; the results are sliced back, unchanged.
     if not isinstance(family, Family):
         raise ValueError(f"chain needs a trijax.Family, got {type(family).__name__}")
     start = jnp.asarray(start, jnp.float64)
     if start.ndim < 1 or start.shape[-1] != 3:
         raise ValueError(f"chain: start must be a pose (x, y, theta), got shape {start.shape}")
+    # Padded with idle periods (zero strokes: the base shape held, whose per-period map is
+    # exactly the identity and whose energy is exactly zero) to a power of two, or a
+    # multiple of 256: chains of 17 to 32 periods share one compiled kernel and one scan
+    # instead of compiling each length anew; the results are sliced back, unchanged.
     n = cos.shape[0]
     size = 1 << max(0, n - 1).bit_length() if n <= 256 else 256 * -(-n // 256)
     pad = [(0, size - n)] + [(0, 0)] * (cos.ndim - 1)
