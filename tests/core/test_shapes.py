@@ -50,6 +50,7 @@ def test_sides_are_checked(name):
     # At contact exactly (a side of 2R) it computes, finite; `validate=False` skips the check.
     assert np.isfinite(np.asarray(f(batch([1.0, 1.0, 0.2])))).all()
     f(batch([1.0, 1.0, 0.15]), validate=False)
+    f(batch([1.0, 2.5, 1.0]), validate=False)  # nothing inside re-checks the values
 
 
 @pytest.mark.parametrize("name", list(POSITION_FUNCTIONS))

@@ -117,10 +117,11 @@ class Gait(eqx.Module):
             if not (np.isfinite(e).all() and (e >= 0).all()):
                 raise ValueError(f"eps must be finite and >= 0, got {e.tolist()}")
         if not _is_traced(eps, peak):
-            flat = np.broadcast_to(np.asarray(peak), np.broadcast_shapes(np.shape(peak), np.shape(eps))).reshape(-1)
+            batch = np.broadcast_shapes(np.shape(peak), np.shape(eps))
+            flat = np.broadcast_to(np.asarray(peak), batch).reshape(-1)
             if not (flat > 0).all():
                 i = int(np.argmin(flat > 0))
-                where = row_label("gait", i, np.broadcast_shapes(np.shape(peak), np.shape(eps)))
+                where = row_label("gait", i, batch)
                 raise ValueError(f"with_amplitude: {where} does not oscillate (amplitude 0): no shape to rescale")
         factor = (eps / peak)[..., None, None]
         cos, sin = factor * self.cos, factor * self.sin

@@ -67,15 +67,8 @@ def check_sides(sides, robot, what: str, name: str = "sides", values: bool = Tru
     if not finite.all():
         raise ValueError(f"{_row(what, name, int(np.argmin(finite)), batch)}: non-finite side length")
     _check_apart(flat, robot, what, name, batch)
-    if robot.collinear:
-        return
-    margin = flat.sum(axis=-1, keepdims=True) - 2.0 * flat  # s_j + s_k - s_i
-    worst = margin.argmin(axis=-1)
-    broken = margin[np.arange(len(flat)), worst] <= 0.0
-    if broken.any():
-        i = int(np.argmax(broken))
-        raise ValueError(f"{_row(what, name, i, batch)}: not a triangle: {triangle_inequality(int(worst[i]))} is "
-                         f"{margin[i, worst[i]]:.6g} <= 0")
+    if not robot.collinear:
+        _check_triangle(flat, what, name, batch, flat_ok=False)
 
 
 def check_geometry(sides, what: str, collinear: bool = False) -> None:
@@ -95,16 +88,21 @@ def check_geometry(sides, what: str, collinear: bool = False) -> None:
         i = int(np.argmin(ok))
         raise ValueError(f"{_row(what, 'sides', i, shape[:-1])}: side lengths must be finite and positive, "
                          f"got {flat[i].tolist()}")
-    if collinear:
-        return
-    margin = flat.sum(axis=-1, keepdims=True) - 2.0 * flat
+    if not collinear:
+        _check_triangle(flat, what, "sides", shape[:-1], flat_ok=True)
+
+
+def _check_triangle(flat, what: str, name: str, batch, flat_ok: bool) -> None:
+    """`flat` `(rows, 3)`: every triangle inequality `s_j + s_k - s_i > 0`, or, with
+    `flat_ok`, `>= 0` up to rounding (`1e-12` of the longest side)."""
+    margin = flat.sum(axis=-1, keepdims=True) - 2.0 * flat  # s_j + s_k - s_i
     worst = margin.argmin(axis=-1)
     low = margin[np.arange(len(flat)), worst]
-    broken = low < -1e-12 * flat.max(axis=-1)
+    broken = low < -1e-12 * flat.max(axis=-1) if flat_ok else low <= 0.0
     if broken.any():
         i = int(np.argmax(broken))
-        raise ValueError(f"{_row(what, 'sides', i, shape[:-1])}: not a triangle: "
-                         f"{triangle_inequality(int(worst[i]))} is {low[i]:.6g} < 0")
+        raise ValueError(f"{_row(what, name, i, batch)}: not a triangle: {triangle_inequality(int(worst[i]))} is "
+                         f"{low[i]:.6g} {'<' if flat_ok else '<='} 0")
 
 
 def check_rates(rates, what: str, values: bool = True) -> None:

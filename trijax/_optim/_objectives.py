@@ -410,7 +410,7 @@ def towing_drag(sides, robot: Robot, velocity, *, validate: bool = True) -> Floa
     of the rigid-body resistance, units `6 pi eta R`): the `c` of Lighthill's efficiency.
     Three non-interacting spheres: `c = 3`. `validate`: called eagerly, check the shapes
     first (`_core/_shapes.py`)."""
-    from .._core._geometry import body_positions
+    from .._core._geometry import _body_positions  # the sides are checked here, or not at all
     from .._core._models import resistance_matrix
     from .._core._shapes import check_sides
 
@@ -423,7 +423,7 @@ def towing_drag(sides, robot: Robot, velocity, *, validate: bool = True) -> Floa
         if not (np.isfinite(speed).all() and (speed > 0).all()):
             raise ValueError("towing_drag: velocity must be finite and non-zero (only its direction is used), "
                              f"got {np.asarray(velocity).tolist()}")
-    res = resistance_matrix(body_positions(sides), robot, validate=False)
+    res = resistance_matrix(_body_positions(sides), robot, validate=False)
     blocks = res.reshape(res.shape[:-2] + (3, 2, 3, 2))
     rtt = jnp.sum(blocks, axis=(-4, -2))
     e = velocity / jnp.linalg.norm(velocity, axis=-1, keepdims=True)
