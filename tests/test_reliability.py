@@ -153,7 +153,7 @@ BAD_INPUTS = [
      r"^with_amplitude: gait\[1\] does not oscillate"),
     ("gait times nan", lambda: GOOD * float("nan"), "gait scale factor must be finite"),
     ("gait over zero", lambda: GOOD / 0, "gait scale factor must be finite, got inf"),
-    ("peclet zero diffusivity", lambda: tj.peclet(1.0, 0.0), r"^peclet: diffusivity must be finite and > 0"),
+    ("peclet zero diffusivity", lambda: tj.peclet(1.0, 0.0), r"^peclet: diffusivity must be finite and positive"),
     ("peclet negative speed", lambda: tj.peclet(-1.0, 1.0), r"^peclet: speed must be finite and >= 0"),
     ("random_gaits key of floats", lambda: tj.random_gaits(np.zeros(2), 4, robot=ROBOT),
      "key must be an integer seed or a jax.random key, got ndarray of dtype float64"),

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _fourier
+from .. import _checks as checks
 from .._precision import as_float64
 from ._shapes import row_label
 from .._typing import Array, Coefficients, Float, Sides
@@ -112,10 +113,7 @@ class Gait(eqx.Module):
         the gait must oscillate (a rigid triangle has no shape to rescale: `0/0`)."""
         eps = as_float64(eps, "eps")
         peak = self.amplitude(samples)
-        if not _is_traced(eps):
-            e = np.asarray(eps)
-            if not (np.isfinite(e).all() and (e >= 0).all()):
-                raise ValueError(f"eps must be finite and >= 0, got {e.tolist()}")
+        checks.values(None, ">= 0", eps=eps)
         if not _is_traced(eps, peak):
             batch = np.broadcast_shapes(np.shape(peak), np.shape(eps))
             flat = np.broadcast_to(np.asarray(peak), batch).reshape(-1)
@@ -138,8 +136,7 @@ class Gait(eqx.Module):
 
     def __mul__(self, factor) -> "Gait":
         f = as_float64(factor, "gait scale factor")
-        if not _is_traced(f) and not np.isfinite(np.asarray(f)).all():
-            raise ValueError(f"gait scale factor must be finite, got {np.asarray(f).tolist()}")
+        checks.values(None, None, **{"gait scale factor": f})
         f = f[..., None, None]
         return Gait(self.mean, f * self.cos, f * self.sin)
 

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from ._gait import Gait
 from ._geometry import lab_positions
 from .._precision import as_float64, require_float64
@@ -49,8 +50,7 @@ class Trajectory(eqx.Module):
 
 def _check_options(rtol, atol, **counts):
     for name, value in counts.items():
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        checks.integer(name, value)
     for name, value in (("rtol", rtol), ("atol", atol)):
         if isinstance(value, jax.core.Tracer):
             continue

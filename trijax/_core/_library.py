@@ -6,9 +6,9 @@ rectilinear self-propulsion" and its remarks on pure rotation.
 
 from __future__ import annotations
 
-import jax
 import numpy as np
 
+from .. import _checks as checks
 from ._gait import Gait
 
 
@@ -20,15 +20,9 @@ def _check(what: str, eps, length, eps2=None, phase=0.0) -> None:
     """`ValueError` for an amplitude that is not finite and `>= 0` (a NaN gait, or a stroke
     flipped by a negative one), a side length that is not finite and positive, or a phase
     that is not finite."""
-    for name, x, rule, need in (("eps", eps, lambda v: v >= 0, "finite and >= 0"),
-                                ("eps2", eps2, lambda v: v >= 0, "finite and >= 0"),
-                                ("length", length, lambda v: v > 0, "finite and positive"),
-                                ("phase", phase, lambda v: True, "finite")):
-        if x is None or isinstance(x, jax.core.Tracer):
-            continue
-        v = np.asarray(x, dtype=np.float64)
-        if not (np.isfinite(v).all() and np.all(rule(v))):
-            raise ValueError(f"{what}: {name} must be {need}, got {v.tolist()}")
+    checks.values(what, ">= 0", eps=eps, eps2=eps2)
+    checks.values(what, "> 0", length=length)
+    checks.values(what, None, phase=phase)
 
 
 def isosceles_gait(eps: float = 0.1, length: float = 1.0) -> Gait:

@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from ._gait import Gait
 from ._robot import Robot
 from ._validate import DEFAULT_TRIANGLE_MARGIN, is_valid
@@ -102,10 +103,8 @@ def random_gaits(
         raise ValueError(f"robot must be a trijax.Robot, got {type(robot).__name__}")
     if robot.collinear:
         raise ValueError("random_gaits draws triangles; for a collinear robot build gaits with trijax.collinear_gait")
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
-    if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
-        raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
+    checks.integer("n", n)
+    checks.integer("harmonics", harmonics)
     mean = np.asarray(mean, dtype=np.float64)
     if mean.shape != (3,) or not np.all(np.isfinite(mean)) or not np.all(mean > 0):
         raise ValueError(f"mean must be three positive finite side lengths, got {mean.tolist()}")

@@ -23,6 +23,7 @@ import math
 
 import equinox as eqx
 
+from .. import _checks as checks
 from ._gait import Gait
 from ._robot import Robot
 
@@ -42,9 +43,7 @@ class Units(eqx.Module):
 
     def __check_init__(self):
         for name in ("length", "radius", "omega", "viscosity", "temperature"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
-                raise ValueError(f"Units.{name} must be a positive finite number, got {v!r}")
+            checks.number(f"Units.{name}", getattr(self, name), "> 0")
 
     @classmethod
     def of(cls, robot, *, length=None, radius=None, omega=None, frequency=None, gait=None,

@@ -47,6 +47,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._core._gait import Gait
 from .._core._period import period_summary
 from .._core._robot import Robot
@@ -75,8 +76,7 @@ class Family(eqx.Module):
                  margin: float = 0.01, gap: float = 0.0):
         if not isinstance(robot, Robot):
             raise ValueError(f"robot must be a trijax.Robot, got {type(robot).__name__}")
-        if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
-            raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
+        checks.integer("harmonics", harmonics)
         base = as_float64(base, "base")
         eps = as_float64(eps, "eps")
         if not is_traced(base, eps, robot):

@@ -25,13 +25,13 @@ the model that moves the robot is part of what is evaluated, and noise is the ot
 from __future__ import annotations
 
 import functools
-import math
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._core._period import check_nodes, period_summary
 from .._core._sampling import as_key
 from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse, log as se2_log, wrap_angle
@@ -96,14 +96,11 @@ def _feedback_step(model: StrokeModel, pose, done, arrival, energy, t, target, t
 
 
 def _check_common(robots, periods, kT, tol_position, tol_angle):
-    for name, v in (("robots", robots), ("periods", periods)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
-    for name, v in (("tol_position", tol_position), ("tol_angle", tol_angle)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a positive number, got {v!r}")
-    if not (isinstance(kT, (int, float)) and math.isfinite(kT) and kT >= 0):
-        raise ValueError(f"kT must be a non-negative number (0: no noise), got {kT!r}")
+    checks.integer("robots", robots)
+    checks.integer("periods", periods)
+    checks.number("tol_position", tol_position, "> 0")
+    checks.number("tol_angle", tol_angle, "> 0")
+    checks.number("kT", kT, ">= 0", hint="0: no noise")
 
 
 def feedback(model: StrokeModel, start, target, *, periods: int, robots: int = 1, kT: float = 0.0, key=0,

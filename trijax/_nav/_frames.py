@@ -23,6 +23,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._core._geometry import lab_positions
 from .._core._se2 import PERIOD, compose
 from .._typing import Array, Float
@@ -34,8 +35,7 @@ def within_periods(family: Family, cos, sin, samples: int = 16) -> np.ndarray:
     period `k` (coefficients `cos[k]`, `sin[k]`, `(N, 3, H)`) to the `j`-th instant, in the
     body frame of that start (module docstring), by `trijax.simulate` from the identity.
     One compiled integration serves every period (the same shapes)."""
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
-        raise ValueError(f"samples must be a positive integer, got {samples!r}")
+    checks.integer("samples", samples)
     from .._core._integrate import simulate  # diffrax, only when integrating (trijax/__init__.py)
 
     out = []
@@ -71,9 +71,8 @@ def frames(family: Family, cos, sin, poses, within, per_period: int = 4, max_fra
     frames."""
     poses, within = np.asarray(poses, float), np.asarray(within, float)
     n = int(np.shape(cos)[0])
-    for name, v in (("per_period", per_period), ("max_frames", max_frames)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    checks.integer("per_period", per_period)
+    checks.integer("max_frames", max_frames)
     if poses.shape != (n + 1, 3) or within.ndim != 3 or within.shape[0] != n or within.shape[2] != 3:
         raise ValueError(f"poses must be ({n + 1}, 3) and within ({n}, S + 1, 3) for {n} periods, got "
                          f"{poses.shape} and {within.shape}")

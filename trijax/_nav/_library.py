@@ -44,6 +44,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._core._gait import Gait
 from .._core._period import period_summary
 from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse, wrap_angle
@@ -116,8 +117,7 @@ def build_library(family: Family, *, turn_radius: float = 0.05, model: StrokeMod
     """The primitives of `family` (module docstring); `turn_radius` in units of `L`."""
     if not isinstance(family, Family):
         raise ValueError(f"build_library needs a trijax.Family, got {type(family).__name__}")
-    if not (isinstance(turn_radius, (int, float)) and math.isfinite(turn_radius) and turn_radius > 0):
-        raise ValueError(f"turn_radius must be a positive number (units of L), got {turn_radius!r}")
+    checks.number("turn_radius", turn_radius, "> 0", hint="units of L")
     model = StrokeModel(family) if model is None else model
     r = float(turn_radius)
     # (name, theory twist direction, fraction of the bound)
@@ -204,8 +204,7 @@ def baseline(library: Library, start, target, *, straight: str = "fastest", peri
     target = _pose(target, "target")
     if straight not in ("fastest", "efficient"):
         raise ValueError(f"straight must be 'fastest' or 'efficient', got {straight!r}")
-    if periods is not None and (isinstance(periods, bool) or not isinstance(periods, (int, np.integer)) or periods < 1):
-        raise ValueError(f"periods must be a positive integer or None, got {periods!r}")
+    checks.integer("periods", periods, optional=True)
     rel = np.asarray(compose(inverse(start), target))  # target in the start frame
     dist = math.hypot(rel[0], rel[1])
     phi = math.atan2(rel[1], rel[0]) if dist > 0 else 0.0

@@ -32,7 +32,6 @@ than the full model's quadrature, and the full model is exact.)
 
 from __future__ import annotations
 
-import math
 
 import equinox as eqx
 import jax
@@ -40,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .. import _checks as checks
 from .._compile import stored_jit
 from .._core._period import period_summary
 from .._core._sampling import as_key
@@ -155,16 +155,11 @@ def plan(family: Family, start, target, periods: int, *, starts: int = 4, steps:
         raise ValueError(f"plan needs a trijax.Family, got {type(family).__name__}")
     start, target = _pose(start, "start"), _pose(target, "target")
     for name, v in (("periods", periods), ("starts", starts), ("steps", steps)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        checks.integer(name, v)
     for name, v in (("tol_position", tol_position), ("tol_angle", tol_angle), ("learning_rate", learning_rate)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a positive number, got {v!r}")
-    if isinstance(polish, bool) or not isinstance(polish, (int, np.integer)) or polish < 0:
-        raise ValueError(f"polish must be a non-negative integer, got {polish!r}")
-    if isinstance(init_scale, bool) or not (isinstance(init_scale, (int, float)) and math.isfinite(init_scale)
-                                            and init_scale >= 0):
-        raise ValueError(f"init_scale must be a non-negative number, got {init_scale!r}")
+        checks.number(name, v, "> 0")
+    checks.integer("polish", polish, minimum=0)
+    checks.number("init_scale", init_scale, ">= 0")
     m = np.asarray(mu, dtype=np.float64) if not isinstance(mu, str) else np.array([np.nan])
     if m.shape != (2,) or not (np.isfinite(m).all() and (m > 0).all()):
         raise ValueError(f"mu must be two positive numbers (the penalty's first and last), got {mu!r}")

@@ -28,13 +28,13 @@ equations, `6H` unknowns: `d = J^T (J J^T)^-1 r`, `J` by forward-mode differenti
 
 from __future__ import annotations
 
-import math
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._compile import stored_jit
 from .._core import _fourier
 from .._core._period import period_summary
@@ -198,11 +198,6 @@ def _gauss_newton_step(family: Family, raw, target):
     return raw + step.reshape(raw.shape), jnp.max(jnp.abs(r))
 
 
-def _check_iterations(iterations) -> None:
-    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 1:
-        raise ValueError(f"iterations must be a positive integer, got {iterations!r}")
-
-
 def match_motion(family: Family, cos, sin, target, *, iterations: int = 12, tol: float = 1e-13):
     """`(cos, sin, residual)`: the member near `(cos, sin)` whose exact per-period map is
     `target` (module docstring), by at most `iterations` Gauss-Newton steps; `residual` is
@@ -211,9 +206,8 @@ def match_motion(family: Family, cos, sin, target, *, iterations: int = 12, tol:
     target = as_float64(target, "target")
     if target.shape != (3,) or not np.all(np.isfinite(np.asarray(target))):
         raise ValueError(f"target must be a finite per-period motion (dx, dy, dtheta), got {np.asarray(target).tolist()}")
-    _check_iterations(iterations)
-    if isinstance(tol, bool) or not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol must be a positive number, got {tol!r}")
+    checks.integer("iterations", iterations)
+    checks.number("tol", tol, "> 0")
     raw = family.unbounded(cos, sin)
     res = np.inf
     for _ in range(int(iterations)):
@@ -301,7 +295,7 @@ def straight_stroke(family: Family, objective: str = "speed", *, limit: float = 
         raise ValueError(f"objective must be one of {STRAIGHT_OBJECTIVES}, got {objective!r}")
     if not (isinstance(limit, (int, float)) and 0 < limit < 1):
         raise ValueError(f"limit must be a number in (0, 1) (a fraction of the amplitude bound), got {limit!r}")
-    _check_iterations(iterations)
+    checks.integer("iterations", iterations)
     lower, upper = limit / 20.0, float(limit)
     offsets = 2.0 * np.pi * np.arange(7) / 7.0  # a batch of seven (the library's kernel)
     starts = np.stack([offsets, offsets, offsets + 0.5 * np.pi] + [np.full(7, upper)] * 3, axis=-1)

@@ -43,8 +43,8 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
+from .. import _checks as checks
 from .._core import _fourier
 from .._core._gait import Gait
 from .._core._guard import _default_nodes, checked_zero, diagnose_nodes, kernel_mode, mode_for, raise_invalid
@@ -55,7 +55,7 @@ from .._core._sharding import local_part
 from .._core._solve import solve_components
 from .._core._validate import is_traced, validate as validate_gait
 from .._precision import as_float64, require_float64
-from .._typing import Array, Float
+from .._typing import Array
 from ._mobility import cholesky3, rigid_mobility_components, shift_components
 from ._observables import PoseEnsemble
 
@@ -225,14 +225,11 @@ def brownian_trajectories(
         raise ValueError(f"brownian must be one of {BROWNIAN}, got {brownian!r}")
     for name, v in (("periods", periods), ("realisations", realisations), ("steps_per_period", steps_per_period),
                     ("samples_per_period", samples_per_period)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        checks.integer(name, v)
     if steps_per_period % samples_per_period:
         raise ValueError(f"steps_per_period ({steps_per_period}) must be a multiple of samples_per_period "
                          f"({samples_per_period})")
-    kT = as_float64(kT, "kT")
-    if not is_traced(kT) and not (kT.shape == () and float(kT) > 0 and np.isfinite(float(kT))):
-        raise ValueError(f"kT must be a positive finite scalar, got {np.asarray(kT).tolist()}")
+    kT = checks.leaf("kT", kT, lambda v: v > 0, "a positive finite scalar")
     key = as_key(key)
     if validate and not is_traced(gait, robot):
         validate_gait(gait, robot)

@@ -45,6 +45,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._core import _fourier
 from .._core._gait import Gait
 from .._core._guard import diagnose, guard, kernel_mode, mode_for, raise_invalid
@@ -99,11 +100,9 @@ def _check_abp(what: str, ballistic: bool = False, **values) -> None:
     zero for a moving particle (ballistic: no finite long-time diffusivity)."""
     if any(isinstance(x, jax.core.Tracer) for x in values.values()):
         return
+    checks.values(what, ">= 0", **{k: x for k, x in values.items() if k != "omega"})
+    checks.values(what, None, omega=values.get("omega"))
     v = {k: np.asarray(x, dtype=np.float64) for k, x in values.items()}
-    for name, x in v.items():
-        if not np.isfinite(x).all() or (name != "omega" and (x < 0).any()):
-            raise ValueError(f"{what}: {name} must be finite" + ("" if name == "omega" else " and >= 0")
-                             + f", got {x.tolist()}")
     if not ballistic and ((v["d_r"] == 0) & (v["omega"] == 0) & (v["v"] != 0)).any():
         raise ValueError(f"{what}: d_r and omega are both 0 for a moving particle: it is ballistic, with no "
                          "finite long-time diffusivity")
@@ -215,9 +214,7 @@ def period_noise(gait: Gait, robot: Robot, kT, *, nodes: int | None = None, vali
     require_float64()
     if not isinstance(gait, Gait) or not isinstance(robot, Robot):
         raise ValueError("period_noise(gait, robot, kT) needs a trijax.Gait and a trijax.Robot")
-    kT = as_float64(kT, "kT")
-    if not is_traced(kT) and not (kT.shape == () and float(kT) > 0 and np.isfinite(float(kT))):
-        raise ValueError(f"kT must be a positive finite scalar, got {np.asarray(kT).tolist()}")
+    kT = checks.leaf("kT", kT, lambda v: v > 0, "a positive finite scalar")
     nodes = check_nodes(nodes, gait.harmonics)
     if validate and not is_traced(gait, robot):
         validate_gait(gait, robot)
@@ -302,8 +299,7 @@ def random_walk(noise: PeriodNoise, key, periods: int, robots: int, *, save_ever
     from `key` (period `k` draws from `fold_in(key, k)`, so the saving does not change the
     paths; the draws use XLA's counter-based generator `"rbg"` seeded from `key`)."""
     for name, v in (("periods", periods), ("robots", robots), ("save_every", save_every)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        checks.integer(name, v)
     if periods % save_every:
         raise ValueError(f"periods ({periods}) must be a multiple of save_every ({save_every})")
     pose0 = as_float64(initial_pose, "initial_pose")

@@ -21,10 +21,10 @@ below), whatever the correlations along each trajectory.
 from __future__ import annotations
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._core._units import Units
 from .._typing import Array, Float
 
@@ -110,12 +110,8 @@ def peclet(speed, diffusivity, length=1.0):
     """`Pe = V L / D`: directed against diffusive transport over one body size. Called
     eagerly, the speed must be finite and `>= 0`, the diffusivity and length finite and
     positive."""
-    for name, x, low in (("speed", speed, ">= 0"), ("diffusivity", diffusivity, "> 0"), ("length", length, "> 0")):
-        if isinstance(x, jax.core.Tracer):
-            continue
-        v = np.asarray(x, dtype=np.float64)
-        if not (np.isfinite(v).all() and ((v >= 0) if low == ">= 0" else (v > 0)).all()):
-            raise ValueError(f"peclet: {name} must be finite and {low}, got {v.tolist()}")
+    checks.values("peclet", ">= 0", speed=speed)
+    checks.values("peclet", "> 0", diffusivity=diffusivity, length=length)
     return speed * length / diffusivity
 
 

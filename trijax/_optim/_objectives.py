@@ -34,7 +34,6 @@ contradicts it). A constraint is a subclass of `Constraint` the same way.
 from __future__ import annotations
 
 import abc
-import math
 import types
 from typing import ClassVar
 
@@ -43,6 +42,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._registry import register
 from .._core._robot import Robot
 from .._typing import Array, Float
@@ -52,23 +52,6 @@ _OBJECTIVES: dict[str, type] = {}
 _CONSTRAINTS: dict[str, type] = {}
 OBJECTIVES = types.MappingProxyType(_OBJECTIVES)  # name -> class: exactly what Problem accepts
 CONSTRAINTS = types.MappingProxyType(_CONSTRAINTS)
-
-
-def _number(x, name: str, ok=lambda v: True, what="finite") -> jax.Array:
-    """A float64 leaf; checked (a real number, finite and `ok`) when concrete."""
-    if isinstance(x, (bool, np.bool_, str, bytes, complex)) or x is None:
-        raise ValueError(f"{name} must be a real number, got {x!r}")
-    try:
-        arr = jnp.asarray(x, jnp.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {x!r}") from None
-    if arr.shape != ():
-        raise ValueError(f"{name} must be a number, got shape {arr.shape}")
-    if not isinstance(arr, jax.core.Tracer):
-        v = float(arr)
-        if not (math.isfinite(v) and ok(v)):
-            raise ValueError(f"{name} must be {what}, got {v!r}")
-    return arr
 
 
 class Scales(eqx.Module):
@@ -130,7 +113,7 @@ class SpeedAlong(Objective):
     direction: jax.Array
 
     def __init__(self, direction=0.0):
-        self.direction = _number(direction, "direction")
+        self.direction = checks.leaf("direction", direction)
 
     def value(self, m, s):
         return (m.velocity[..., 0] * jnp.cos(self.direction) + m.velocity[..., 1] * jnp.sin(self.direction)) / s.speed
@@ -236,7 +219,7 @@ class TargetOmega(Constraint):
     omega: jax.Array
 
     def __init__(self, omega):
-        self.omega = _number(omega, "target_omega")
+        self.omega = checks.leaf("target_omega", omega)
 
     def residual(self, m, s):
         return ((m.omega - self.omega) / s.omega)[..., None]
@@ -256,7 +239,7 @@ class TargetRadius(Constraint):
     radius: jax.Array
 
     def __init__(self, radius):
-        self.radius = _number(radius, "target_radius", lambda v: v != 0, "non-zero and finite")
+        self.radius = checks.leaf("target_radius", radius, lambda v: v != 0, "non-zero and finite")
 
     def residual(self, m, s):
         return ((self.radius * m.omega - m.speed) / s.speed)[..., None]
@@ -276,7 +259,7 @@ class MinSpeed(Constraint):
     speed: jax.Array
 
     def __init__(self, speed):
-        self.speed = _number(speed, "min_speed", lambda v: v > 0, "positive and finite")
+        self.speed = checks.leaf("min_speed", speed, lambda v: v > 0, "positive and finite")
 
     def residual(self, m, s):
         return ((self.speed - m.speed) / s.speed)[..., None]
@@ -357,7 +340,7 @@ class Problem(eqx.Module):
                 raise ValueError(f"{c.describe()} contradicts {' and '.join(clash)}")
         self.objective = objective
         self.constraints = tuple(listed)
-        self.tol = _number(tol, "tol", lambda v: v > 0, "positive and finite")
+        self.tol = checks.leaf("tol", tol, lambda v: v > 0, "positive and finite")
 
     # -- structure -----------------------------------------------------------------------
     @property

@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._core import _fourier
 from .._core._gait import Gait
 from .._core._robot import Robot
@@ -100,8 +101,7 @@ class GaitSpace(eqx.Module):
         mean_np = np.asarray(mean, dtype=float)
         if mean_np.shape != (3,) or not np.all(np.isfinite(mean_np)) or np.any(mean_np <= 0):
             raise ValueError(f"mean must be three positive finite side lengths, got {mean}")
-        if not isinstance(harmonics, (int, np.integer)) or isinstance(harmonics, bool) or harmonics < 1:
-            raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
+        checks.integer("harmonics", harmonics)
         eps_max, gap, margin = float(eps_max), float(gap), float(margin)
         if not (np.isfinite(eps_max) and 0 < eps_max < 1):
             raise ValueError(f"eps_max must lie in (0, 1), got {eps_max}")

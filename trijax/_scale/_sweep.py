@@ -26,6 +26,7 @@ from operator import attrgetter
 import jax
 import numpy as np
 
+from .. import _checks as checks
 from .._core._gait import Gait
 from .._core._guard import raise_invalid
 from .._core._period import PeriodSummary, _summary, check_nodes
@@ -202,10 +203,8 @@ def sweep(
     """
     if not isinstance(robot, Robot):
         raise ValueError(f"expected a trijax.Robot, got {type(robot).__name__}")
-    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
-        raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
-    if count is not None and (isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1):
-        raise ValueError(f"count must be a positive integer, got {count!r}")
+    checks.integer("chunk", chunk)
+    checks.integer("count", count, optional=True)
     for flag, value in (("check", check), ("validate", validate), ("progress", progress), ("resume", resume),
                         ("load", load)):
         if not isinstance(value, (bool, np.bool_)):

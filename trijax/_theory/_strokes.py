@@ -10,7 +10,6 @@ power. The optimum is therefore an ellipse in shape space found from a small eig
 from __future__ import annotations
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
