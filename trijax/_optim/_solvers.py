@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-import math
 import types
 from typing import ClassVar
 
@@ -31,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from .. import _checks as checks
 from .._registry import register
 
 _REGISTRY: dict[str, type] = {}
@@ -91,14 +91,8 @@ class Solver(eqx.Module):
     def __check_init__(self):
         for name, ok, what in self._RULES:
             value = getattr(self, name, None)
-            if value is None or isinstance(value, jax.core.Tracer):
-                continue
-            arr = jnp.asarray(value)
-            if arr.shape != ():
-                raise ValueError(f"{self.name}: {name} must be a number, got shape {arr.shape}")
-            v = float(arr)
-            if not (math.isfinite(v) and ok(v)):
-                raise ValueError(f"{self.name}: {name} must be {what}, got {v!r}")
+            if value is not None:
+                checks.leaf(f"{self.name}: {name}", value, ok, what)
         mu0, mu_max = getattr(self, "mu0", None), getattr(self, "mu_max", None)
         if not any(isinstance(x, jax.core.Tracer) for x in (mu0, mu_max)) and float(mu_max) < float(mu0):
             raise ValueError(f"{self.name}: mu_max ({float(mu_max):g}) must be at least mu0 ({float(mu0):g})")
