@@ -47,10 +47,30 @@ def test_number_hint_and_traced_values():
     with pytest.raises(ValueError, match=r"^kT must be a non-negative number \(0: no noise\), got -1\.0$"):
         checks.number("kT", -1.0, ">= 0", hint="0: no noise")
     # an option must be concrete: under `jit` it is refused by name, not turned into a NaN
-    with pytest.raises(ValueError, match=r"^tol must be a positive number, got "):
+    with pytest.raises(ValueError, match=r"^tol must be a positive number, got a traced value \(float64\[\]\)"):
         jax.jit(lambda t: checks.number("tol", t))(1.0)
     with pytest.raises(ValueError, match="unknown rule"):
         checks.number("x", 1.0, "> 1")
+    with pytest.raises(ValueError, match="unknown rule"):
+        checks.number("x", 0.5, "(1, 0)")
+
+
+@pytest.mark.parametrize("rule, inside, outside", [
+    ("(0, 1)", [1e-12, 0.5, 1 - 1e-12], [0.0, 1.0, -0.1, 1.1]),
+    ("(0, 1]", [1e-12, 1.0], [0.0, 1.0 + 1e-12]),
+    ("[0, 0.5)", [0.0, 0.25], [-1e-12, 0.5]),
+    ("[-1, 1]", [-1.0, 0.0, 1.0], [-1.0 - 1e-12, 1.0 + 1e-12]),
+])
+def test_interval_rules_include_exactly_their_closed_ends(rule, inside, outside):
+    for v in inside:
+        assert checks.number("x", v, rule) == v
+        checks.values("f", rule, x=np.array([v, v]))
+        assert checks.number("x", np.asarray(v), rule) == v  # a 0-d array is a number too
+    for v in outside + [math.nan, math.inf]:
+        with pytest.raises(ValueError, match=rf"^x must be a number in {re.escape(rule)}, got "):
+            checks.number("x", v, rule)
+        with pytest.raises(ValueError, match=rf"^f: x must be finite and in {re.escape(rule)}, got "):
+            checks.values("f", rule, x=[inside[0], v])
 
 
 def test_leaf_is_a_float64_scalar_checked_when_concrete():

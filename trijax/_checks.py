@@ -6,15 +6,17 @@ never a silent NaN, an empty result or a `TypeError` from inside a compiled func
 
 - `integer`: a count (periods, iterations, samples): an integer, not a bool, `>= minimum`;
 - `number`: a numeric option given as a plain number (a tolerance, a gain): real, finite,
-  and positive or non-negative where the rule says so;
+  and positive, non-negative or within an interval where the rule says so;
 - `leaf`: a number that becomes a float64 array leaf of a compiled function (so that
   changing it never recompiles): checked when concrete, passed through when traced;
 - `values`: arrays of values (amplitudes, diffusivities), checked eagerly and elementwise.
 
-The rules are `"> 0"`, `">= 0"` and `None` (finite only).
+The rules are `"> 0"`, `">= 0"`, `None` (finite only) and intervals written as in
+mathematics, `"(0, 1]"` (a bracket: the end belongs to it).
 """
 
 import math
+import re
 
 import jax
 import jax.numpy as jnp
@@ -22,6 +24,26 @@ import numpy as np
 
 _WORDS = {"> 0": "a positive number", ">= 0": "a non-negative number", None: "a finite number"}
 _ELEMENTWISE = {"> 0": "finite and positive", ">= 0": "finite and >= 0", None: "finite"}
+_INTERVAL = re.compile(r"^([\[(])([^,\s]+), ([^,\s]+)([\])])$")
+
+
+def _rule(rule):
+    """The rule, checked (a caller's bug otherwise): one of `_WORDS`' keys or an interval."""
+    if rule in _WORDS:
+        return rule
+    m = _INTERVAL.match(rule) if isinstance(rule, str) else None
+    try:
+        if m and float(m[2]) < float(m[3]):
+            return rule
+    except ValueError:
+        pass
+    raise ValueError(f"unknown rule {rule!r}; one of {list(_WORDS)} or an interval such as '(0, 1]'")
+
+
+def _words(rule, elementwise=False) -> str:
+    if rule in _WORDS:
+        return (_ELEMENTWISE if elementwise else _WORDS)[rule]
+    return f"finite and in {rule}" if elementwise else f"a number in {rule}"
 
 
 def _holds(v, rule) -> bool:
@@ -31,13 +53,29 @@ def _holds(v, rule) -> bool:
         return False
     if not np.isfinite(v).all():
         return False
-    return bool((v > 0).all()) if rule == "> 0" else bool((v >= 0).all()) if rule == ">= 0" else True
+    if rule is None:
+        return True
+    if rule in ("> 0", ">= 0"):
+        return bool((v > 0).all()) if rule == "> 0" else bool((v >= 0).all())
+    m = _INTERVAL.match(rule)
+    lo, hi = float(m[2]), float(m[3])
+    return bool(((v > lo) if m[1] == "(" else (v >= lo)).all() and ((v < hi) if m[4] == ")" else (v <= hi)).all())
 
 
-def _rule(rule):
-    if rule not in _WORDS:
-        raise ValueError(f"unknown rule {rule!r}; one of {list(_WORDS)}")  # a bug of the caller
-    return rule
+def _show(value) -> str:
+    if isinstance(value, jax.core.Tracer):
+        return f"a traced value ({value.aval.str_short()})"
+    return str(value.tolist()) if isinstance(value, (np.ndarray, np.generic, jax.Array)) else repr(value)
+
+
+def _real_scalar(value) -> bool:
+    """A concrete real number: a Python or numpy scalar or a 0-d array, not a bool."""
+    if isinstance(value, (bool, np.bool_, jax.core.Tracer)):
+        return False
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return True
+    return (isinstance(value, (np.ndarray, jax.Array)) and value.shape == ()
+            and (np.issubdtype(value.dtype, np.integer) or np.issubdtype(value.dtype, np.floating)))
 
 
 def integer(name: str, value, *, minimum: int = 1, optional: bool = False) -> int | None:
@@ -52,13 +90,12 @@ def integer(name: str, value, *, minimum: int = 1, optional: bool = False) -> in
 
 
 def number(name: str, value, rule="> 0", *, hint: str = "") -> float:
-    """`value` as a `float`: a real number (Python or numpy scalar, not a bool, not traced),
-    finite, and `> 0` or `>= 0` by `rule` (`None`: finite only). `hint` follows the wording
-    in brackets ("units of L")."""
-    ok = (isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-          and _holds(value, _rule(rule)))
-    if not ok:
-        raise ValueError(f"{name} must be {_WORDS[rule]}{f' ({hint})' if hint else ''}, got {value!r}")
+    """`value` as a `float`: a concrete real number (a Python or numpy scalar or a 0-d array;
+    not a bool, not traced), finite, and within `rule` (`"> 0"`, `">= 0"`, `None`: finite
+    only, or an interval such as `"(0, 1]"`). `hint` follows the wording in brackets ("units
+    of L")."""
+    if not (_real_scalar(value) and _holds(value, _rule(rule))):
+        raise ValueError(f"{name} must be {_words(rule)}{f' ({hint})' if hint else ''}, got {_show(value)}")
     return float(value)
 
 
@@ -82,13 +119,13 @@ def leaf(name: str, x, ok=lambda v: True, what: str = "finite") -> jax.Array:
 
 def values(where: str | None, rule=None, **arrays) -> None:
     """Eagerly, elementwise: `ValueError` "{where}: {name} must be finite[ and positive | and
-    >= 0], got [...]" (without "{where}: " for `None`) for the first of `arrays` that breaks
-    `rule`. `None` and traced values are skipped (checked where they become concrete, or
-    guarded in the compiled program)."""
+    >= 0 | and in (a, b)], got [...]" (without "{where}: " for `None`) for the first of
+    `arrays` that breaks `rule`. `None` and traced values are skipped (checked where they
+    become concrete, or guarded in the compiled program)."""
     _rule(rule)
     for name, x in arrays.items():
         if x is None or isinstance(x, jax.core.Tracer):
             continue
         if not _holds(x, rule):
             got = x.tolist() if hasattr(x, "tolist") else x
-            raise ValueError(f"{where + ': ' if where else ''}{name} must be {_ELEMENTWISE[rule]}, got {got}")
+            raise ValueError(f"{where + ': ' if where else ''}{name} must be {_words(rule, True)}, got {got}")

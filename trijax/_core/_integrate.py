@@ -52,10 +52,8 @@ def _check_options(rtol, atol, **counts):
     for name, value in counts.items():
         checks.integer(name, value)
     for name, value in (("rtol", rtol), ("atol", atol)):
-        if isinstance(value, jax.core.Tracer):
-            continue
-        if not (0 < float(value) < 1):
-            raise ValueError(f"{name} must lie in (0, 1), got {value!r}")
+        if not isinstance(value, jax.core.Tracer):  # a leaf of the integrator: may be traced
+            checks.number(name, value, "(0, 1)")
 
 
 def _max_rms(error):

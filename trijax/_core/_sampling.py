@@ -108,12 +108,10 @@ def random_gaits(
     mean = np.asarray(mean, dtype=np.float64)
     if mean.shape != (3,) or not np.all(np.isfinite(mean)) or not np.all(mean > 0):
         raise ValueError(f"mean must be three positive finite side lengths, got {mean.tolist()}")
-    if not (np.isfinite(eps) and 0 < eps < 1):
-        raise ValueError(f"eps must lie in (0, 1), got {eps!r}")
+    checks.number("eps", eps, "(0, 1)")
     if amplitude not in AMPLITUDES:
         raise ValueError(f"unknown amplitude {amplitude!r}; choose one of {AMPLITUDES}")
-    if not (np.isfinite(triangle_margin) and triangle_margin >= 0):
-        raise ValueError(f"triangle_margin must be non-negative and finite, got {triangle_margin!r}")
+    checks.number("triangle_margin", triangle_margin, ">= 0")
     weights = jnp.asarray(_weights(spectrum, int(harmonics)))
     limit = max(100 * int(n), 100_000) if max_draws is None else int(max_draws)
     kept_mean, kept_cos, kept_sin = [], [], []

@@ -83,9 +83,7 @@ class Family(eqx.Module):
             b = np.asarray(base)
             if b.shape != (3,) or not np.all(np.isfinite(b)) or np.any(b <= 0):
                 raise ValueError(f"base must be three positive finite sides (k, l, m), got {b.tolist()}")
-            e = float(eps) if eps.shape == () else float("nan")
-            if not (0.0 < e < 0.5):
-                raise ValueError(f"eps must be a number in (0, 0.5), got {np.asarray(eps).tolist()}")
+            e = checks.number("eps", eps, "(0, 0.5)")
             feasible = max_feasible_eps(b, robot, gap, margin)
             if 2.0 * e > feasible:
                 raise ValueError(

@@ -117,10 +117,8 @@ def feedback(model: StrokeModel, start, target, *, periods: int, robots: int = 1
     if start.shape not in ((3,), (robots, 3)) or not np.all(np.isfinite(np.asarray(start))):
         raise ValueError(f"start must be a finite pose (x, y, theta) or one per robot ({robots}, 3), got shape "
                          f"{start.shape}")
-    if isinstance(gain, bool) or not (isinstance(gain, (int, float)) and 0 < gain <= 1):
-        raise ValueError(f"gain must be a number in (0, 1], got {gain!r}")
-    if isinstance(limit, bool) or not (isinstance(limit, (int, float)) and 0 < limit <= 1):
-        raise ValueError(f"limit must be a number in (0, 1] (of the family's amplitude bound), got {limit!r}")
+    checks.number("gain", gain, "(0, 1]")
+    checks.number("limit", limit, "(0, 1]", hint="of the family's amplitude bound")
     k = as_key(key)
     family = model.family
     nodes = check_nodes(nodes, family.harmonics)

@@ -293,8 +293,7 @@ def straight_stroke(family: Family, objective: str = "speed", *, limit: float = 
         raise ValueError(f"straight_stroke needs a trijax.Family, got {type(family).__name__}")
     if objective not in STRAIGHT_OBJECTIVES:
         raise ValueError(f"objective must be one of {STRAIGHT_OBJECTIVES}, got {objective!r}")
-    if not (isinstance(limit, (int, float)) and 0 < limit < 1):
-        raise ValueError(f"limit must be a number in (0, 1) (a fraction of the amplitude bound), got {limit!r}")
+    checks.number("limit", limit, "(0, 1)", hint="a fraction of the amplitude bound")
     checks.integer("iterations", iterations)
     lower, upper = limit / 20.0, float(limit)
     offsets = 2.0 * np.pi * np.arange(7) / 7.0  # a batch of seven (the library's kernel)

@@ -55,10 +55,8 @@ def max_feasible_eps(mean, robot: Robot, gap: float = 0.0, margin: float = 0.01)
         raise ValueError(f"max_feasible_eps needs a trijax.Robot, got {type(robot).__name__}")
     if mean.shape != (3,) or not (np.isfinite(mean).all() and (mean > 0).all()):
         raise ValueError(f"max_feasible_eps: mean must be three positive finite sides, got {mean.tolist()}")
-    for name, v in (("gap", gap), ("margin", margin)):
-        x = np.asarray(v, dtype=np.float64) if not isinstance(v, (bool, str)) else np.array(np.nan)
-        if x.shape != () or not (np.isfinite(x) and x >= 0):
-            raise ValueError(f"max_feasible_eps: {name} must be a finite number >= 0, got {v!r}")
+    gap = checks.number("max_feasible_eps: gap", gap, ">= 0")
+    margin = checks.number("max_feasible_eps: margin", margin, ">= 0")
     p = mean.sum()
     contact = 1.0 - (2.0 * float(robot.radius) + gap) / mean.min()
     if robot.collinear:  # a straight robot: contact only (k = l + m is tied, not bounded)
@@ -102,12 +100,8 @@ class GaitSpace(eqx.Module):
         if mean_np.shape != (3,) or not np.all(np.isfinite(mean_np)) or np.any(mean_np <= 0):
             raise ValueError(f"mean must be three positive finite side lengths, got {mean}")
         checks.integer("harmonics", harmonics)
-        eps_max, gap, margin = float(eps_max), float(gap), float(margin)
-        if not (np.isfinite(eps_max) and 0 < eps_max < 1):
-            raise ValueError(f"eps_max must lie in (0, 1), got {eps_max}")
-        for name, v in (("gap", gap), ("margin", margin)):
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be non-negative and finite, got {v}")
+        eps_max = checks.number("eps_max", eps_max, "(0, 1)")
+        gap, margin = checks.number("gap", gap, ">= 0"), checks.number("margin", margin, ">= 0")
         radius = float(robot.radius)
         feasible = max_feasible_eps(mean_np, robot, gap, margin)
         if eps_max > feasible:
@@ -179,8 +173,7 @@ class GaitSpace(eqx.Module):
             raise ValueError("params_from_gait supports a fixed mean only")
         if gait.harmonics > self.harmonics:
             raise ValueError(f"gait has {gait.harmonics} harmonics, the space {self.harmonics}")
-        if not 0 < fraction < 1:
-            raise ValueError(f"fraction must lie in (0, 1), got {fraction}")
+        checks.number("fraction", fraction, "(0, 1)")
         return _params_from_gait(self, gait, jnp.asarray(fraction, jnp.float64))
 
 

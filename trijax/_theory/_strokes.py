@@ -13,6 +13,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._compile import stored_jit
 from .._core._gait import Gait
 from .._core._robot import Robot
@@ -78,9 +79,8 @@ def optimal_stroke(mean, robot: Robot, objective: str = "speed", amplitude: floa
     # The mean triangle itself must be a valid shape (finite, positive, no overlap, a
     # triangle with margin): the stroke is an ellipse about it.
     validate_gait(Gait(mean, jnp.zeros((3, 1))), robot)
+    checks.number("amplitude", amplitude, "(0, 1)", hint="peak relative side amplitude")
     amp = as_float64(amplitude, "amplitude")
-    if amp.shape != () or not (0.0 < float(amp) < 1.0):
-        raise ValueError(f"amplitude must be a number in (0, 1) (peak relative side amplitude), got {amplitude!r}")
     d = None
     if direction is not None:
         d = as_float64(direction, "direction")
