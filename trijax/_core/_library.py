@@ -17,12 +17,14 @@ def _gait(cos, sin, length):
 
 
 def _check(what: str, eps, length, eps2=None, phase=0.0) -> None:
-    """`ValueError` for an amplitude that is not finite and `>= 0` (a NaN gait, or a stroke
-    flipped by a negative one), a side length that is not finite and positive, or a phase
-    that is not finite."""
-    checks.values(what, ">= 0", eps=eps, eps2=eps2)
-    checks.values(what, "> 0", length=length)
-    checks.values(what, None, phase=phase)
+    """`ValueError` unless the amplitudes are numbers, finite and `>= 0` (a NaN gait, or a
+    stroke flipped by a negative one), the side length a finite positive number and the
+    phase a finite number."""
+    checks.number(f"{what}: eps", eps, ">= 0")
+    if eps2 is not None:
+        checks.number(f"{what}: eps2", eps2, ">= 0")
+    checks.number(f"{what}: length", length, "> 0")
+    checks.number(f"{what}: phase", phase, None)
 
 
 def isosceles_gait(eps: float = 0.1, length: float = 1.0) -> Gait:
@@ -56,6 +58,9 @@ def fixed_angle_gait(eps: float = 0.1, length: float = 1.0, exact: bool = False,
       for `eps <= 0.3`); its mean `m` exceeds `L` by `O(eps^2)`.
     """
     _check("fixed_angle_gait", eps, length)
+    checks.integer("fixed_angle_gait: harmonics", harmonics)
+    if harmonics > 511:  # the 1024-point transform below has 511 harmonics below Nyquist
+        raise ValueError(f"fixed_angle_gait: harmonics must be at most 511, got {harmonics}")
     if not exact:
         a = eps * length
         return _gait([[a], [0.0], [a / 2]], [[0.0], [a], [a / 2]], length)

@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from . import _fourier
 from ._gait import Gait
 from ._linalg import is_positive_definite
@@ -60,6 +61,7 @@ def validate(gait, robot, *, triangle_margin: float = DEFAULT_TRIANGLE_MARGIN) -
     if not isinstance(gait, Gait) or not isinstance(robot, Robot):
         raise ValueError(f"validate(gait, robot) needs a trijax.Gait and a trijax.Robot, got "
                          f"{type(gait).__name__} and {type(robot).__name__}")
+    triangle_margin = checks.number("triangle_margin", triangle_margin, ">= 0")
     mean = np.asarray(gait.mean, dtype=np.float64)
     cos = np.asarray(gait.cos, dtype=np.float64)
     sin = np.asarray(gait.sin, dtype=np.float64)
@@ -262,7 +264,7 @@ def is_valid(gait, robot, *, triangle_margin=DEFAULT_TRIANGLE_MARGIN, nodes: int
         raise ValueError(f"is_valid(gait, robot) needs a trijax.Gait and a trijax.Robot, got "
                          f"{type(gait).__name__} and {type(robot).__name__}")
     h = gait.harmonics
-    nodes = int(max(1024, 64 * h)) if nodes is None else int(nodes)
-    if nodes < 8:
-        raise ValueError(f"nodes must be at least 8, got {nodes}")
-    return _mask(gait, robot, jnp.asarray(triangle_margin, jnp.float64), nodes)
+    nodes = checks.integer("nodes", nodes, minimum=8, optional=True)
+    nodes = int(max(1024, 64 * h)) if nodes is None else nodes
+    margin = checks.leaf("triangle_margin", triangle_margin, lambda v: v >= 0, "finite and >= 0")
+    return _mask(gait, robot, margin, nodes)
