@@ -102,3 +102,13 @@ def test_values_elementwise_names_the_argument_and_skips_none_and_tracers():
         checks.values("f", ">= 0", a=[-1.0], b=[-2.0])
     assert float(jax.jit(lambda x: (checks.values("f", "> 0", a=x), x)[1])(-1.0)) == -1.0
 
+
+
+def test_flag_is_true_or_false_only():
+    assert checks.flag("check", True) is True and checks.flag("check", np.bool_(False)) is False
+    assert checks.flag("refine", None, optional=True) is None
+    for bad in (None, 0, 1, "yes", 1.0, np.array([True])):
+        with pytest.raises(ValueError, match=r"^check must be True or False, got "):
+            checks.flag("check", bad)
+    with pytest.raises(ValueError, match=r"^refine must be True or False or None, got 'a'$"):
+        checks.flag("refine", "a", optional=True)

@@ -9,7 +9,8 @@ never a silent NaN, an empty result or a `TypeError` from inside a compiled func
   and positive, non-negative or within an interval where the rule says so;
 - `leaf`: a number that becomes a float64 array leaf of a compiled function (so that
   changing it never recompiles): checked when concrete, passed through when traced;
-- `values`: arrays of values (amplitudes, diffusivities), checked eagerly and elementwise.
+- `values`: arrays of values (amplitudes, diffusivities), checked eagerly and elementwise;
+- `flag`: an option that is `True` or `False` (a `None` or a text is not read as either).
 
 The rules are `"> 0"`, `">= 0"`, `None` (finite only) and intervals written as in
 mathematics, `"(0, 1]"` (a bracket: the end belongs to it).
@@ -87,6 +88,17 @@ def integer(name: str, value, *, minimum: int = 1, optional: bool = False) -> in
         need = {1: "a positive integer", 0: "a non-negative integer"}.get(minimum, f"an integer >= {minimum}")
         raise ValueError(f"{name} must be {need}{' or None' if optional else ''}, got {value!r}")
     return int(value)
+
+
+def flag(name: str, value, *, optional: bool = False) -> bool | None:
+    """`value` as a `bool`: `True` or `False` (numpy's too), or `None` where `optional` (the
+    default chosen by the caller). `check=None` or `validate="no"` would otherwise switch a
+    check off, or on, by Python's truthiness."""
+    if optional and value is None:
+        return None
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False{' or None' if optional else ''}, got {_show(value)}")
+    return bool(value)
 
 
 def number(name: str, value, rule="> 0", *, hint: str = "") -> float:

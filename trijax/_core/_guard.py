@@ -31,6 +31,7 @@ import numpy as np
 from equinox.internal import unvmap_any
 from jax.sharding import PartitionSpec
 
+from .. import _checks as checks
 from ._gait import Gait
 from ._sharding import batch_mesh
 from ._shapes import NAMES as SIDES, row_label, triangle_inequality
@@ -228,7 +229,7 @@ def mode_for(check: bool, *trees) -> str:
     """The guard's mode for a public entry point: `"nan"` with `check=False`; else
     `"raise"` for traced inputs (the error must surface inside the caller's program) and
     `"flag"` for concrete ones (the host raises, naming the side and time)."""
-    if not check:
+    if not checks.flag("check", check):
         return "nan"
     return "raise" if is_traced(*trees) else "flag"
 

@@ -179,7 +179,7 @@ def _prepare(gaits, robot, periods, samples_per_period, rtol, atol, chunk, initi
     if not is_traced(gaits, robot, pose0):
         if not np.isfinite(np.asarray(pose0)).all():
             raise ValueError(f"initial_pose must be finite, got {np.asarray(pose0).tolist()}")
-        if validate:
+        if checks.flag("validate", validate):
             validate_gait(local_part(gaits), robot)
     return pose0
 
@@ -248,6 +248,8 @@ def _simulate(gaits, robot, periods, samples_per_period, rtol, atol, solver, max
         raise ValueError(f"solver must be a diffrax solver (e.g. diffrax.Dopri8()), got {solver!r}")
     if not isinstance(adjoint, diffrax.AbstractAdjoint):
         raise ValueError(f"adjoint must be a diffrax adjoint, got {adjoint!r}")
+    checks.flag("compose", compose)
+    checks.flag("validate", validate)  # also where the gaits are traced and nothing is certified
     pose0 = _prepare(gaits, robot, periods, samples_per_period, rtol, atol, chunk, initial_pose, validate,
                      max_steps)
     mode = mode_for(check, gaits, robot, pose0)
@@ -297,7 +299,7 @@ def simulate(
         raise ValueError(
             f"simulate takes one gait; got a batch {gait.batch_shape} (use tj.simulate_batch, or jax.vmap over it)"
         )
-    if validate and not is_traced(gait, robot):
+    if checks.flag("validate", validate) and not is_traced(gait, robot):
         validate_gait(gait, robot)  # here, so that messages name the gait, not a batch of one
     one = jax.tree_util.tree_map(lambda x: x[None], gait)
     traj = _simulate(one, robot, periods, samples_per_period, rtol, atol, solver, max_steps, adjoint, compose,

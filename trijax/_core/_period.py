@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 from equinox.internal import unvmap_any
 
+from .. import _checks as checks
 from .._compile import on_default_device, stored_jit
 from . import _fourier
 from ._gait import Gait
@@ -322,7 +323,8 @@ def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, r
     """The public entry points' one path: validation, the kernel (refined where its
     estimate asks for it), the run-time guard."""
     traced = is_traced(gait, robot)
-    refine = (nodes is None and not traced) if refine is None else bool(refine)
+    refine = checks.flag("refine", refine, optional=True)
+    refine = (nodes is None and not traced) if refine is None else refine
     nodes = _prepare(gait, robot, nodes, validate)
     mode = mode_for(check, gait, robot)
     kernel = kernel_mode(mode)
@@ -396,7 +398,7 @@ def _prepare(gait: Gait, robot: Robot, nodes, validate: bool) -> int:
     if not isinstance(robot, Robot):
         raise ValueError(f"expected a trijax.Robot, got {type(robot).__name__}")
     nodes = check_nodes(nodes, gait.harmonics)
-    if validate and not is_traced(gait, robot):
+    if checks.flag("validate", validate) and not is_traced(gait, robot):
         validate_gait(local_part(gait), robot)  # under jax.distributed: this process's gaits
     return nodes
 
@@ -437,7 +439,7 @@ def period_summary(
       time (a quadrature node), from every field (`_guard`). `check=False` instead gives
       NaN in every output of an invalid gait's row, for masked sweeps.
     """
-    return _run(gait, robot, nodes, bool(check), validate, _all, refine)
+    return _run(gait, robot, nodes, check, validate, _all, refine)
 
 
 def net_motion(
@@ -451,7 +453,7 @@ def net_motion(
     `(..., 3)`. `nodes`, `refine`, `validate`, `check` as for `period_summary`, of which
     this is the `net` field.
     """
-    return _run(gait, robot, nodes, bool(check), validate, _net, refine)
+    return _run(gait, robot, nodes, check, validate, _net, refine)
 
 
 def net_motion_and_error(
@@ -464,7 +466,7 @@ def net_motion_and_error(
     For a spectrally converging quadrature this bounds the error of the `N/2`-node result and
     therefore, very conservatively, of the returned `N`-node result.
     """
-    return _run(gait, robot, nodes, bool(check), validate, _net_and_error, refine)
+    return _run(gait, robot, nodes, check, validate, _net_and_error, refine)
 
 
 def mean_motion(
@@ -473,4 +475,4 @@ def mean_motion(
 ) -> MeanMotion:
     """Exact mean twist, circle centre and radius of `gait` (see `trijax.MeanMotion`);
     arguments as for `period_summary`."""
-    return _run(gait, robot, nodes, bool(check), validate, _mean, refine)
+    return _run(gait, robot, nodes, check, validate, _mean, refine)

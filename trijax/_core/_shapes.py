@@ -18,6 +18,8 @@ from __future__ import annotations
 import jax
 import numpy as np
 
+from .. import _checks as checks
+
 NAMES = ("k (spheres 1-3)", "l (spheres 1-2)", "m (spheres 2-3)")
 
 
@@ -58,7 +60,7 @@ def check_sides(sides, robot, what: str, name: str = "sides", values: bool = Tru
     shape = _shape(sides)
     if len(shape) < 1 or shape[-1] != 3:
         raise ValueError(f"{what}: {name} must have shape (..., 3) (k, l, m), got {shape}")
-    if not values or _traced(sides, robot.radius):
+    if not checks.flag("validate", values) or _traced(sides, robot.radius):
         return
     s = np.asarray(sides, dtype=np.float64)
     batch = s.shape[:-1]
@@ -111,7 +113,7 @@ def check_rates(rates, what: str, values: bool = True) -> None:
     shape = _shape(rates)
     if len(shape) < 1 or shape[-1] != 3:
         raise ValueError(f"{what}: rates must have shape (..., 3), got {shape}")
-    if not values or _traced(rates):
+    if not checks.flag("validate", values) or _traced(rates):
         return
     q = np.asarray(rates, dtype=np.float64)
     finite = np.isfinite(q.reshape(-1, 3)).all(axis=-1)
@@ -126,7 +128,7 @@ def check_positions(positions, robot, what: str, values: bool = True) -> None:
     shape = _shape(positions)
     if len(shape) < 2 or shape[-2:] != (3, 2):
         raise ValueError(f"{what}: positions must have shape (..., 3, 2), got {shape}")
-    if not values or _traced(positions, robot.radius):
+    if not checks.flag("validate", values) or _traced(positions, robot.radius):
         return
     from ._models import SIDE_ENDS  # local: the models module uses this one
 

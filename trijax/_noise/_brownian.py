@@ -231,7 +231,7 @@ def brownian_trajectories(
                          f"({samples_per_period})")
     kT = checks.leaf("kT", kT, lambda v: v > 0, "a positive finite scalar")
     key = as_key(key)
-    if validate and not is_traced(gait, robot):
+    if checks.flag("validate", validate) and not is_traced(gait, robot):
         validate_gait(gait, robot)
     batch = gait.batch_shape
     flat = jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[len(batch):]), gait)
@@ -250,7 +250,7 @@ def brownian_trajectories(
     # The divergence drift is part of the Ito form and implied by the Stratonovich one;
     # `_extra_drift` overrides its factor (tests: left out or counted twice, both wrong).
     extra = jnp.float64((1.0 if calculus == "ito" else 0.0) if _extra_drift is None else _extra_drift)
-    mode = mode_for(bool(check), gait, robot, kT)
+    mode = mode_for(check, gait, robot, kT)
     ts, poses, diag = _solve(flat, robot, kT, key, point, pose0, extra, int(periods), int(realisations),
                              int(steps_per_period), int(samples_per_period), calculus, brownian, adjoint,
                              kernel_mode(mode), batch)

@@ -216,9 +216,9 @@ def period_noise(gait: Gait, robot: Robot, kT, *, nodes: int | None = None, vali
         raise ValueError("period_noise(gait, robot, kT) needs a trijax.Gait and a trijax.Robot")
     kT = checks.leaf("kT", kT, lambda v: v > 0, "a positive finite scalar")
     nodes = check_nodes(nodes, gait.harmonics)
-    if validate and not is_traced(gait, robot):
+    if checks.flag("validate", validate) and not is_traced(gait, robot):
         validate_gait(gait, robot)
-    mode = mode_for(bool(check), gait, robot, kT)
+    mode = mode_for(check, gait, robot, kT)
     noise, diag = _period_noise(gait, robot, kT, nodes, kernel_mode(mode))
     if mode == "flag":
         raise_invalid(local_part(gait), robot, diag, nodes)

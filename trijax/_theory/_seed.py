@@ -48,6 +48,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._core._gait import Gait
 from .._core._robot import Robot
 from .._core._guard import guard_at_nodes, guarded
@@ -101,9 +102,9 @@ def paper_surrogate(gait: Gait, robot: Robot, *, as_printed: bool = False, valid
         raise ValueError("paper_surrogate(gait, robot) needs a trijax.Gait and a trijax.Robot")
     require_float64()
     _require_equilateral(gait)
-    if validate and not is_traced(gait, robot):
+    if checks.flag("validate", validate) and not is_traced(gait, robot):
         validate_gait(gait, robot)
-    return guarded(_paper_surrogate, gait, robot, check, as_printed=bool(as_printed))
+    return guarded(_paper_surrogate, gait, robot, check, as_printed=checks.flag("as_printed", as_printed))
 
 
 @functools.partial(jax.jit, static_argnames=("as_printed", "mode"))

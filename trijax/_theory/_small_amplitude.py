@@ -20,6 +20,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from .. import _checks as checks
 from .._core import _fourier
 from .._core._gait import Gait
 from .._core._robot import Robot
@@ -114,7 +115,7 @@ def small_amplitude(gait: Gait, robot: Robot, conn: Connection | None = None, *,
     if conn is not None and not isinstance(conn, Connection):
         raise ValueError(f"conn must be a trijax.Connection (from trijax.connection), got {type(conn).__name__}")
     require_float64()
-    if validate and not is_traced(gait, robot):
+    if checks.flag("validate", validate) and not is_traced(gait, robot):
         validate_gait(gait, robot)
     return guarded(_small_amplitude, gait, robot, check, conn=_connection(gait.mean, robot) if conn is None else conn)
 
