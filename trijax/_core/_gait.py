@@ -90,10 +90,12 @@ class Gait(eqx.Module):
 
     def sides(self, tau) -> Sides:
         """Side lengths at times `tau` (shape `(N,)`): shape `(..., N, 3)`."""
+        checks.values(None, None, tau=tau)
         return _sides_at(self.mean, self.cos, self.sin, jnp.asarray(tau, jnp.float64))
 
     def rates(self, tau) -> Sides:
         """Side rates `d side / d tau` at times `tau`: shape `(..., N, 3)`."""
+        checks.values(None, None, tau=tau)
         return _rates_at(self.cos, self.sin, jnp.asarray(tau, jnp.float64))
 
     def amplitude(self, samples: int = AMPLITUDE_SAMPLES) -> Float[Array, "..."]:
@@ -104,7 +106,7 @@ class Gait(eqx.Module):
         over `tau` is taken on `samples` equispaced points; it lies below the true peak by at
         most `(pi/samples)^2/2 * sum_n n^2 |c_n|` relative (`_fourier.interpolation_slack`).
         """
-        return _relative_peak(self.mean, self.cos, self.sin, samples)
+        return _relative_peak(self.mean, self.cos, self.sin, checks.integer("samples", samples))
 
     def with_amplitude(self, eps, samples: int = AMPLITUDE_SAMPLES) -> "Gait":
         """The same shape of oscillation rescaled to peak relative amplitude `eps`
@@ -127,6 +129,7 @@ class Gait(eqx.Module):
 
     def with_harmonics(self, harmonics: int) -> "Gait":
         """The same gait with its coefficients padded by zeros to `harmonics` harmonics."""
+        checks.integer("harmonics", harmonics)
         return Gait(self.mean, _fourier.pad_harmonics(self.cos, harmonics), _fourier.pad_harmonics(self.sin, harmonics))
 
     # -- arithmetic on the oscillation -------------------------------------------------

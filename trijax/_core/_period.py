@@ -54,7 +54,7 @@ def default_nodes(harmonics: int) -> int:
     5% of the mean perimeter, and for all but a few in a thousand at 40%; for those, and
     below that margin, `period_summary`'s refinement (`refine`) keeps 1e-9.
     """
-    return int(max(64, 32 * (harmonics + 1)))
+    return int(max(64, 32 * (checks.integer("harmonics", harmonics) + 1)))
 
 
 def check_nodes(nodes, harmonics: int) -> int:

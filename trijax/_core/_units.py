@@ -59,10 +59,16 @@ class Units(eqx.Module):
             raise ValueError("give exactly one of length= (L in m) and radius= (R in m)")
         if (omega is None) == (frequency is None):
             raise ValueError("give exactly one of omega= (1/s) and frequency= (Hz)")
-        length = float(length) if length is not None else float(radius) / ratio
-        omega = float(omega) if omega is not None else 2.0 * math.pi * float(frequency)
-        return cls(length=length, radius=ratio * length, omega=omega, viscosity=float(viscosity),
-                   temperature=float(temperature))
+        if length is not None:
+            length = checks.number("length", length)
+        else:
+            length = checks.number("radius", radius) / ratio
+        if omega is not None:
+            omega = checks.number("omega", omega)
+        else:
+            omega = 2.0 * math.pi * checks.number("frequency", frequency)
+        return cls(length=length, radius=ratio * length, omega=omega, viscosity=checks.number("viscosity", viscosity),
+                   temperature=checks.number("temperature", temperature))
 
     # -- scales ---------------------------------------------------------------------
     @property

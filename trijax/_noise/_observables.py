@@ -75,8 +75,10 @@ def time_averaged_msd(poses, lags):
     samples (integers `>= 1`). Shapes `(..., len(lags))`."""
     x = _positions(_poses(poses, "time_averaged_msd", robots=2))
     means, errors = [], []
+    if np.ndim(lags) != 1 or isinstance(lags, str):
+        raise ValueError(f"time_averaged_msd: lags must be a sequence of integers >= 1, got {lags!r}")
     for lag in lags:
-        lag = int(lag)
+        lag = checks.integer("lag", lag)
         if not 1 <= lag < x.shape[-2]:
             raise ValueError(f"lag {lag} out of range 1..{x.shape[-2] - 1}")
         d2 = jnp.mean(jnp.sum((x[..., lag:, :] - x[..., :-lag, :]) ** 2, axis=-1), axis=-1)  # (..., R)

@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._core._gait import Gait
 from .._core._period import check_nodes, period_summary
 from .._core._robot import Robot
@@ -46,6 +47,9 @@ def surrogate_errors(shape: Gait, eps, delta, model: str = "oseen-linear", *, no
     """Relative error of `paper_surrogate` and `small_amplitude` against `period_summary`
     for the gait `shape` rescaled to peak relative amplitude `eps[i]`, robot with
     `delta[j] = 3R/(4L)`, all in one vmapped evaluation."""
+    if not isinstance(shape, Gait) or shape.batch_shape:
+        raise ValueError(f"surrogate_errors: shape must be one trijax.Gait, got {type(shape).__name__}")
+    checks.values("surrogate_errors", "> 0", eps=eps, delta=delta)
     eps = jnp.asarray(eps, jnp.float64)
     delta = jnp.asarray(delta, jnp.float64)
     gaits = shape.with_amplitude(eps)  # (E,) gaits
