@@ -199,6 +199,16 @@ BAD_INPUTS = [
      "^lag must be a positive integer, got None"),
     ("time_averaged_msd lags a number", lambda: tj.time_averaged_msd(np.zeros((4, 10, 3)), 3),
      "^time_averaged_msd: lags must be a sequence of integers"),
+    # the optimiser's options: TypeErrors and AttributeErrors, or a flag read by its truthiness
+    ("optimize stop_after text", lambda: _optimize_with(stop_after="a"), "^stop_after must be a positive integer or None"),
+    ("optimize callback not callable", lambda: _optimize_with(callback=3), "^callback must be a callable or None, got int"),
+    ("optimize checkpoint_dir number", lambda: _optimize_with(checkpoint_dir=3), "^checkpoint_dir must be a folder's path"),
+    ("optimize units text", lambda: _optimize_with(units="10um"), "^units must be a trijax.Units or None, got str"),
+    ("optimize resume text", lambda: _optimize_with(resume="a"), "^resume must be True or False"),
+    ("optimize progress None", lambda: _optimize_with(progress=None), "^progress must be True or False"),
+    ("save_gait provenance not a dict", lambda: tj.save_gait("/tmp/trijax-never-written.json", GOOD, provenance=3),
+     "^provenance must be a dict"),
+    ("shard_gaits of a text", lambda: tj.shard_gaits("a"), "^shard_gaits needs a trijax.Gait, got str"),
     # a negative margin would certify broken triangles as valid
     ("validate negative margin", lambda: tj.validate(GOOD, ROBOT, triangle_margin=-1.0),
      "^triangle_margin must be a non-negative number, got -1.0"),
@@ -334,6 +344,12 @@ BAD_INPUTS = [
     ("load_gait missing file", lambda: tj.load_gait("/nonexistent/gait.json"), "no gait file"),
     ("save_gait unknown suffix", lambda: tj.save_gait("/tmp/gait.txt", GOOD), r"ends in \.json .* or \.npz"),
 ]
+
+
+def _optimize_with(**options):
+    """`tj.optimize` of a tiny problem with `options`: each case must fail before compiling."""
+    space = tj.GaitSpace(ROBOT, harmonics=1)
+    return tj.optimize(space, tj.Problem(zero_rotation=True), tj.OptimizeConfig(starts=2, steps=2), **options)
 
 
 @pytest.mark.parametrize("case", BAD_INPUTS, ids=[c[0] for c in BAD_INPUTS])

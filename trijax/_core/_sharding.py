@@ -22,6 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ._gait import Gait
+
 AXIS = "gaits"
 
 
@@ -117,6 +119,8 @@ def shard_gaits(gait):
     points avoids the transfer and the padding inside them. With one device this is only
     the flattening.
     """
+    if not isinstance(gait, Gait):
+        raise ValueError(f"shard_gaits needs a trijax.Gait, got {type(gait).__name__}")
     batch = gait.batch_shape
     if not batch:
         raise ValueError("shard_gaits needs a batched Gait (leading batch axes)")

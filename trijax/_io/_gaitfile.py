@@ -52,6 +52,8 @@ def save_gait(path, gait: Gait, robot: Robot | None = None, *, provenance: dict 
     if robot is not None and not isinstance(robot, Robot):
         raise ValueError(f"robot must be a trijax.Robot or None, got {type(robot).__name__}")
     path = os.fspath(path)
+    if not (provenance is None or isinstance(provenance, dict)):
+        raise ValueError(f"provenance must be a dict (JSON values) or None, got {type(provenance).__name__}")
     header = {"format": FORMAT, "robot": _robot_entry(robot), "provenance": dict(provenance or {}),
               "versions": software_versions()}
     mean, cos, sin = (np.asarray(x, dtype=np.float64) for x in (gait.mean, gait.cos, gait.sin))

@@ -48,6 +48,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
+import os
 import signal
 import threading
 
@@ -56,7 +57,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._compile import stored_jit
+from .._core._units import Units
 from .._core._gait import Gait
 from .._io import _ahead
 from .._io._progress import Phases, Progress
@@ -589,6 +592,16 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
         raise ValueError("optimize(space, problem, config) needs a GaitSpace (which holds the robot) and a Problem")
     if not isinstance(config, OptimizeConfig):
         raise ValueError(f"config must be an OptimizeConfig, got {type(config).__name__}")
+    checks.flag("resume", resume)
+    checks.flag("progress", progress)
+    checks.integer("stop_after", stop_after, optional=True)
+    if not (checkpoint_dir is None or isinstance(checkpoint_dir, (str, os.PathLike))):
+        raise ValueError(f"checkpoint_dir must be a folder's path or None, got {type(checkpoint_dir).__name__}")
+    for name, value, kind in (("callback", callback, "a callable"), ("units", units, "a trijax.Units"),
+                              ("phases", phases, "a Phases")):
+        ok = callable(value) if name == "callback" else isinstance(value, Units if name == "units" else Phases)
+        if value is not None and not ok:
+            raise ValueError(f"{name} must be {kind} or None, got {type(value).__name__}")
     evaluator = make_evaluator(config.evaluator, config.nodes)
     if evaluator.needs_equilateral and (space.free_mean or np.ptp(np.asarray(space.mean)) > 0):
         raise ValueError(f"the {config.evaluator} evaluator needs an equilateral fixed mean triangle")
