@@ -93,12 +93,31 @@ def test_active_effective_diffusivity_is_abp(walk, reference, index, kind):
     assert float(noise.abp_diffusivity()[index]) == pytest.approx(asymptote, rel=0.02)
 
 
-def test_bad_input():
+def test_bad_input(walk):
+    noise, _ = walk
     g = tj.isosceles_gait(0.1)
     with pytest.raises(ValueError, match="kT must be a positive finite scalar"):
         tj.period_noise(g, ROBOT, -1.0)
     with pytest.raises(ValueError, match="multiple of save_every"):
-        tj.random_walk(None, None, 10, 10, save_every=3)
+        tj.random_walk(noise, 0, 10, 10, save_every=3)
+    with pytest.raises(ValueError, match="random_walk needs a trijax.PeriodNoise"):
+        tj.random_walk("noise", 0, 10, 10)
+    with pytest.raises(ValueError, match=r"random_walk: initial_pose must be finite"):
+        tj.random_walk(noise, 0, 2, 3, initial_pose=(np.nan, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"initial_pose must be one pose \(x, y, theta\), shape \(3,\)"):
+        tj.random_walk(noise, 0, 2, 3, initial_pose=np.zeros((2, 3)))
+
+
+def test_random_walk_takes_an_integer_seed_as_every_sampler_does(walk):
+    # An integer seed is the legacy key of that seed (`trijax._core._sampling.as_key`); the
+    # walk drew from `jax.random.bits` of the key given, which refused the integer.
+    noise, _ = walk
+    by_seed = tj.random_walk(noise, 7, 4, 3, save_every=2)
+    by_key = tj.random_walk(noise, jax.random.PRNGKey(7), 4, 3, save_every=2)
+    np.testing.assert_array_equal(np.asarray(by_seed.poses), np.asarray(by_key.poses))
+    assert by_seed.poses.shape == noise.net.shape[:-1] + (3, 3, 3) and np.isfinite(np.asarray(by_seed.poses)).all()
+    other = tj.random_walk(noise, 8, 4, 3, save_every=2)
+    assert not np.allclose(np.asarray(other.poses[..., 1:, :]), np.asarray(by_seed.poses[..., 1:, :]))
 
 
 def test_centroid_path_by_fft_is_the_sum_over_modes():

@@ -182,6 +182,10 @@ def chain(family: Family, cos, sin, start=(0.0, 0.0, 0.0), *, check: bool = True
     # exactly the identity and whose energy is exactly zero) to a power of two, or a
     # multiple of 256: chains of 17 to 32 periods share one compiled kernel and one scan
     # instead of compiling each length anew; the results are sliced back, unchanged.
+    cos, sin = as_float64(cos, "cos"), as_float64(sin, "sin")
+    if cos.ndim != 3 or cos.shape[1] != 3 or cos.shape[0] < 1 or sin.shape != cos.shape:
+        raise ValueError(f"chain: cos and sin must both be (N, 3, H) (one member per period), got {cos.shape} and "
+                         f"{sin.shape}")
     n = cos.shape[0]
     size = 1 << max(0, n - 1).bit_length() if n <= 256 else 256 * -(-n // 256)
     pad = [(0, size - n)] + [(0, 0)] * (cos.ndim - 1)

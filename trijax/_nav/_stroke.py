@@ -71,7 +71,7 @@ class StrokeModel(eqx.Module):
         if not isinstance(family, Family):
             raise ValueError(f"StrokeModel needs a trijax.Family, got {type(family).__name__}")
         self.family = family
-        self.iterations = int(iterations)
+        self.iterations = checks.integer("iterations", iterations)
 
     def _at(self, mean):
         return _geometry(connection(mean, self.family.robot))

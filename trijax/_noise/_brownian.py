@@ -221,6 +221,8 @@ def brownian_trajectories(
         raise ValueError("brownian_trajectories(gait, robot, kT, key) needs a trijax.Gait and a trijax.Robot")
     if calculus not in CALCULI:
         raise ValueError(f"calculus must be one of {CALCULI}, got {calculus!r}")
+    if not isinstance(adjoint, diffrax.AbstractAdjoint):
+        raise ValueError(f"adjoint must be a diffrax adjoint, got {adjoint!r}")
     if brownian not in BROWNIAN:
         raise ValueError(f"brownian must be one of {BROWNIAN}, got {brownian!r}")
     for name, v in (("periods", periods), ("realisations", realisations), ("steps_per_period", steps_per_period),
@@ -239,6 +241,7 @@ def brownian_trajectories(
 
     def per_gait(x, size, name):
         x = as_float64(x, name)
+        checks.values("brownian_trajectories", None, **{name: x})
         if x.shape == (size,):
             return jnp.broadcast_to(x, (n, size))
         if x.shape == batch + (size,):

@@ -51,6 +51,7 @@ from .._core._gait import Gait
 from .._core._guard import diagnose, guard, kernel_mode, mode_for, raise_invalid
 from .._core._period import _antiderivative, _over_batch, check_nodes, motion_from_twist
 from .._core._robot import Robot
+from .._core._sampling import as_key
 from .._core._sharding import local_part
 from .._core._se2 import PERIOD, compose, inverse, log as se2_log
 from .._core._solve import solve_components
@@ -298,11 +299,16 @@ def random_walk(noise: PeriodNoise, key, periods: int, robots: int, *, save_ever
     every gait of `noise`, saved every `save_every` periods (from period 0). Reproducible
     from `key` (period `k` draws from `fold_in(key, k)`, so the saving does not change the
     paths; the draws use XLA's counter-based generator `"rbg"` seeded from `key`)."""
+    if not isinstance(noise, PeriodNoise):
+        raise ValueError(f"random_walk needs a trijax.PeriodNoise (tj.period_noise), got {type(noise).__name__}")
     for name, v in (("periods", periods), ("robots", robots), ("save_every", save_every)):
         checks.integer(name, v)
     if periods % save_every:
         raise ValueError(f"periods ({periods}) must be a multiple of save_every ({save_every})")
     pose0 = as_float64(initial_pose, "initial_pose")
-    poses = _walk(noise.net, noise.cholesky, key, pose0, int(periods), int(robots), int(save_every))
+    if pose0.shape != (3,):
+        raise ValueError(f"initial_pose must be one pose (x, y, theta), shape (3,), got {pose0.shape}")
+    checks.values("random_walk", None, initial_pose=pose0)
+    poses = _walk(noise.net, noise.cholesky, as_key(key), pose0, int(periods), int(robots), int(save_every))
     times = PERIOD * save_every * jnp.arange(periods // save_every + 1)
     return Walk(times=times, poses=poses)

@@ -131,6 +131,10 @@ def in_si(units: Units, speed, diffusivity, rotational_diffusivity, effective) -
     """Convert robot-unit values (`L omega`, `L^2 omega`, `omega`) with `units`."""
     if not isinstance(units, Units):
         raise ValueError(f"in_si needs a trijax.Units first, got {type(units).__name__}")
+    checks.number("in_si: speed", speed, ">= 0")
+    checks.number("in_si: diffusivity", diffusivity, "> 0")
+    checks.number("in_si: rotational_diffusivity", rotational_diffusivity, ">= 0")
+    checks.number("in_si: effective", effective, "> 0")
     scale = units.length**2 * units.omega
     return ThermalSI(
         speed=float(units.speed_m_per_s(speed)),
