@@ -15,6 +15,7 @@ import argparse
 import csv
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -59,15 +60,60 @@ plt.rcParams.update(
 # ----------------------------------------------------------------------------- command line
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        """One line naming the option (argparse prints the whole usage first); `--help` has it."""
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def parser(name: str, doc: str | None) -> argparse.ArgumentParser:
     """The common options; an experiment adds its own before calling `parse`."""
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog=f"python experiments/{name}.py",
         description=(doc or "").strip().splitlines()[0] if doc else None,
     )
     p.add_argument("--quick", action="store_true", help="small grids, for tests (seconds)")
     p.add_argument("--out", type=Path, default=None, help=f"output folder (default experiments/out/{name}/)")
     return p
+
+
+def number(kind, what: str, ok=lambda v: True):
+    """An argparse `type`: text read as `kind` (`int` or `float`), finite and `ok`, else the
+    one-line usage error "argument --x: expected <what>, got '<text>'" (exit status 2)."""
+
+    def read(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        if value is None or (kind is float and not math.isfinite(value)) or not ok(value):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+
+    return read
+
+
+COUNT = number(int, "a positive integer", lambda v: v >= 1)
+SEED = number(int, "a non-negative integer", lambda v: v >= 0)
+POSITIVE = number(float, "a positive number", lambda v: v > 0)
+AMPLITUDE = number(float, "a peak relative amplitude in (0, 1)", lambda v: 0 < v < 1)
+# delta = 3R/(4L): spheres of radius R at unit sides touch at delta = 3/8
+DELTA = number(float, "delta = 3R/(4L) in (0, 0.375)", lambda v: 0 < v < 0.375)
+
+
+def run(main, name: str):
+    """`main()` as a command: input that the library refuses (its `ValueError` names what is
+    wrong) or a file it cannot read (`OSError`) ends in that one line on stderr, exit status
+    2, not a traceback (`TRIJAX_TRACEBACK=1` shows the traceback). Returns `main`'s summary."""
+    try:
+        return main()
+    except (ValueError, OSError) as e:
+        if os.environ.get("TRIJAX_TRACEBACK"):
+            raise
+        text = str(e).strip()
+        print(f"python experiments/{name}.py: error: {text.splitlines()[0] if text else type(e).__name__}",
+              file=sys.stderr)
+        sys.exit(2)
 
 
 def parse(p: argparse.ArgumentParser, name: str, argv=None) -> argparse.Namespace:

@@ -36,11 +36,11 @@ def main(argv=None):
                    help="'optimal' (default): the fastest zero-rotation gait the optimiser finds with every "
                         "side within L (1 +- eps); or one of the seed's gaits at peak amplitude eps")
     p.add_argument("--gait-json", metavar="PATH", help="animate this gait instead {'mean', 'cos', 'sin'}")
-    p.add_argument("--eps", type=float, default=0.3, help="peak relative amplitude (default 0.3)")
-    p.add_argument("--delta", type=float, default=0.1, help="delta = 3R/(4L) (default 0.1)")
+    p.add_argument("--eps", type=C.AMPLITUDE, default=0.3, help="peak relative amplitude (default 0.3)")
+    p.add_argument("--delta", type=C.DELTA, default=0.1, help="delta = 3R/(4L) (default 0.1)")
     p.add_argument("--model", default="rpy", choices=tj.MODELS)
-    p.add_argument("--frames", type=int, default=96, help="number of frames (default 96)")
-    p.add_argument("--fps", type=int, default=12)
+    p.add_argument("--frames", type=C.COUNT, default=96, help="number of frames (default 96)")
+    p.add_argument("--fps", type=C.COUNT, default=12)
     args = C.parse(p, NAME, argv)
     if args.gait_json:
         name, gait = C.gait_from_json(args.gait_json)
@@ -127,7 +127,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    s = main()
+    s = C.run(main, NAME)
     print(f"{s['gait']}: {s['frames']} frames, {s['periods_shown']:.1f} periods, displacement "
           f"{s['displacement_at_end']:.4g} L (mean speed {s['mean_speed']:.4g} L omega); "
           f"poses vs per-period map {s['max_error_vs_per_period_map']:.1e}")

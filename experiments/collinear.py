@@ -59,7 +59,7 @@ def stroke(eps, arms=(1.0, 1.0)):
 
 def main(argv=None):
     p = C.parser(NAME, __doc__)
-    p.add_argument("--eps", type=float, default=0.01, help="arm amplitude d/L of the radius sweep (default 0.01)")
+    p.add_argument("--eps", type=C.AMPLITUDE, default=0.01, help="arm amplitude d/L of the radius sweep (default 0.01)")
     args = C.parse(p, NAME, argv)
     eps = args.eps
     radii = np.geomspace(1e-3, 0.2, 4 if args.quick else 10)
@@ -151,7 +151,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    s = main()
+    s = C.run(main, NAME)
     h = s["headline"]
     for m in s["models"]:
         print(f"{m:13s} V/V_GA at a/L = 1e-3: {h['ratio_at_smallest_radius'][m]:.6f}; "

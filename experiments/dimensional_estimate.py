@@ -45,18 +45,18 @@ SEED_GAIT_NAMES = ("isosceles", "fixed-angle", "travelling-wave", "generic")
 
 def main(argv=None):
     p = C.parser(NAME, __doc__)
-    p.add_argument("--eps", type=float, default=0.2, help="peak relative amplitude (default 0.2, the seed's)")
-    p.add_argument("--delta", type=float, default=0.2, help="delta = 3R/(4L) (default 0.2, the seed's)")
-    p.add_argument("--omega", type=float, default=OMEGA, help="stroke frequency in 1/s (default 30)")
+    p.add_argument("--eps", type=C.AMPLITUDE, default=0.2, help="peak relative amplitude (default 0.2, the seed's)")
+    p.add_argument("--delta", type=C.DELTA, default=0.2, help="delta = 3R/(4L) (default 0.2, the seed's)")
+    p.add_argument("--omega", type=C.POSITIVE, default=OMEGA, help="stroke frequency in 1/s (default 30)")
     p.add_argument("--gait-json", action="append", default=[], metavar="PATH",
                    help="an extra gait {'mean', 'cos', 'sin'} (repeatable)")
     p.add_argument("--keep-amplitude", action="store_true", help="do not rescale --gait-json gaits to --eps")
     p.add_argument("--no-optimise", dest="optimise", action="store_false",
                    help="skip optimising the fastest zero-rotation gait for each model")
-    p.add_argument("--harmonics", type=int, default=3, help="harmonics of the optimised gait (default 3)")
-    p.add_argument("--starts", type=int, default=64, help="optimiser starts (default 64)")
-    p.add_argument("--steps", type=int, default=300, help="optimiser steps (default 300)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--harmonics", type=C.COUNT, default=3, help="harmonics of the optimised gait (default 3)")
+    p.add_argument("--starts", type=C.COUNT, default=64, help="optimiser starts (default 64)")
+    p.add_argument("--steps", type=C.COUNT, default=300, help="optimiser steps (default 300)")
+    p.add_argument("--seed", type=C.SEED, default=0)
     args = C.parse(p, NAME, argv)
     eps, delta, omega = args.eps, args.delta, args.omega
     models = ("rpy",) if args.quick else ("rpy", "oseen", "oseen-linear")
@@ -208,7 +208,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    s = main()
+    s = C.run(main, NAME)
     h = s["headline"]
     print(f"seed estimate omega L eps^2 delta = {h['seed_estimate_L_per_s']:.4g} L/s; span = {h['span_over_L']:.4g} L")
     for r in s["rows"]:

@@ -149,8 +149,8 @@ def _phase_axes(ax, p2, p3, field, label, cmap, norm=None, zero=None):
 
 def main(argv=None):
     p = C.parser(NAME, __doc__)
-    p.add_argument("--eps", type=float, default=0.1, help="peak relative amplitude (default 0.1)")
-    p.add_argument("--delta", type=float, default=0.1, help="delta = 3R/(4L) (default 0.1)")
+    p.add_argument("--eps", type=C.AMPLITUDE, default=0.1, help="peak relative amplitude (default 0.1)")
+    p.add_argument("--delta", type=C.DELTA, default=0.1, help="delta = 3R/(4L) (default 0.1)")
     p.add_argument("--model", default="rpy", choices=tj.MODELS)
     args = C.parse(p, NAME, argv)
     eps = args.eps
@@ -383,7 +383,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    s = main()
+    s = C.run(main, NAME)
     print(f"{s['gaits_evaluated']} gaits; closed-form optimum (leading order) {s['closed_form_value']:.6g}")
     for r in s["optima"]:
         print(f"  {r['what']:62s} r=({r['r2']:.3f},{r['r3']:.3f}) phi=({r['phi2_deg']:.1f},{r['phi3_deg']:.1f}) "

@@ -53,7 +53,7 @@ def _lemniscate(n, a):
 
 def main(argv=None):
     p = C.parser(NAME, __doc__)
-    p.add_argument("--robots", type=int, default=None, help="robots per noise level (default 64, quick 12)")
+    p.add_argument("--robots", type=C.COUNT, default=None, help="robots per noise level (default 64, quick 12)")
     args = C.parse(p, NAME, argv)
     quick = args.quick
     robot = tj.Robot.from_delta(DELTA, "rpy")
@@ -232,4 +232,4 @@ def _fitted(lib, start, target, periods):
 
 
 if __name__ == "__main__":
-    main()
+    C.run(main, NAME)

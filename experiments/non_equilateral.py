@@ -57,13 +57,13 @@ def closed_form(mean, robot):
 
 def main(argv=None):
     p = C.parser(NAME, __doc__)
-    p.add_argument("--eps-max", type=float, default=0.1, help="peak relative amplitude of the optimised gaits")
-    p.add_argument("--harmonics", type=int, default=2)
-    p.add_argument("--starts", type=int, default=32)
-    p.add_argument("--steps", type=int, default=200)
-    p.add_argument("--delta", type=float, default=0.1)
+    p.add_argument("--eps-max", type=C.AMPLITUDE, default=0.1, help="peak relative amplitude of the optimised gaits")
+    p.add_argument("--harmonics", type=C.COUNT, default=2)
+    p.add_argument("--starts", type=C.COUNT, default=32)
+    p.add_argument("--steps", type=C.COUNT, default=200)
+    p.add_argument("--delta", type=C.DELTA, default=0.1)
     p.add_argument("--model", default="rpy", choices=tj.MODELS)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=C.SEED, default=0)
     args = C.parse(p, NAME, argv)
     robot = C.robot(args.delta, args.model)
     if args.quick:
@@ -242,7 +242,7 @@ def figures(args, grid, family, opt, equi):
 
 
 if __name__ == "__main__":
-    s = main()
+    s = C.run(main, NAME)
     h = s["headline"]
     print("equilateral closed form", h["equilateral_closed_form"])
     for kind, b in h["best_shape_closed_form"].items():

@@ -86,15 +86,15 @@ def rotor_drift(gait, robot, m, samples=16):
 
 def main(argv=None):
     p = C.parser(NAME, __doc__)
-    p.add_argument("--eps-max", type=float, nargs="+", default=[0.05, 0.1, 0.2, 0.3], help="peak relative amplitudes")
-    p.add_argument("--harmonics", type=int, default=3, help="harmonics of the optimised gaits (default 3)")
-    p.add_argument("--compare-harmonics", type=int, nargs="*", default=[2],
+    p.add_argument("--eps-max", type=C.AMPLITUDE, nargs="+", default=[0.05, 0.1, 0.2, 0.3], help="peak relative amplitudes")
+    p.add_argument("--harmonics", type=C.COUNT, default=3, help="harmonics of the optimised gaits (default 3)")
+    p.add_argument("--compare-harmonics", type=C.COUNT, nargs="*", default=[2],
                    help="also optimise efficient-zr with these numbers of harmonics (default 2)")
     p.add_argument("--problems", nargs="+", default=list(C.PROBLEMS), choices=list(C.PROBLEMS))
-    p.add_argument("--starts", type=int, default=64)
-    p.add_argument("--steps", type=int, default=300)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--delta", type=float, default=0.1, help="delta = 3R/(4L) (default 0.1)")
+    p.add_argument("--starts", type=C.COUNT, default=64)
+    p.add_argument("--steps", type=C.COUNT, default=300)
+    p.add_argument("--seed", type=C.SEED, default=0)
+    p.add_argument("--delta", type=C.DELTA, default=0.1, help="delta = 3R/(4L) (default 0.1)")
     p.add_argument("--model", default="rpy", choices=tj.MODELS)
     args = C.parse(p, NAME, argv)
     if args.quick:  # one amplitude, the shared quick kernel, the two problems the test checks
@@ -389,7 +389,7 @@ def figures(args, rows, comp, gaits, eps_list, harmonics, keys, compare, robot, 
 
 
 if __name__ == "__main__":
-    s = main()
+    s = C.run(main, NAME)
     for r in s["optima"]:
         r = {k: (np.nan if v is None else v) for k, v in r.items()}
         print(f"{r['problem']:13s} eps_max {r['eps_max']:<5g} H {r['harmonics']}: speed {r['speed']:.4e}, "

@@ -69,10 +69,10 @@ def eps_table(gait_name, eps_list, delta, model):
 def main(argv=None):
     p = C.parser(NAME, __doc__)
     p.add_argument("--gait", default="generic", choices=sorted(tj.SEED_GAITS), help="seed gait (default generic)")
-    p.add_argument("--eps", type=float, default=0.25, help="peak relative amplitude (default 0.25)")
-    p.add_argument("--delta", type=float, default=0.1, help="delta = 3R/(4L) (default 0.1)")
+    p.add_argument("--eps", type=C.AMPLITUDE, default=0.25, help="peak relative amplitude (default 0.25)")
+    p.add_argument("--delta", type=C.DELTA, default=0.1, help="delta = 3R/(4L) (default 0.1)")
     p.add_argument("--model", default="rpy", choices=tj.MODELS)
-    p.add_argument("--turns", type=float, default=2.0, help="turns of the circle to simulate (default 2)")
+    p.add_argument("--turns", type=C.POSITIVE, default=2.0, help="turns of the circle to simulate (default 2)")
     args = C.parse(p, NAME, argv)
     samples = 16 if args.quick else 64
     gait = C.seed_gait(args.gait, args.eps)
@@ -193,7 +193,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    s = main()
+    s = C.run(main, NAME)
     o = s["orbit"]
     print(f"Omega exact {o['Omega_exact']:.6g}, seed {o['Omega_seed']:.6g}, small-amplitude {o['Omega_small_amplitude']:.6g}")
     print(f"radius exact {o['radius_exact']:.6g} L, seed {o['radius_seed']:.6g} L, small-amplitude "

@@ -231,7 +231,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    s = main()
+    s = C.run(main, NAME)
     for k, v in s["headline"].items():
         print(f"{k:30s} gap_V {v['gap_V']!s:>22} (gap/delta {v['gap_V_over_delta']}) gap_Omega {v['gap_Omega']}")
     for k, v in s["corrections"].items():

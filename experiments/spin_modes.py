@@ -37,7 +37,7 @@ SPINS = ("free", "body", "rod")
 
 def main(argv=None):
     p = C.parser(NAME, __doc__)
-    p.add_argument("--eps", type=float, default=0.1, help="peak relative amplitude (default 0.1)")
+    p.add_argument("--eps", type=C.AMPLITUDE, default=0.1, help="peak relative amplitude (default 0.1)")
     args = C.parse(p, NAME, argv)
     eps = args.eps
     deltas = (0.025, 0.05) if args.quick else (0.025, 0.05, 0.1, 0.2)
@@ -103,7 +103,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    s = main()
+    s = C.run(main, NAME)
     print("gait/spin: rel. change of Omega and |V| at delta = " + ", ".join(str(d) for d in s["deltas"]))
     for k, v in s["headline"].items():
         om = ", ".join("-" if x is None else f"{x:+.3e}" for x in v["rel_Omega"].values())

@@ -89,8 +89,8 @@ def _crossing(x, y, level):
 
 def main(argv=None):
     p = C.parser(NAME, __doc__)
-    p.add_argument("--robots", type=int, default=None, help="robots per ensemble (default 1000, quick 200)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--robots", type=C.COUNT, default=None, help="robots per ensemble (default 1000, quick 200)")
+    p.add_argument("--seed", type=C.SEED, default=0)
     args = C.parse(p, NAME, argv)
     quick = args.quick
     robots = args.robots or (200 if quick else 1000)
@@ -237,7 +237,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    s = main()
+    s = C.run(main, NAME)
     h = s["headline"]
     for n, c in h["crossovers"].items():
         print(f"{n:35s} V = {h['speeds_L_per_s'][n]:.4g} L/s; Pe = 1 at L = {c['L_Pe1_um']:.3g} um "

@@ -166,7 +166,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    s = main()
+    s = C.run(main, NAME)
     for k, v in s["headline"].items():
         print(k, v)
     print("max difference to tj.surrogate_errors (generic, rpy):", s["max_diff_vs_tj_surrogate_errors_generic_rpy"])

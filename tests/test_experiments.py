@@ -292,3 +292,44 @@ def test_navigation(run):
     success = [r["feedback_success"] for r in rows]
     assert success[-1] >= 0.9 and success[-1] >= success[0]
     assert s["figure_eight"]["planned_reached_all"]
+
+
+@pytest.mark.parametrize("name, argv, message", [
+    ("animation", ["--eps", "-1"], "argument --eps: expected a peak relative amplitude in (0, 1), got '-1'"),
+    ("animation", ["--frames", "0"], "argument --frames: expected a positive integer, got '0'"),
+    ("collinear", ["--eps", "nan"], "argument --eps: expected a peak relative amplitude in (0, 1), got 'nan'"),
+    ("dimensional_estimate", ["--omega", "-3"], "argument --omega: expected a positive number, got '-3'"),
+    ("landscape", ["--delta", "0.4"], "argument --delta: expected delta = 3R/(4L) in (0, 0.375), got '0.4'"),
+    ("navigation", ["--robots", "0"], "argument --robots: expected a positive integer, got '0'"),
+    ("optimal_gaits", ["--compare-harmonics", "2", "0"], "argument --compare-harmonics: expected a positive integer"),
+    ("ptolemaic_orbits", ["--turns", "inf"], "argument --turns: expected a positive number, got 'inf'"),
+    ("thermal_noise", ["--seed", "-1"], "argument --seed: expected a non-negative integer, got '-1'"),
+    ("landscape", ["--bogus"], "unrecognized arguments: --bogus"),
+])
+def test_a_bad_option_is_one_line_naming_it(name, argv, message, tmp_path, capsys):
+    # Before: a negative --fps was an OverflowError from the GIF writer, --frames 0 and
+    # --starts 0 ran, and argparse printed its whole usage before the error.
+    with pytest.raises(SystemExit) as stop:
+        _load(name).main(["--quick", "--out", str(tmp_path), *argv])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"python experiments/{name}.py: error: ") and message in err
+
+
+def test_input_the_library_refuses_ends_in_its_one_line(tmp_path, capsys):
+    # `run` (each script's entry point) turns the library's ValueError, or a file it cannot
+    # read, into its first line and exit status 2, not a traceback.
+    animation = _load("animation")
+    with pytest.raises(SystemExit) as stop:
+        C.run(lambda: animation.main(["--quick", "--out", str(tmp_path), "--gait-json", str(tmp_path / "none.json")]),
+              "animation")
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "python experiments/animation.py: error: " in err and "none.json" in err
+
+    def refused():
+        raise ValueError("gait[0]: spheres overlap\n(more detail)")
+
+    with pytest.raises(SystemExit):
+        C.run(refused, "landscape")
+    assert capsys.readouterr().err == "python experiments/landscape.py: error: gait[0]: spheres overlap\n"
