@@ -79,13 +79,16 @@ def _real_scalar(value) -> bool:
             and (np.issubdtype(value.dtype, np.integer) or np.issubdtype(value.dtype, np.floating)))
 
 
-def integer(name: str, value, *, minimum: int = 1, optional: bool = False) -> int | None:
+def integer(name: str, value, *, minimum: int | None = 1, optional: bool = False) -> int | None:
     """`value` as an `int`: an integer (Python or numpy, not a bool) `>= minimum` (1: "a
-    positive integer", 0: "a non-negative integer"), or `None` where `optional`."""
+    positive integer", 0: "a non-negative integer", `None`: any integer), or `None` where
+    `optional`."""
     if optional and value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        need = {1: "a positive integer", 0: "a non-negative integer"}.get(minimum, f"an integer >= {minimum}")
+    if (isinstance(value, bool) or not isinstance(value, (int, np.integer))
+            or (minimum is not None and value < minimum)):
+        need = {1: "a positive integer", 0: "a non-negative integer", None: "an integer"}.get(
+            minimum, f"an integer >= {minimum}")
         raise ValueError(f"{name} must be {need}{' or None' if optional else ''}, got {value!r}")
     return int(value)
 

@@ -174,6 +174,8 @@ class Gait(eqx.Module):
 
     def relabelled(self, shift: int = 1) -> "Gait":
         """Spheres relabelled `(1,2,3) -> (2,3,1)` (`shift` times): sides `(k,l,m) -> (l,m,k)`."""
+        if not isinstance(shift, jax.core.Tracer):
+            checks.integer("shift", shift, minimum=None)
         idx = jnp.roll(jnp.arange(3), -shift)
         return Gait(self.mean[..., idx], self.cos[..., idx, :], self.sin[..., idx, :])
 
@@ -184,7 +186,8 @@ class Gait(eqx.Module):
 
     def shifted(self, phase) -> "Gait":
         """The same loop started at `tau = phase`: `side(tau + phase)`."""
-        return Gait(self.mean, *_shift(self.cos, self.sin, jnp.asarray(phase, jnp.float64)))
+        checks.values(None, None, phase=phase)
+        return Gait(self.mean, *_shift(self.cos, self.sin, as_float64(phase, "phase")))
 
 
 # The methods' arithmetic, one compiled program each: called eagerly (figures, scripts,

@@ -8,6 +8,7 @@ import jax.numpy as jnp
 
 from .._precision import as_float64
 from .._typing import Array, Float
+from ._gait import Gait
 from ._models import HydroModel, as_model
 from ._spin import SpinMode, as_spin
 
@@ -75,6 +76,8 @@ class Robot(eqx.Module):
 
     def delta(self, gait) -> Float[Array, "..."]:
         """The seed's `delta = 3R/(4L)` with `3L = kbar + lbar + mbar`."""
+        if not isinstance(gait, Gait):
+            raise ValueError(f"Robot.delta(gait) needs a trijax.Gait, got {type(gait).__name__}")
         return 0.75 * self.radius / gait.length_scale
 
     def with_radius(self, radius) -> "Robot":

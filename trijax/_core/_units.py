@@ -130,4 +130,6 @@ class Units(eqx.Module):
     def seed_estimate(eps: float = 0.2, delta: float = 0.2, omega: float = 30.0) -> float:
         """The seed's order-of-magnitude speed `omega eps^2 delta` in body sizes per second
         (its discussion (vi): `0.24` at its values, "about 10%" with the prefactors)."""
-        return omega * eps * eps * delta
+        eps = checks.number("eps", eps, "(0, 1)")
+        delta = checks.number("delta", delta, "(0, 0.375)")
+        return checks.number("omega", omega) * eps * eps * delta

@@ -97,7 +97,9 @@ class Family(eqx.Module):
 
     def gait(self, cos, sin) -> Gait:
         """The member with coefficients `cos`, `sin` (`(..., 3, H)`): mean `base - sum_n cos_n`."""
-        cos, sin = jnp.asarray(cos, jnp.float64), jnp.asarray(sin, jnp.float64)
+        cos, sin = as_float64(cos, "cos"), as_float64(sin, "sin")
+        if cos.ndim < 2 or cos.shape[-2] != 3 or sin.shape != cos.shape:
+            raise ValueError(f"Family.gait: cos and sin must both be (..., 3, H), got {cos.shape} and {sin.shape}")
         return Gait(self.base - jnp.sum(cos, axis=-1), cos, sin)
 
     def member(self, gait: Gait) -> Gait:
@@ -105,6 +107,8 @@ class Family(eqx.Module):
         `harmonics`), the mean shifted so that the sides at `tau = 0` are `base`. At small
         amplitude `a` this changes the per-period motion by `O(a)` relative (the mean moves
         by `O(a)`); `trijax.match_motion` restores it exactly."""
+        if not isinstance(gait, Gait):
+            raise ValueError(f"Family.member needs a trijax.Gait, got {type(gait).__name__}")
         g = gait.with_harmonics(max(gait.harmonics, self.harmonics))
         if g.harmonics != self.harmonics:
             raise ValueError(f"the gait has {gait.harmonics} harmonics, the family {self.harmonics}")
@@ -113,6 +117,9 @@ class Family(eqx.Module):
     def bounded(self, raw) -> tuple[jax.Array, jax.Array]:
         """Raw parameters `(..., 3, 2, H)` (side, cos/sin, harmonic) -> `(cos, sin)` with
         `sum_n |(c_in, s_in)| = eps base_i tanh(rho_i) < eps base_i`, `rho_i = sum_n |raw_in|`."""
+        raw = as_float64(raw, "raw")
+        if raw.shape[-3:] != (3, 2, self.harmonics):
+            raise ValueError(f"Family.bounded: raw must be (..., 3, 2, {self.harmonics}), got {raw.shape}")
         norms = jnp.sqrt(jnp.sum(raw * raw, axis=-2) + 1e-300)  # (..., 3, H)
         rho = jnp.sum(norms, axis=-1, keepdims=True)[..., None]  # (..., 3, 1, 1)
         scale = self.eps * self.base[:, None, None] * jnp.tanh(rho) / rho

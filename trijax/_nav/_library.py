@@ -99,6 +99,8 @@ class Library(eqx.Module):
     def save(self, folder, robot=None) -> list[str]:
         """Each primitive as `<folder>/<name>.json` (`trijax.save_gait`, with its per-period
         motion and power in the provenance) and the lot as `<folder>/library.npz`."""
+        if not isinstance(folder, (str, os.PathLike)):
+            raise ValueError(f"Library.save needs a folder's path, got {type(folder).__name__}")
         os.makedirs(folder, exist_ok=True)
         robot = self.family.robot if robot is None else robot
         paths = []

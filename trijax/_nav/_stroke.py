@@ -119,8 +119,9 @@ class StrokeModel(eqx.Module):
 
     def twist_of(self, cos, sin) -> jax.Array:
         """The theory's mean twist of the member `(cos, sin)`, about its own mean."""
-        conn = connection(self.family.base - jnp.sum(cos, axis=-1), self.family.robot)
-        return 0.5 * jnp.einsum("...xji,...ji->...x", conn.F, _fourier.rate_averages(cos, sin))
+        g = self.family.gait(cos, sin)
+        conn = connection(g.mean, self.family.robot)
+        return 0.5 * jnp.einsum("...xji,...ji->...x", conn.F, _fourier.rate_averages(g.cos, g.sin))
 
     def predict(self, cos, sin) -> Motion:
         """The theory's per-period map `exp(2 pi xi_bar)` of the member `(cos, sin)`."""
@@ -128,10 +129,11 @@ class StrokeModel(eqx.Module):
 
     def predict_power(self, cos, sin) -> jax.Array:
         """The theory's mean power `sum_n n^2 (c_n^T G c_n + s_n^T G s_n) / 2`, `G` at the mean."""
-        conn = connection(self.family.base - jnp.sum(cos, axis=-1), self.family.robot)
-        n2 = jnp.arange(1, cos.shape[-1] + 1, dtype=jnp.float64) ** 2
-        return 0.5 * (jnp.einsum("n,...in,...ij,...jn->...", n2, cos, conn.G, cos)
-                      + jnp.einsum("n,...in,...ij,...jn->...", n2, sin, conn.G, sin))
+        g = self.family.gait(cos, sin)
+        conn = connection(g.mean, self.family.robot)
+        n2 = jnp.arange(1, g.harmonics + 1, dtype=jnp.float64) ** 2
+        return 0.5 * (jnp.einsum("n,...in,...ij,...jn->...", n2, g.cos, conn.G, g.cos)
+                      + jnp.einsum("n,...in,...ij,...jn->...", n2, g.sin, conn.G, g.sin))
 
 
 @stored_jit

@@ -67,7 +67,7 @@ from .._io._runfolder import RunFolder
 from ._evaluators import EVALUATORS, FullEvaluator, Measures, make_evaluator
 from ._objectives import Problem, Scales
 from ._solvers import OPTIMIZERS, Solver, freeze
-from ._space import GaitSpace
+from ._space import GaitSpace, _peak
 from ._task import Task
 
 
@@ -525,7 +525,7 @@ def _init_coef(space: GaitSpace, init: Gait):
         raise ValueError(f"the init gait has {init.harmonics} harmonics, the space only {space.harmonics}")
     cos = _pad(init.cos, space.harmonics)
     sin = _pad(init.sin, space.harmonics)
-    rel = float(jnp.max(space.amplitude_bound(cos, sin) / (space.eps_max * space.mean)))
+    rel = float(jnp.max(_peak(space, cos, sin) / (space.eps_max * space.mean)))  # the space's map's own peak
     if not rel > 0:
         raise ValueError("the init gait has no oscillation (all its coefficients are zero)")
     return space.params_from_gait(init, fraction=min(rel, 0.98))["coef"]

@@ -34,6 +34,7 @@ from .. import _checks as checks
 from .._core import _fourier
 from .._core._gait import Gait
 from .._core._robot import Robot
+from .._core._sampling import as_key
 
 # In-plane orthonormal basis of {x : x1 + x2 + x3 = 0}.
 _PLANE = np.array([[2.0, -1.0, -1.0], [0.0, 1.0, -1.0]]) / np.array([[np.sqrt(6.0)], [np.sqrt(2.0)]])
@@ -138,12 +139,15 @@ class GaitSpace(eqx.Module):
     def init(self, key, starts: int | None = None, scale=1.0):
         """Random raw parameters (`starts` of them along a leading axis, or one). Harmonic `n`
         gets standard deviation `scale / n` so that low harmonics dominate."""
-        return _init(self, key, starts, jnp.asarray(scale, jnp.float64))
+        starts = checks.integer("starts", starts, optional=True)
+        scale = checks.leaf("scale", scale, lambda v: v >= 0, "finite and >= 0")
+        return _init(self, as_key(key), starts, scale)
 
     def params_shape(self, key, starts: int | None = None):
         """The shapes and dtypes of `init(key, starts)`'s parameters, without computing them
         (and without tracing again once traced)."""
-        return jax.eval_shape(_init, self, key, starts, jnp.asarray(1.0, jnp.float64))
+        starts = checks.integer("starts", starts, optional=True)
+        return jax.eval_shape(_init, self, as_key(key), starts, jnp.asarray(1.0, jnp.float64))
 
     def mean_of(self, params):
         if not self.free_mean:
@@ -159,6 +163,11 @@ class GaitSpace(eqx.Module):
 
     def gait(self, params) -> Gait:
         """The valid gait of raw parameters `params` (leading axes are batch axes)."""
+        keys = {"coef", "shape"} if self.free_mean else {"coef"}
+        if not (isinstance(params, dict) and set(params) == keys
+                and jnp.shape(params["coef"])[-3:] == (3, 2, self.harmonics)):
+            raise ValueError(f"GaitSpace.gait needs the parameters of init or params_from_gait: a dict with "
+                             f"{sorted(keys)}, coef (..., 3, 2, {self.harmonics})")
         return _gait(self, params)
 
     def params_from_gait(self, gait: Gait, fraction=0.9):
@@ -189,14 +198,20 @@ def _init(space: GaitSpace, key, starts, scale):
     return params
 
 
+def _peak(space: GaitSpace, a, b):
+    """`u` of the map `c -> eps_max mean tanh(u(c))/u(c) c`: the exact peak
+    `sqrt(a^2 + b^2)` for one harmonic, the certified grid bound otherwise. Degree-1
+    homogeneous, so `params_from_gait` inverts the map with the same `u`."""
+    if space.harmonics == 1:
+        return jnp.sqrt(a[..., 0] ** 2 + b[..., 0] ** 2 + 1e-300)
+    return space.amplitude_bound(a, b)
+
+
 @jax.jit
 def _gait(space: GaitSpace, params) -> Gait:
     mean = space.mean_of(params)
     a, b = params["coef"][..., 0, :], params["coef"][..., 1, :]
-    if space.harmonics == 1:
-        u = jnp.sqrt(a[..., 0] ** 2 + b[..., 0] ** 2 + 1e-300)
-    else:
-        u = space.amplitude_bound(a, b)
+    u = _peak(space, a, b)
     factor = (space.eps_max * mean * jnp.tanh(u) / u)[..., None]
     cos, sin = factor * a, factor * b
     if space.robot.collinear:  # a straight robot: k = l + m (its k parameters are unused)
@@ -210,7 +225,7 @@ def _gait(space: GaitSpace, params) -> Gait:
 def _params_from_gait(space: GaitSpace, gait: Gait, fraction):
     cos = _fourier.pad_harmonics(gait.cos, space.harmonics)
     sin = _fourier.pad_harmonics(gait.sin, space.harmonics)
-    bound = space.amplitude_bound(cos, sin)
+    bound = _peak(space, cos, sin)  # the map's own `u` (one harmonic: the certified bound distorted the shape)
     rel = bound / (space.eps_max * space.mean)
     t = fraction * rel / jnp.max(rel, axis=-1, keepdims=True)
     beta = jnp.where(bound > 0, jnp.arctanh(t) / jnp.where(bound > 0, bound, 1.0), 0.0)
