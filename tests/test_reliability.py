@@ -239,6 +239,8 @@ BAD_INPUTS = [
     ("Family.bounded of a wrong shape", lambda: tj.Family(ROBOT).bounded(np.zeros((3, 1))), "^Family.bounded: raw must be"),
     ("StrokeModel.predict of two sides", lambda: tj.StrokeModel(tj.Family(ROBOT)).predict(np.zeros((2, 1)), np.zeros((2, 1))),
      r"^Family.gait: cos and sin must both be"),
+    ("read_sweep_manifest of a number", lambda: tj.read_sweep_manifest(3), "^a run folder is a path, got int"),
+    ("load_sweep of None", lambda: tj.load_sweep(None), "^a run folder is a path, got NoneType"),
     # a negative margin would certify broken triangles as valid
     ("validate negative margin", lambda: tj.validate(GOOD, ROBOT, triangle_margin=-1.0),
      "^triangle_margin must be a non-negative number, got -1.0"),

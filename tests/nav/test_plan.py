@@ -83,6 +83,23 @@ def test_plan_rejects_bad_input(family, stroke_model):
         tj.plan_fewest(family, jnp.zeros(3), jnp.zeros(3), [])  # it returned (None, {})
 
 
+def test_arc_start_takes_poses_as_tuples(stroke_model):
+    # Poses are `(x, y, theta)`: a tuple was a pytree of three scalars to the jitted SE(2)
+    # functions, a TracerArrayConversionError before 2026-12-24.
+    by_tuple = tj.arc_start(stroke_model, (0.0, 0.0, 0.0), (0.01, 0.002, 0.3), 4)
+    by_array = tj.arc_start(stroke_model, jnp.zeros(3), jnp.array([0.01, 0.002, 0.3]), 4)
+    for a, b in zip(by_tuple, by_array):
+        assert a.shape == (4, 3, stroke_model.family.harmonics)
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    for args, message in (((stroke_model, (0.0, 0.0, 0.0), (0.01, 0.0, 0.0), 0), "periods must be a positive integer"),
+                          (("model", (0.0, 0.0, 0.0), (0.01, 0.0, 0.0), 4), "arc_start needs a trijax.StrokeModel"),
+                          ((stroke_model, (0.0, 0.0, 0.0), (np.nan, 0.0, 0.0), 4), r"^target must be finite")):
+        with pytest.raises(ValueError, match=message):
+            tj.arc_start(*args)
+    with pytest.raises(ValueError, match="baseline needs a trijax.Library"):
+        tj.baseline("library", (0.0, 0.0, 0.0), (0.01, 0.0, 0.0))
+
+
 def test_the_descent_holds_no_host_callback(family):
     # JAX's persistent cache never keeps a program with a host callback: the planner's
     # descent holds none (its iterates lie in the family's certified box), where the

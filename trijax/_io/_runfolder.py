@@ -444,6 +444,8 @@ def read_manifest(path, kind: str | None = None) -> dict | None:
     """The manifest of the run folder `path` (`None` if there is none); a `ValueError` if it
     is unreadable, not a trijax manifest, or (with `kind`) the manifest of another kind of
     run."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise ValueError(f"a run folder is a path, got {type(path).__name__}")
     file = os.path.join(os.fspath(path), MANIFEST)
     if not os.path.exists(file):
         return None

@@ -202,6 +202,8 @@ def baseline(library: Library, start, target, *, straight: str = "fastest", peri
     bound does not allow it). A plan of `periods` periods takes it as a start (`tj.plan`'s
     `init`): from the constant-twist arc alone, a large turn in few periods converges to
     wide loops that cost more (`experiments/README.md` section 12)."""
+    if not isinstance(library, Library):
+        raise ValueError(f"baseline needs a trijax.Library (tj.build_library), got {type(library).__name__}")
     start = _pose(start, "start")
     target = _pose(target, "target")
     if straight not in ("fastest", "efficient"):
@@ -252,6 +254,5 @@ def _pose(pose, name):
     pose = as_float64(pose, name)
     if pose.shape != (3,):
         raise ValueError(f"{name} must be a pose (x, y, theta), got shape {pose.shape}")
-    if not np.all(np.isfinite(np.asarray(pose))):
-        raise ValueError(f"{name} must be finite, got {np.asarray(pose).tolist()}")
+    checks.values(None, None, **{name: pose})  # when concrete
     return pose

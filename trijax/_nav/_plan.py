@@ -136,6 +136,10 @@ def _optimise(family, raw0, start, target, tols, energy0, lr, mu, steps, polish)
 def arc_start(model: StrokeModel, start, target, periods: int):
     """`(cos, sin)` `(N, 3, H)`: the constant-twist arc from `start` to `target` in
     `periods` periods, each period the theory's cheapest stroke of that twist."""
+    if not isinstance(model, StrokeModel):
+        raise ValueError(f"arc_start needs a trijax.StrokeModel, got {type(model).__name__}")
+    checks.integer("periods", periods)
+    start, target = _pose(start, "start"), _pose(target, "target")  # a tuple was a pytree of three scalars
     rel = compose(inverse(start), target)
     twist = se2_log(rel) / (PERIOD * periods)
     c, s, _ = model.stroke(twist)

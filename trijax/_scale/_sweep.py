@@ -328,8 +328,8 @@ def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes,
 
 def load_sweep(path) -> dict[str, np.ndarray]:
     """The results of the complete sweep in `path`, concatenated over its chunks."""
-    path = os.fspath(path)
     manifest = read_manifest(path)
+    path = os.fspath(path)
     if manifest is None:
         raise ValueError(f"{path} holds no sweep manifest")
     files = [os.path.join(path, _chunk_file(i)) for i in range(manifest["chunks"])]
