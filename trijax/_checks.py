@@ -10,7 +10,8 @@ never a silent NaN, an empty result or a `TypeError` from inside a compiled func
 - `leaf`: a number that becomes a float64 array leaf of a compiled function (so that
   changing it never recompiles): checked when concrete, passed through when traced;
 - `values`: arrays of values (amplitudes, diffusivities), checked eagerly and elementwise;
-- `flag`: an option that is `True` or `False` (a `None` or a text is not read as either).
+- `flag`: an option that is `True` or `False` (a `None` or a text is not read as either);
+- `key`: a PRNG key, from an integer seed or a JAX key.
 
 The rules are `"> 0"`, `">= 0"`, `None` (finite only) and intervals written as in
 mathematics, `"(0, 1]"` (a bracket: the end belongs to it).
@@ -144,3 +145,20 @@ def values(where: str | None, rule=None, **arrays) -> None:
         if not _holds(x, rule):
             got = x.tolist() if hasattr(x, "tolist") else x
             raise ValueError(f"{where + ': ' if where else ''}{name} must be {_words(rule, True)}, got {got}")
+
+
+def key(value, name: str = "key"):
+    """A PRNG key from an integer seed or a JAX key (`jax.random.key` or the legacy `uint32`
+    pair `jax.random.PRNGKey`), as given; anything else is a `ValueError` naming `name`
+    (JAX's own error is a `TypeError` from inside a compiled function)."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+        return jax.random.PRNGKey(int(value))
+    if isinstance(value, jax.core.Tracer):
+        return value
+    dtype = getattr(value, "dtype", None)
+    if dtype is not None and jnp.issubdtype(dtype, jax.dtypes.prng_key):
+        return value
+    if dtype == jnp.uint32 and getattr(value, "shape", None) == (2,):
+        return value
+    raise ValueError(f"{name} must be an integer seed or a jax.random key, got {type(value).__name__}"
+                     + (f" of dtype {dtype} and shape {getattr(value, 'shape', None)}" if dtype is not None else ""))

@@ -109,7 +109,7 @@ def test_bad_input(walk):
 
 
 def test_random_walk_takes_an_integer_seed_as_every_sampler_does(walk):
-    # An integer seed is the legacy key of that seed (`trijax._core._sampling.as_key`); the
+    # An integer seed is the legacy key of that seed (`trijax._checks.key`); the
     # walk drew from `jax.random.bits` of the key given, which refused the integer.
     noise, _ = walk
     by_seed = tj.random_walk(noise, 7, 4, 3, save_every=2)

@@ -15,7 +15,6 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from .. import _checks as checks
 from ._gait import Gait
@@ -176,11 +175,9 @@ def _prepare(gaits, robot, periods, samples_per_period, rtol, atol, chunk, initi
         pose0 = jnp.broadcast_to(pose0, batch + (3,))
     if pose0.shape != batch + (3,):
         raise ValueError(f"initial_pose must be (3,) or {batch + (3,)}, got shape {pose0.shape}")
-    if not is_traced(gaits, robot, pose0):
-        if not np.isfinite(np.asarray(pose0)).all():
-            raise ValueError(f"initial_pose must be finite, got {np.asarray(pose0).tolist()}")
-        if checks.flag("validate", validate):
-            validate_gait(local_part(gaits), robot)
+    checks.values(None, None, initial_pose=pose0)
+    if validate and not is_traced(gaits, robot, pose0):  # `validate` checked by `_simulate`
+        validate_gait(local_part(gaits), robot)
     return pose0
 
 

@@ -31,23 +31,6 @@ AMPLITUDES = ("fixed", "uniform")
 _ROUND = 512  # gaits drawn per round: bounded memory for the peak samples
 
 
-def as_key(key, name: str = "key"):
-    """A PRNG key from an integer seed or a JAX key (`jax.random.key` or the legacy `uint32`
-    pair `jax.random.PRNGKey`), as given; anything else is a `ValueError` naming `name`
-    (JAX's own error is a `TypeError` from inside a compiled function)."""
-    if isinstance(key, (int, np.integer)) and not isinstance(key, (bool, np.bool_)):
-        return jax.random.PRNGKey(int(key))
-    if isinstance(key, jax.core.Tracer):
-        return key
-    dtype = getattr(key, "dtype", None)
-    if dtype is not None and jnp.issubdtype(dtype, jax.dtypes.prng_key):
-        return key
-    if dtype == jnp.uint32 and getattr(key, "shape", None) == (2,):
-        return key
-    raise ValueError(f"{name} must be an integer seed or a jax.random key, got {type(key).__name__}"
-                     + (f" of dtype {dtype} and shape {getattr(key, 'shape', None)}" if dtype is not None else ""))
-
-
 def _weights(spectrum, harmonics: int) -> np.ndarray:
     if isinstance(spectrum, str):
         if spectrum == "flat":
@@ -97,7 +80,7 @@ def random_gaits(
     - `max_draws`: give up (a `ValueError` with the acceptance rate) after this many draws
       (default `max(100 n, 10^5)`).
     """
-    key = as_key(key)
+    key = checks.key(key)
     robot = Robot() if robot is None else robot
     if not isinstance(robot, Robot):
         raise ValueError(f"robot must be a trijax.Robot, got {type(robot).__name__}")

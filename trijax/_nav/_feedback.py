@@ -33,7 +33,6 @@ import numpy as np
 
 from .. import _checks as checks
 from .._core._period import check_nodes, period_summary
-from .._core._sampling import as_key
 from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse, log as se2_log, wrap_angle
 from .._noise._map import period_noise
 from .._precision import as_float64
@@ -119,7 +118,7 @@ def feedback(model: StrokeModel, start, target, *, periods: int, robots: int = 1
                          f"{start.shape}")
     checks.number("gain", gain, "(0, 1]")
     checks.number("limit", limit, "(0, 1]", hint="of the family's amplitude bound")
-    k = as_key(key)
+    k = checks.key(key)
     family = model.family
     nodes = check_nodes(nodes, family.harmonics)
     tols = jnp.array([tol_position, tol_angle])
@@ -166,7 +165,7 @@ def open_loop(family: Family, sequence, start, target, *, robots: int = 1, kT: f
     start, target = _pose(start, "start"), _pose(target, "target")
     _check_common(robots, int(cos.shape[0]), kT, tol_position, tol_angle)
     nodes = check_nodes(nodes, family.harmonics)
-    k = as_key(key)
+    k = checks.key(key)
     poses = _open_loop(family, cos, sin, start, jnp.sqrt(jnp.asarray(kT, jnp.float64)), k, nodes, int(robots))
     tols = jnp.array([tol_position, tol_angle])
     at = _arrived(poses, target, tols)  # (R, T + 1)

@@ -42,7 +42,6 @@ import optax
 from .. import _checks as checks
 from .._compile import stored_jit
 from .._core._period import period_summary
-from .._core._sampling import as_key
 from .._core._se2 import PERIOD, compose, inverse, log as se2_log, wrap_angle
 from .._typing import Array, Float, Motion
 from ._family import Family, chain, compose_chain
@@ -167,7 +166,7 @@ def plan(family: Family, start, target, periods: int, *, starts: int = 4, steps:
     m = np.asarray(mu, dtype=np.float64) if not isinstance(mu, str) else np.array([np.nan])
     if m.shape != (2,) or not (np.isfinite(m).all() and (m > 0).all()):
         raise ValueError(f"mu must be two positive numbers (the penalty's first and last), got {mu!r}")
-    k = as_key(key)
+    k = checks.key(key)
     sm = stroke_model if stroke_model is not None else StrokeModel(family)
     arc = arc_start(sm, start, target, periods)
     seqs = [arc]

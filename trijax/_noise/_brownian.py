@@ -49,7 +49,6 @@ from .._core import _fourier
 from .._core._gait import Gait
 from .._core._guard import _default_nodes, checked_zero, diagnose_nodes, kernel_mode, mode_for, raise_invalid
 from .._core._robot import Robot
-from .._core._sampling import as_key
 from .._core._se2 import PERIOD
 from .._core._sharding import local_part
 from .._core._solve import solve_components
@@ -232,7 +231,7 @@ def brownian_trajectories(
         raise ValueError(f"steps_per_period ({steps_per_period}) must be a multiple of samples_per_period "
                          f"({samples_per_period})")
     kT = checks.leaf("kT", kT, lambda v: v > 0, "a positive finite scalar")
-    key = as_key(key)
+    key = checks.key(key)
     if checks.flag("validate", validate) and not is_traced(gait, robot):
         validate_gait(gait, robot)
     batch = gait.batch_shape

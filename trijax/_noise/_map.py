@@ -51,7 +51,6 @@ from .._core._gait import Gait
 from .._core._guard import diagnose, guard, kernel_mode, mode_for, raise_invalid
 from .._core._period import _antiderivative, _over_batch, check_nodes, motion_from_twist
 from .._core._robot import Robot
-from .._core._sampling import as_key
 from .._core._sharding import local_part
 from .._core._se2 import PERIOD, compose, inverse, log as se2_log
 from .._core._solve import solve_components
@@ -309,6 +308,6 @@ def random_walk(noise: PeriodNoise, key, periods: int, robots: int, *, save_ever
     if pose0.shape != (3,):
         raise ValueError(f"initial_pose must be one pose (x, y, theta), shape (3,), got {pose0.shape}")
     checks.values("random_walk", None, initial_pose=pose0)
-    poses = _walk(noise.net, noise.cholesky, as_key(key), pose0, int(periods), int(robots), int(save_every))
+    poses = _walk(noise.net, noise.cholesky, checks.key(key), pose0, int(periods), int(robots), int(save_every))
     times = PERIOD * save_every * jnp.arange(periods // save_every + 1)
     return Walk(times=times, poses=poses)

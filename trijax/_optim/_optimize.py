@@ -597,10 +597,10 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
     checks.integer("stop_after", stop_after, optional=True)
     if not (checkpoint_dir is None or isinstance(checkpoint_dir, (str, os.PathLike))):
         raise ValueError(f"checkpoint_dir must be a folder's path or None, got {type(checkpoint_dir).__name__}")
-    for name, value, kind in (("callback", callback, "a callable"), ("units", units, "a trijax.Units"),
-                              ("phases", phases, "a Phases")):
-        ok = callable(value) if name == "callback" else isinstance(value, Units if name == "units" else Phases)
-        if value is not None and not ok:
+    if callback is not None and not callable(callback):
+        raise ValueError(f"callback must be a callable or None, got {type(callback).__name__}")
+    for name, value, cls, kind in (("units", units, Units, "a trijax.Units"), ("phases", phases, Phases, "a Phases")):
+        if value is not None and not isinstance(value, cls):
             raise ValueError(f"{name} must be {kind} or None, got {type(value).__name__}")
     evaluator = make_evaluator(config.evaluator, config.nodes)
     if evaluator.needs_equilateral and (space.free_mean or np.ptp(np.asarray(space.mean)) > 0):

@@ -34,7 +34,6 @@ from .. import _checks as checks
 from .._core import _fourier
 from .._core._gait import Gait
 from .._core._robot import Robot
-from .._core._sampling import as_key
 
 # In-plane orthonormal basis of {x : x1 + x2 + x3 = 0}.
 _PLANE = np.array([[2.0, -1.0, -1.0], [0.0, 1.0, -1.0]]) / np.array([[np.sqrt(6.0)], [np.sqrt(2.0)]])
@@ -141,13 +140,13 @@ class GaitSpace(eqx.Module):
         gets standard deviation `scale / n` so that low harmonics dominate."""
         starts = checks.integer("starts", starts, optional=True)
         scale = checks.leaf("scale", scale, lambda v: v >= 0, "finite and >= 0")
-        return _init(self, as_key(key), starts, scale)
+        return _init(self, checks.key(key), starts, scale)
 
     def params_shape(self, key, starts: int | None = None):
         """The shapes and dtypes of `init(key, starts)`'s parameters, without computing them
         (and without tracing again once traced)."""
         starts = checks.integer("starts", starts, optional=True)
-        return jax.eval_shape(_init, self, as_key(key), starts, jnp.asarray(1.0, jnp.float64))
+        return jax.eval_shape(_init, self, checks.key(key), starts, jnp.asarray(1.0, jnp.float64))
 
     def mean_of(self, params):
         if not self.free_mean:
