@@ -56,8 +56,8 @@ def test_stroke_rejects_bad_input(stroke_model):
     # Before 2026-12-24: a NaN twist or limit gave a NaN stroke, a twist (2,) a TypeError.
     for args, message in (((jnp.zeros(2),), r"twist must have shape \(\.\.\., 3\)"),
                           ((jnp.array([np.nan, 0.0, 0.0]),), "twist must be finite"),
-                          ((jnp.array([1e-6, 0.0, 0.0]), float("nan")), r"limit must lie in \(0, 1\]"),
-                          ((jnp.array([1e-6, 0.0, 0.0]), 1.5), r"limit must lie in \(0, 1\]")):
+                          ((jnp.array([1e-6, 0.0, 0.0]), float("nan")), r"limit must be finite and in \(0, 1\]"),
+                          ((jnp.array([1e-6, 0.0, 0.0]), 1.5), r"limit must be finite and in \(0, 1\]")):
         with pytest.raises(ValueError, match="^stroke: " + message):
             stroke_model.stroke(*args)
 

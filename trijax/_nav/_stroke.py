@@ -84,13 +84,8 @@ class StrokeModel(eqx.Module):
         twist = jnp.asarray(twist, jnp.float64)
         if twist.ndim < 1 or twist.shape[-1] != 3:
             raise ValueError(f"stroke: twist must have shape (..., 3) (V_x, V_y, Omega), got {twist.shape}")
-        if not isinstance(twist, jax.core.Tracer) and not np.isfinite(np.asarray(twist)).all():
-            raise ValueError(f"stroke: twist must be finite, got {np.asarray(twist).tolist()}")
-        if not isinstance(limit, jax.core.Tracer):
-            lim = np.asarray(limit, dtype=np.float64)
-            if not (np.isfinite(lim).all() and (lim > 0).all() and (lim <= 1).all()):
-                raise ValueError(f"stroke: limit must lie in (0, 1] (of the family's amplitude bound), "
-                                 f"got {lim.tolist()}")
+        checks.values("stroke", None, twist=twist)
+        checks.values("stroke", "(0, 1]", limit=limit)  # of the family's amplitude bound
         batch = twist.shape[:-1]
         limit = jnp.broadcast_to(jnp.asarray(limit, jnp.float64), batch + (1,) if batch else ())
         # Batches padded to a multiple of 8 twists: one compiled program serves every
