@@ -145,6 +145,10 @@ BAD_INPUTS = [
     ("robot radius nan", lambda: tj.Robot(float("nan")), "robot.radius must be positive and finite"),
     ("robot radius inf", lambda: tj.Robot(float("inf")), "robot.radius must be positive and finite"),
     ("robot unknown model", lambda: tj.Robot(0.1, "navier"), "navier"),
+    # True read as 1 before (delta = 1: spheres larger than the triangle; tau = 1)
+    ("Robot.from_delta of True", lambda: tj.Robot.from_delta(True), "^delta must be real, got dtype bool"),
+    ("sides at time True", lambda: GOOD.sides(True), "^tau must be real, got dtype bool"),
+    ("rates at time True", lambda: GOOD.rates(True), "^tau must be real, got dtype bool"),
     # a rescaled gait: a silent NaN or a flipped stroke before 2026-12-24
     ("with_amplitude negative", lambda: GOOD.with_amplitude(-0.1), r"eps must be finite and >= 0, got -0\.1"),
     ("with_amplitude nan", lambda: GOOD.with_amplitude(float("nan")), "eps must be finite and >= 0"),

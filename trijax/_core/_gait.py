@@ -90,13 +90,15 @@ class Gait(eqx.Module):
 
     def sides(self, tau) -> Sides:
         """Side lengths at times `tau` (shape `(N,)`): shape `(..., N, 3)`."""
+        tau = as_float64(tau, "tau")
         checks.values(None, None, tau=tau)
-        return _sides_at(self.mean, self.cos, self.sin, jnp.asarray(tau, jnp.float64))
+        return _sides_at(self.mean, self.cos, self.sin, tau)
 
     def rates(self, tau) -> Sides:
         """Side rates `d side / d tau` at times `tau`: shape `(..., N, 3)`."""
+        tau = as_float64(tau, "tau")
         checks.values(None, None, tau=tau)
-        return _rates_at(self.cos, self.sin, jnp.asarray(tau, jnp.float64))
+        return _rates_at(self.cos, self.sin, tau)
 
     def amplitude(self, samples: int = AMPLITUDE_SAMPLES) -> Float[Array, "..."]:
         """Peak relative side amplitude `max_i max_tau |side_i - mean_i| / mean_i`.

@@ -71,8 +71,8 @@ class Robot(eqx.Module):
     @classmethod
     def from_delta(cls, delta=DEFAULT_DELTA, model="rpy", length_scale=1.0, spin="free", collinear=False) -> "Robot":
         """The robot with the seed's `delta = 3R/(4L)` (eq. small-par) for mean size `L`."""
-        return cls(radius=4.0 * jnp.asarray(delta, jnp.float64) * length_scale / 3.0, model=model, spin=spin,
-                   collinear=collinear)
+        return cls(radius=4.0 * as_float64(delta, "delta") * as_float64(length_scale, "length_scale") / 3.0,
+                   model=model, spin=spin, collinear=collinear)
 
     def delta(self, gait) -> Float[Array, "..."]:
         """The seed's `delta = 3R/(4L)` with `3L = kbar + lbar + mbar`."""
