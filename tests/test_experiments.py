@@ -267,13 +267,20 @@ def test_spin_modes(run):
     assert s["max_error"] < 1e-9
     rows = C.read_table(out / "spin_effect.csv")
     for r in rows:
-        if r["gait"] == "isosceles" and r["spin"] == "body":
-            assert abs(r["abs_dOmega"]) < 1e-15  # mirror symmetry: no rotation
+        if r["gait"] == "isosceles" and r["spin"] in ("body", "body-mean"):
+            assert abs(r["abs_dOmega"]) < 1e-15  # mirror symmetry (sphere 1 on the axis): no rotation
+    # The fixed-angle gait hardly turns; glued to the frame that follows sphere 1 its spheres
+    # make it turn, glued to the rods' mean orientation (the same for every labelling) hardly.
+    turn = {(r["spin"], r["delta"]): abs(r["abs_dOmega"]) for r in rows if r["gait"] == "fixed-angle"}
+    for d in s["deltas"]:
+        assert turn["body-mean", d] < 0.01 * turn["body", d]
     h = s["headline"]
     # The spheres' rotational drag is (64/27) delta^2: the rotation rate changes as delta^2.
-    for key in ("generic/body", "generic/rod", "travelling-wave/body"):
+    for key in ("generic/body", "generic/body-mean", "generic/rod", "travelling-wave/body",
+                "travelling-wave/body-mean"):
         assert 1.6 < h[key]["slope_Omega"] < 2.2
-    assert 2.8 < h["isosceles/body"]["slope_speed"] < 3.4  # straight swimmer, body spin: delta^3
+    for key in ("isosceles/body", "isosceles/body-mean"):  # straight swimmer, body spin: delta^3
+        assert 2.8 < h[key]["slope_speed"] < 3.4
 def test_navigation(run):
     out, s = run("navigation")
     tol = 2e-4

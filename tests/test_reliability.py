@@ -147,6 +147,7 @@ BAD_INPUTS = [
     ("robot unknown model", lambda: tj.Robot(0.1, "navier"), "navier"),
     # True read as 1 before (delta = 1: spheres larger than the triangle; tau = 1)
     ("Robot.from_delta of True", lambda: tj.Robot.from_delta(True), "^delta must be real, got dtype bool"),
+    ("BodySpin of an unknown frame", lambda: tj.BodySpin(frame="sphere2"), "^BodySpin: frame must be one of"),
     ("sides at time True", lambda: GOOD.sides(True), "^tau must be real, got dtype bool"),
     ("rates at time True", lambda: GOOD.rates(True), "^tau must be real, got dtype bool"),
     # a rescaled gait: a silent NaN or a flipped stroke before 2026-12-24

@@ -18,11 +18,12 @@ SIDE_ENDS = ((2, 0), (0, 1), (1, 2))
 SIDES = np.array([[1.0, 1.1, 0.9], [1.0, 1.0, 1.0], [0.7, 1.2, 0.9], [1.3, 0.8, 0.9]])
 RATES = np.array([[0.3, -0.2, 0.5], [0.1, 0.4, -0.3], [-0.5, 0.2, 0.2], [0.2, 0.2, -0.6]])
 RADIUS = 0.18
-CASES = [("rpy", "body"), ("rpy", "rod"), ("stokes", ("k", "l", "m"))]
+CASES = [("rpy", "body"), ("rpy", "mean"), ("rpy", "rod"), ("stokes", ("k", "l", "m"))]
 
 
 def _spin(spin):
-    return tj.RodSpin(spin) if isinstance(spin, tuple) else spin
+    """"mean": the spheres glued to the rods' mean orientation (`BodySpin(frame="mean")`)."""
+    return tj.RodSpin(spin) if isinstance(spin, tuple) else tj.BodySpin(frame="mean") if spin == "mean" else spin
 
 
 def dense_grand_mobility(rho, radius, model):
@@ -59,6 +60,8 @@ def dense_route(sides, rates, radius, model, spin):
         phidot.append((d[0] * dd[1] - d[1] * dd[0]) / (d @ d))
     if spin == "body":
         wrel = np.zeros(3)
+    elif spin == "mean":
+        wrel = np.full(3, np.mean(phidot))
     else:
         rods = tj.RodSpin(spin if isinstance(spin, tuple) else ("l", "m", "k")).rods
         wrel = np.array([phidot[s] for s in rods])
@@ -120,6 +123,8 @@ def test_balances_rigidity_and_power(solutions, model, spin):
     np.testing.assert_allclose(u, rigid, atol=1e-13)
     if spin == "body":
         np.testing.assert_allclose(w, np.broadcast_to(tw[:, 2:3], w.shape), atol=1e-13)
+    if spin == "mean":  # every sphere at the rate of the mean rod angle, the same for all three
+        np.testing.assert_allclose(w, np.broadcast_to(w[:, :1], w.shape), atol=1e-13)
     power = -(np.einsum("nij,nij->n", f, u) + np.einsum("ni,ni->n", t, w))
     np.testing.assert_allclose(np.asarray(sol.power), power, rtol=1e-12)
     assert np.all(power > 0)
@@ -182,10 +187,11 @@ def test_bad_spin_settings_are_refused():
 
 
 def test_gait_file_keeps_the_spin_mode(tmp_path):
-    robot = tj.Robot(0.1, "rpy", tj.RodSpin(("k", "m", "m")))
-    path = tj.save_gait(tmp_path / "g.json", tj.isosceles_gait(0.1), robot)
-    back = tj.load_gait(path).robot
-    assert back.spin == robot.spin and back.model == robot.model
+    for spin in (tj.RodSpin(("k", "m", "m")), tj.BodySpin(frame="mean"), tj.BodySpin()):
+        robot = tj.Robot(0.1, "rpy", spin)
+        path = tj.save_gait(tmp_path / "g.json", tj.isosceles_gait(0.1), robot)
+        back = tj.load_gait(path).robot
+        assert back.spin == robot.spin and back.model == robot.model
 
 
 @pytest.fixture(scope="module")
@@ -218,6 +224,32 @@ def test_net_motion_and_simulate_with_body_spin(gaits, summaries):
     np.testing.assert_allclose(np.asarray(traj.poses[-1]), np.asarray(s.net[3]), atol=1e-9)
 
 
+def test_body_spin_in_the_rods_mean_frame_is_the_same_for_every_labelling(gaits, summaries):
+    """The body frame follows sphere 1 (CONVENTIONS.md), so with `"body"` spin relabelling the
+    spheres changes the motion: the mirror-symmetric isosceles gait, which does not turn with
+    sphere 1 on its axis, turns with sphere 2 or 3 there. Glued to the rods' mean orientation
+    (`BodySpin(frame="mean")`), every labelling and the mirror image give the same motion
+    (the rotation sign-flipped in the mirror), the same power, and no rotation for the
+    isosceles gait."""
+    big = gaits[0]
+    mean = tj.Robot.from_delta(0.1, "rpy", spin=tj.BodySpin(frame="mean"))
+    ref = tj.period_summary(big, mean)
+    net, power = np.asarray(ref.net), np.asarray(ref.mean_power)
+    size = lambda n: np.hypot(n[:, 0], n[:, 1])  # noqa: E731  (the body frame turns with the labels)
+    scale = np.abs(net).max()
+    for other, sign in ((big.relabelled(1), 1), (big.relabelled(2), 1), (big.mirrored(), -1)):
+        s = tj.period_summary(other, mean)
+        np.testing.assert_allclose(np.asarray(s.net)[:, 2], sign * net[:, 2], atol=1e-12 * scale)
+        np.testing.assert_allclose(size(np.asarray(s.net)), size(net), atol=1e-12 * scale)
+        np.testing.assert_allclose(np.asarray(s.mean_power), power, rtol=1e-12)
+        assert abs(float(s.net[0, 2])) < 1e-14 * scale
+    body = tj.Robot.from_delta(0.1, "rpy", spin="body")
+    assert abs(float(summaries["body"][0].net[0, 2])) < 1e-14 * scale
+    turned = np.asarray(tj.net_motion(big.relabelled(1), body))
+    assert abs(turned[0, 2]) > 0.1 * abs(net[0, 0])  # not rounding: a rotation of the order of the motion
+    assert not np.allclose(size(turned), size(np.asarray(summaries["body"][0].net)), rtol=1e-6)
+
+
 def test_small_amplitude_theory_with_rod_spin(gaits, summaries):
     """Connection, curvature and metric for this mode: the theory is second order in the
     amplitude, so at eps = 0.01 it gives the per-period map and the power to ~1%."""
@@ -234,6 +266,15 @@ def test_cli_refuses_a_constrained_spin_with_the_first_order_model(capsys):
     assert main(["simulate", "--spin", "body", "--model", "oseen-linear"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "--spin" in err and "first-order resistance law" in err
+
+
+def test_cli_spin_names_build_the_robots_spin_modes():
+    from trijax._app._cli import _make_robot, build_parser
+
+    for name, spin in (("free", tj.FreeSpin()), ("body", tj.BodySpin()), ("body-mean", tj.BodySpin(frame="mean")),
+                       ("rod", tj.RodSpin())):
+        args = build_parser().parse_args(["simulate", "--spin", name])
+        assert _make_robot(args).spin == spin, name
 
 
 def test_side_angle_rates_against_finite_differences():

@@ -154,8 +154,9 @@ def _robot_args(p):
     from .._core._robot import DEFAULT_DELTA, DEFAULT_RADIUS
 
     p.add_argument("--model", choices=MODELS, default=None, help="hydrodynamic model (default rpy)")
-    p.add_argument("--spin", choices=("free", "body", "rod"), default=None,
-                   help="how the spheres turn: free (default), glued to the body, or each to a rod (l, m, k)")
+    p.add_argument("--spin", choices=("free", "body", "body-mean", "rod"), default=None,
+                   help="how the spheres turn: free (default), glued to the body frame (which follows sphere 1), "
+                        "glued to the rods' mean orientation (the same for every labelling), or each to a rod (l, m, k)")
     size = p.add_mutually_exclusive_group()
     size.add_argument("--radius", type=_radius,
                       help=f"sphere radius R in units of L (default {DEFAULT_RADIUS:.4g} = delta {DEFAULT_DELTA:g})")
@@ -174,6 +175,10 @@ def _make_robot(args, fallback=None):
     model = "rpy" if args.model is None else args.model
     if spin is None:
         spin = fallback.spin if fallback is not None else "free"
+    elif spin == "body-mean":
+        from .._core._spin import BodySpin
+
+        spin = BodySpin(frame="mean")
     collinear = fallback.collinear if fallback is not None else False
     try:
         if args.radius is not None:

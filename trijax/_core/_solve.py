@@ -27,7 +27,8 @@ body velocity has no y-part and `Omega = (u_1y - V_y) / a` (`a = rho_1x`).
 solve above is the whole problem: the torques vanish, and each sphere spins at the rate the
 flow gives it, `w_nu = sum_mu c_rt (f_mu x n)` (`_models`, "Rotational blocks"), which is
 reported but needs no solve. With prescribed sphere rates, `w_nu = Omega + w_nu^rel`
-(`w^rel = 0` for `"body"`, the body-frame angle rate of the chosen rod for `"rod"`), the
+(`w^rel = 0` for `"body"`, the mean of the three sides' body-frame angle rates for
+`BodySpin(frame="mean")`, the body-frame angle rate of the chosen rod for `"rod"`), the
 generalised forces `F = (f, t)` on the fluid (forces and `z`-torques) and velocities
 `U = (u, w)` obey the 9x9 grand mobility `U = M F`, the rigid-motion constraint
 `U = K xi + U_s` (`K` the 9x3 rigid-motion matrix, its rotation rows `(0, 0, 1)`;

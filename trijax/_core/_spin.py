@@ -4,7 +4,12 @@
   spin on its rod ends, so it carries no torque, `T_nu = 0`, and turns at whatever rate the
   flow gives it.
 - `BodySpin` (`"body"`): every sphere is glued to the body frame and turns with it,
-  `w_nu = Omega`.
+  `w_nu = Omega`. The body frame of `CONVENTIONS.md` follows sphere 1 (its x-axis points
+  from the centroid to sphere 1), so while the triangle deforms its rate depends on which
+  sphere is called 1: relabelling the spheres changes the physics of this mode.
+  `BodySpin(frame="mean")` glues the spheres instead to the triangle's mean orientation,
+  the mean angle of its three rods, `w_nu = Omega + (phi_k' + phi_l' + phi_m')/3`, which no
+  labelling changes (README, "Sphere spin").
 - `RodSpin(rods)` (`"rod"`): sphere `nu` is fixed to one of the two rods that meet at it,
   `rods[nu]`, and turns with that rod's direction, `w_nu = Omega + dphi_{rods[nu]}/dtau`
   (`phi_s` the angle of side `s` in the body frame). Sphere 1 touches `k` and `l`, sphere 2
@@ -31,6 +36,7 @@ _REGISTRY: dict[str, type] = {}
 _SIDE_NAMES = ("k", "l", "m")
 # The two sides that meet at each sphere (k = 1-3, l = 1-2, m = 2-3).
 SPHERE_SIDES = ((0, 1), (1, 2), (2, 0))
+BODY_FRAMES = ("sphere1", "mean")  # the frames BodySpin glues the spheres to
 
 
 class SpinMode(eqx.Module):
@@ -60,13 +66,28 @@ class FreeSpin(SpinMode):
 
 
 class BodySpin(SpinMode):
-    """Every sphere turns with the body frame, `w_nu = Omega`."""
+    """Every sphere turns with one frame of the triangle: `frame="sphere1"` (default) the body
+    frame of `CONVENTIONS.md`, `w_nu = Omega`; `frame="mean"` the mean orientation of the
+    three rods, `w_nu = Omega + (phi_k' + phi_l' + phi_m')/3` (`phi_s'` the body-frame angle
+    rates of the sides), the same for every labelling of the spheres (module docstring)."""
 
     name: ClassVar[str] = "body"
+    frame: str = eqx.field(static=True)
+
+    def __init__(self, frame="sphere1"):
+        if frame not in BODY_FRAMES:
+            raise ValueError(f"BodySpin: frame must be one of {BODY_FRAMES}, got {frame!r}")
+        self.frame = frame
 
     def relative_rates(self, side_rates):
+        if self.frame == "mean":
+            mean = (side_rates[0] + side_rates[1] + side_rates[2]) / 3.0
+            return (mean, mean, mean)
         zero = 0.0 * side_rates[0]
         return (zero, zero, zero)
+
+    def __repr__(self):
+        return "BodySpin()" if self.frame == "sphere1" else f"BodySpin(frame={self.frame!r})"
 
 
 class RodSpin(SpinMode):
