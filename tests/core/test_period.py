@@ -77,6 +77,21 @@ def test_time_reversal_gives_inverse_motion(model, gaits):
         np.testing.assert_allclose(tj.compose_motions(net, rev), 0.0, atol=1e-14)
 
 
+@pytest.mark.parametrize("model", MODELS)
+def test_scaling_every_length_scales_the_translation_alone(model, gaits):
+    """Stokes flow has no length of its own: sides and sphere radius times `lam` give the
+    same rotation per period, `lam` times the translation, and `lam^2` times the power (whose
+    unit `6 pi eta R L^2 omega^2` holds one power of the radius)."""
+    lam = 1.7
+    for g in gaits:
+        ref = tj.period_summary(g, robot(model))
+        big = tj.period_summary(tj.Gait(lam * g.mean, lam * g.cos, lam * g.sin), tj.Robot(lam * ROBOT_RADIUS, model))
+        net = np.asarray(ref.net)
+        np.testing.assert_allclose(np.asarray(big.net), net * np.array([lam, lam, 1.0]), rtol=1e-10,
+                                   atol=1e-13 * np.abs(net).max())
+        np.testing.assert_allclose(float(big.mean_power), lam**2 * float(ref.mean_power), rtol=1e-12)
+
+
 def test_stokes_rotates_without_translating(gaits):
     # The seed's discussion (iii): no hydrodynamic interaction, no net translation, but the
     # drag and the constraint reactions alone rotate the robot.
