@@ -35,6 +35,13 @@ def test_trajectory_agrees_with_net_motion(model, gait):
         expected = np.asarray(tj.power_motion(net, n))
         assert np.abs(poses[SAMPLES * n] - expected).max() < 1e-9 * max(1.0, np.abs(expected).max())
     np.testing.assert_allclose(np.asarray(traj.times)[[0, -1]], [0.0, 2 * np.pi * PERIODS], rtol=1e-15)
+    # The same loop started at tau = phase (`Gait.shifted`) moves by the conjugate of the
+    # period's motion by the motion `h` over [0, phase]: h^-1 net h.
+    for j in (5, 19):
+        h = poses[j]
+        shifted = np.asarray(tj.net_motion(gait.shifted(2 * np.pi * j / SAMPLES), robot))
+        expected = np.asarray(tj.compose_motions(tj.compose_motions(tj.inverse_motion(h), net), h))
+        assert np.abs(shifted - expected).max() < 1e-9 * np.abs(expected).max()
     # Spheres sit at the prescribed sides all along.
     sp = np.asarray(traj.spheres)
     sides = np.stack([np.linalg.norm(sp[:, 0] - sp[:, 2], axis=-1), np.linalg.norm(sp[:, 1] - sp[:, 0], axis=-1),
