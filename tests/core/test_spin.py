@@ -269,12 +269,17 @@ def test_cli_refuses_a_constrained_spin_with_the_first_order_model(capsys):
 
 
 def test_cli_spin_names_build_the_robots_spin_modes():
-    from trijax._app._cli import _make_robot, build_parser
+    from trijax._app._cli import _make_robot, _structure_words, build_parser
 
     for name, spin in (("free", tj.FreeSpin()), ("body", tj.BodySpin()), ("body-mean", tj.BodySpin(frame="mean")),
                        ("rod", tj.RodSpin())):
         args = build_parser().parse_args(["simulate", "--spin", name])
         assert _make_robot(args).spin == spin, name
+    # The printed summaries name the spin mode where it is not the default.
+    words = {"free": "", "body": ", spin body", "body-mean": ", spin body (rods' mean frame)",
+             "rod": ", spin rod (rods l, m, k)"}
+    for name, text in words.items():
+        assert _structure_words(_make_robot(build_parser().parse_args(["simulate", "--spin", name]))) == text
 
 
 def test_side_angle_rates_against_finite_differences():

@@ -191,6 +191,20 @@ def _make_robot(args, fallback=None):
         raise ValueError(f"--spin/--model: {e}") from None
 
 
+def _structure_words(robot) -> str:
+    """The robot's structure beyond model and radius, for the printed summaries: "" for free
+    spheres on a triangle, else ", spin rod (rods l, m, k)", ", collinear" and the like."""
+    record = robot.structure_options()
+    words = ""
+    if "spin" in record:
+        words = f", spin {record['spin']}"
+        if "rods" in record:
+            words += f" (rods {', '.join(record['rods'])})"
+        if "frame" in record:
+            words += " (rods' mean frame)"
+    return words + (", collinear" if robot.collinear else "")
+
+
 # -- files, memory --------------------------------------------------------------------------
 def _check_out(path, flag="--out"):
     """Create the output folder and prove it writable before any work is done."""
@@ -321,7 +335,8 @@ def _simulate_cmd(args):
     direction = _direction(mm.velocity)
     rows = [
         ("gait", label),
-        ("robot", f"model {robot.model.name}, R = {float(robot.radius):.5g} L, delta = {float(robot.delta(gait)):.4g}"),
+        ("robot", f"model {robot.model.name}, R = {float(robot.radius):.5g} L, delta = {float(robot.delta(gait)):.4g}"
+                  + _structure_words(robot)),
         ("net motion per period", f"dX = {net[0]:+.10e}, dY = {net[1]:+.10e}, dtheta = {net[2]:+.10e}"),
         ("quadrature error bound", f"{float(np.max(err)):.1e}"),
         ("mean velocity (body axes)", f"({mm.velocity[0]:+.6e}, {mm.velocity[1]:+.6e}) L omega"),
@@ -663,7 +678,8 @@ def _optimize_cmd(args, parser):
                        f"{config.starts} starts x {config.steps} steps at {args.harmonics} harmonics")
     units = _make_units(args.units, robot)
     _check_out(args.out)
-    print(f"trijax optimize: {problem.describe()}; model {robot.model.name}, R = {float(robot.radius):.4g} L, "
+    print(f"trijax optimize: {problem.describe()}; model {robot.model.name}, R = {float(robot.radius):.4g} L"
+          f"{_structure_words(robot)}, "
           f"eps_max = {args.eps_max:g}, H = {args.harmonics}, {config.starts} starts"
           + (f", from {args.init}" if args.init else "") + f" -> {args.out}", file=sys.stderr)
     t0 = time.time()
@@ -851,7 +867,7 @@ def _navigate_cmd(args):
         "miss_position": float(result.miss[0]), "miss_angle": float(result.miss[1]),
         "periods": seq.periods, "duration": float(seq.duration), "energy": float(seq.energy),
         "objective": args.objective, "periods_tried": {str(k): bool(v) for k, v in tried.items()},
-        "robot": {"model": robot.model.name, "radius": float(robot.radius)},
+        "robot": {"model": robot.model.name, "radius": float(robot.radius), **robot.structure_options()},
         "family": {"base": list(args.base), "eps": args.eps, "harmonics": family.harmonics},
         "baseline": {"legs": [list(x) for x in base.legs], "periods": base.periods, "energy": float(base.energy),
                      "duration": float(base.duration)},
