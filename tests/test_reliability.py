@@ -148,6 +148,11 @@ BAD_INPUTS = [
     # True read as 1 before (delta = 1: spheres larger than the triangle; tau = 1)
     ("Robot.from_delta of True", lambda: tj.Robot.from_delta(True), "^delta must be real, got dtype bool"),
     ("BodySpin of an unknown frame", lambda: tj.BodySpin(frame="sphere2"), "^BodySpin: frame must be one of"),
+    # Python's TypeError before; True was read as 1
+    ("Units.length_m of a text", lambda: tj.Units.of(ROBOT, length=1e-5, omega=30.0).length_m("2"),
+     "^Units.length_m needs a real number or array, got '2'"),
+    ("Units.power_w of True", lambda: tj.Units.of(ROBOT, length=1e-5, omega=30.0).power_w(True),
+     "^Units.power_w needs a real number or array, got True"),
     ("sides at time True", lambda: GOOD.sides(True), "^tau must be real, got dtype bool"),
     ("rates at time True", lambda: GOOD.rates(True), "^tau must be real, got dtype bool"),
     # a rescaled gait: a silent NaN or a flipped stroke before 2026-12-24
