@@ -112,3 +112,13 @@ def test_flag_is_true_or_false_only():
             checks.flag("check", bad)
     with pytest.raises(ValueError, match=r"^refine must be True or False or None, got 'a'$"):
         checks.flag("refine", "a", optional=True)
+
+
+def test_real_passes_real_numbers_and_arrays_as_they_are():
+    x = jnp.arange(3.0)
+    assert checks.real("f", 2) == 2 and checks.real("f", x) is x and np.isnan(checks.real("f", float("nan")))
+    np.testing.assert_array_equal(checks.real("f", [1, 2.5]), [1.0, 2.5])
+    assert float(jax.jit(lambda v: checks.real("f", v) * 2.0)(1.5)) == 3.0  # tracers pass
+    for bad in ("2", None, True, np.bool_(False), 1j, np.array([1j]), [1, "a"], [[1], [1, 2]], object()):
+        with pytest.raises(ValueError, match=r"^f needs a real number or array, got "):
+            checks.real("f", bad)

@@ -10,6 +10,8 @@ never a silent NaN, an empty result or a `TypeError` from inside a compiled func
 - `leaf`: a number that becomes a float64 array leaf of a compiled function (so that
   changing it never recompiles): checked when concrete, passed through when traced;
 - `values`: arrays of values (amplitudes, diffusivities), checked eagerly and elementwise;
+- `real`: a real number or array passed through as it is (a unit conversion's input): not a
+  text, `None`, a bool or a complex value;
 - `flag`: an option that is `True` or `False` (a `None` or a text is not read as either);
 - `key`: a PRNG key, from an integer seed or a JAX key.
 
@@ -92,6 +94,27 @@ def integer(name: str, value, *, minimum: int | None = 1, optional: bool = False
             minimum, f"an integer >= {minimum}")
         raise ValueError(f"{name} must be {need}{' or None' if optional else ''}, got {value!r}")
     return int(value)
+
+
+def real(name: str, x):
+    """`x` as it is, if it is a real number or an array of them (a list or tuple becomes a
+    numpy array); a text, `None`, a bool or a complex value is a `ValueError` ("{name} needs
+    a real number or array"), where arithmetic would raise Python's `TypeError` or read
+    `True` as 1. NaN entries pass: a conversion of a result that holds NaN keeps it."""
+    if isinstance(x, (str, bytes, bool, np.bool_, complex)) or x is None:
+        raise ValueError(f"{name} needs a real number or array, got {x!r}")
+    if isinstance(x, (int, float)):
+        return x
+    if isinstance(x, (list, tuple)):
+        try:
+            x = np.asarray(x)
+        except ValueError:  # ragged
+            x = np.asarray(x, dtype=object)
+    dtype = getattr(x, "dtype", None)
+    if dtype is None or not (np.issubdtype(dtype, np.floating) or np.issubdtype(dtype, np.integer)):
+        raise ValueError(f"{name} needs a real number or array, got {type(x).__name__}"
+                         + (f" of dtype {dtype}" if dtype is not None else ""))
+    return x
 
 
 def flag(name: str, value, *, optional: bool = False) -> bool | None:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 
 import equinox as eqx
-import numpy as np
 
 from .. import _checks as checks
 from ._gait import Gait
@@ -31,26 +30,6 @@ from ._robot import Robot
 WATER_20C = 1.0016e-3  # Pa s, dynamic viscosity of water at 20 C
 ROOM_TEMPERATURE = 293.15  # K
 BOLTZMANN = 1.380649e-23  # J/K (exact, SI 2019)
-
-
-def _amount(x, method: str):
-    """`x` if it is a real number or array of them (a list or tuple becomes a float array); a
-    text, `None`, a bool or a complex value is a `ValueError` naming the conversion
-    (arithmetic would give Python's `TypeError`, or read `True` as 1)."""
-    if isinstance(x, (str, bytes, bool, np.bool_, complex)) or x is None:
-        raise ValueError(f"Units.{method} needs a real number or array, got {x!r}")
-    if isinstance(x, (int, float)):
-        return x
-    if isinstance(x, (list, tuple)):
-        try:
-            x = np.asarray(x)
-        except ValueError:  # ragged
-            x = np.asarray(x, dtype=object)
-    dtype = getattr(x, "dtype", None)
-    if dtype is None or not (np.issubdtype(dtype, np.floating) or np.issubdtype(dtype, np.integer)):
-        raise ValueError(f"Units.{method} needs a real number or array, got {type(x).__name__}"
-                         + (f" of dtype {dtype}" if dtype is not None else ""))
-    return x
 
 
 class Units(eqx.Module):
@@ -109,29 +88,29 @@ class Units(eqx.Module):
 
     # -- conversions (arrays welcome; NaN entries stay NaN, as in any arithmetic) -----------
     def length_m(self, x):
-        return _amount(x, "length_m") * self.length
+        return checks.real("Units.length_m", x) * self.length
 
     def time_s(self, t):
-        return _amount(t, "time_s") / self.omega
+        return checks.real("Units.time_s", t) / self.omega
 
     def speed_m_per_s(self, v):
-        return _amount(v, "speed_m_per_s") * self.length * self.omega
+        return checks.real("Units.speed_m_per_s", v) * self.length * self.omega
 
     def speed_body_lengths_per_s(self, v):
         """Speed in body sizes `L` per second."""
-        return _amount(v, "speed_body_lengths_per_s") * self.omega
+        return checks.real("Units.speed_body_lengths_per_s", v) * self.omega
 
     def rate_rad_per_s(self, w):
-        return _amount(w, "rate_rad_per_s") * self.omega
+        return checks.real("Units.rate_rad_per_s", w) * self.omega
 
     def force_n(self, f):
-        return _amount(f, "force_n") * self.force_scale
+        return checks.real("Units.force_n", f) * self.force_scale
 
     def torque_n_m(self, q):
-        return _amount(q, "torque_n_m") * self.force_scale * self.length
+        return checks.real("Units.torque_n_m", q) * self.force_scale * self.length
 
     def power_w(self, p):
-        return _amount(p, "power_w") * self.force_scale * self.length * self.omega
+        return checks.real("Units.power_w", p) * self.force_scale * self.length * self.omega
 
     @property
     def kT(self) -> float:
