@@ -27,8 +27,10 @@ class Robot(eqx.Module):
     is the seed's `delta = 3R/(4L) = 0.1` for `L = 1`.
 
     `spin` says how the spheres turn (`trijax._core._spin`): `"free"` (default: torque-free
-    spheres, the seed's model), `"body"` (glued to the body frame), `"rod"` (each fixed to a
-    rod, `tj.RodSpin(rods)` to choose which), or a `trijax.SpinMode`; static structure.
+    spheres, the seed's model), `"body"` (glued to the body frame, which follows sphere 1;
+    `tj.BodySpin(frame="mean")` for the rods' mean orientation, the same for every
+    labelling), `"rod"` (each fixed to a rod, `tj.RodSpin(rods)` to choose which), or a
+    `trijax.SpinMode`; static structure.
     Constrained spins need a mobility-law model (the seed's first-order `"oseen-linear"` has
     no rotational block: at its order all spin modes agree).
 
