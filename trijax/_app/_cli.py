@@ -389,10 +389,10 @@ def _simulate_cmd(args):
                                  layout="constrained")
         ax = axes[0, 0]
         _plot.plot_trajectory(traj, radius=robot.radius, ax=ax, circle=None if straight else (mm.centre, mm.radius),
-                              title=f"{args.periods} periods, {robot.model.name}")
+                              title=f"{args.periods} periods, {robot.model.name}{_structure_words(robot)}")
         if zoom:
             _plot.plot_centroid_path(traj, ax=axes[0, 1], circle=None if straight else (mm.centre, mm.radius),
-                                     title=f"centroid path (zoom: {extent:.2g} L across)")
+                                     title=f"centroid path, zoomed (the path {extent:.2g} L across)")
         paths = _plot.save(fig, os.path.join(args.out, "trajectory"))
         print(f"figure: {paths[0]}")
     print(f"summary: {os.path.join(args.out, 'summary.json')}")
