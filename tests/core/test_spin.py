@@ -275,6 +275,8 @@ def test_cli_spin_names_build_the_robots_spin_modes():
                        ("rod", tj.RodSpin())):
         args = build_parser().parse_args(["simulate", "--spin", name])
         assert _make_robot(args).spin == spin, name
+    for argv in (["--rods", "k,m,m"], ["--spin", "rod", "--rods", "k, m ,m"]):
+        assert _make_robot(build_parser().parse_args(["simulate", *argv])).spin == tj.RodSpin(("k", "m", "m"))
     # The printed summaries name the spin mode where it is not the default.
     words = {"free": "", "body": ", spin body", "body-mean": ", spin body (rods' mean frame)",
              "rod": ", spin rod (rods l, m, k)"}

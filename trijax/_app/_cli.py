@@ -157,6 +157,9 @@ def _robot_args(p):
     p.add_argument("--spin", choices=("free", "body", "body-mean", "rod"), default=None,
                    help="how the spheres turn: free (default), glued to the body frame (which follows sphere 1), "
                         "glued to the rods' mean orientation (the same for every labelling), or each to a rod (l, m, k)")
+    p.add_argument("--rods", type=_rods_type, default=None, metavar="R1,R2,R3",
+                   help="with --spin rod: the rod each of spheres 1, 2, 3 is fixed to (sphere 1: k or l, 2: l or m, "
+                        "3: m or k; default l,m,k, the rod leaving each sphere counter-clockwise)")
     size = p.add_mutually_exclusive_group()
     size.add_argument("--radius", type=_radius,
                       help=f"sphere radius R in units of L (default {DEFAULT_RADIUS:.4g} = delta {DEFAULT_DELTA:g})")
@@ -166,18 +169,32 @@ def _robot_args(p):
                         "(water at 20 C unless eta=, T= are given)")
 
 
+def _rods_type(text):
+    """`--rods k,l,m`: the rods' names, checked by `RodSpin` (one of the two at each sphere)."""
+    from .._core._spin import RodSpin
+
+    try:
+        spin = RodSpin(tuple(x.strip() for x in text.split(",")))
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return ["klm"[s] for s in spin.rods]
+
+
 def _make_robot(args, fallback=None):
     from .._core._robot import Robot
+    from .._core._spin import BodySpin, RodSpin
 
-    spin = getattr(args, "spin", None)
+    spin, rods = getattr(args, "spin", None), getattr(args, "rods", None)
+    if rods is not None and spin not in (None, "rod"):
+        raise ValueError(f"--rods: goes with --spin rod, not --spin {spin}")
+    if rods is not None:
+        spin = RodSpin(tuple(rods))
     if args.radius is None and args.delta is None and args.model is None and spin is None and fallback is not None:
         return fallback
     model = "rpy" if args.model is None else args.model
     if spin is None:
         spin = fallback.spin if fallback is not None else "free"
     elif spin == "body-mean":
-        from .._core._spin import BodySpin
-
         spin = BodySpin(frame="mean")
     collinear = fallback.collinear if fallback is not None else False
     try:
