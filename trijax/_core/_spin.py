@@ -75,7 +75,7 @@ class BodySpin(SpinMode):
     frame: str = eqx.field(static=True)
 
     def __init__(self, frame="sphere1"):
-        if frame not in BODY_FRAMES:
+        if not isinstance(frame, str) or frame not in BODY_FRAMES:
             raise ValueError(f"BodySpin: frame must be one of {BODY_FRAMES}, got {frame!r}")
         self.frame = frame
 
