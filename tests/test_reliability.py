@@ -148,6 +148,10 @@ BAD_INPUTS = [
     # True read as 1 before (delta = 1: spheres larger than the triangle; tau = 1)
     ("Robot.from_delta of True", lambda: tj.Robot.from_delta(True), "^delta must be real, got dtype bool"),
     ("BodySpin of an unknown frame", lambda: tj.BodySpin(frame="sphere2"), "^BodySpin: frame must be one of"),
+    # numpy's "truth value of an array ... is ambiguous" before
+    ("BodySpin of an array frame", lambda: tj.BodySpin(np.array(["mean", "mean"])), "^BodySpin: frame must be one of"),
+    ("RodSpin of an array rod", lambda: tj.RodSpin((np.array(["k", "l"]), "m", "k")),
+     "^RodSpin: sphere 1 can be fixed to rod 'k' or 'l', got array"),
     # Python's TypeError before; True was read as 1
     ("Units.length_m of a text", lambda: tj.Units.of(ROBOT, length=1e-5, omega=30.0).length_m("2"),
      "^Units.length_m needs a real number or array, got '2'"),

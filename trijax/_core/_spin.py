@@ -29,6 +29,7 @@ from __future__ import annotations
 from typing import ClassVar
 
 import equinox as eqx
+import numpy as np
 
 from .._registry import instance, register
 
@@ -103,8 +104,9 @@ class RodSpin(SpinMode):
             raise ValueError(f"RodSpin(rods=...) needs one rod per sphere (3 entries), got {rods!r}")
         out = []
         for nu, rod in enumerate(rods):
-            s = _SIDE_NAMES.index(rod) if rod in _SIDE_NAMES else rod
-            if isinstance(s, bool) or s not in (0, 1, 2) or s not in SPHERE_SIDES[nu]:
+            s = _SIDE_NAMES.index(rod) if isinstance(rod, str) and rod in _SIDE_NAMES else rod
+            if (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s not in (0, 1, 2)
+                    or s not in SPHERE_SIDES[nu]):
                 ok = " or ".join(repr(_SIDE_NAMES[i]) for i in SPHERE_SIDES[nu])
                 raise ValueError(f"RodSpin: sphere {nu + 1} can be fixed to rod {ok}, got {rod!r}")
             out.append(int(s))
