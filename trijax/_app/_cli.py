@@ -174,10 +174,9 @@ def _rods_type(text):
     from .._core._spin import RodSpin
 
     try:
-        spin = RodSpin(tuple(x.strip() for x in text.split(",")))
+        return RodSpin(tuple(x.strip() for x in text.split(","))).options()["rods"]
     except ValueError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
-    return ["klm"[s] for s in spin.rods]
 
 
 def _make_robot(args, fallback=None):
@@ -185,10 +184,10 @@ def _make_robot(args, fallback=None):
     from .._core._spin import BodySpin, RodSpin
 
     spin, rods = getattr(args, "spin", None), getattr(args, "rods", None)
-    if rods is not None and spin not in (None, "rod"):
-        raise ValueError(f"--rods: goes with --spin rod, not --spin {spin}")
     if rods is not None:
-        spin = RodSpin(tuple(rods))
+        if spin not in (None, "rod"):
+            raise ValueError(f"--rods: goes with --spin rod, not --spin {spin}")
+        spin = RodSpin(rods)
     if args.radius is None and args.delta is None and args.model is None and spin is None and fallback is not None:
         return fallback
     model = "rpy" if args.model is None else args.model

@@ -87,15 +87,13 @@ class Robot(eqx.Module):
 
     def structure_options(self) -> dict:
         """The robot's structure beyond its model, as plain values for run folders and gait
-        files: `{"spin": name, "rods": [...], "frame": ..., "collinear": True}`, each only where it differs
-        from the default (so records of default robots stay as they were)."""
+        files: `{"spin": name, **the mode's options, "collinear": True}` (`SpinMode.options`: the
+        rods, a body spin's frame), each only where it differs from the default (so records of
+        default robots stay as they were)."""
         out = {}
         if self.spin.name != "free":
             out["spin"] = self.spin.name
-            if hasattr(self.spin, "rods"):
-                out["rods"] = ["klm"[s] for s in self.spin.rods]
-            if getattr(self.spin, "frame", "sphere1") != "sphere1":
-                out["frame"] = self.spin.frame
+            out.update(self.spin.options())
         if self.collinear:
             out["collinear"] = True
         return out
@@ -103,14 +101,9 @@ class Robot(eqx.Module):
     @staticmethod
     def structure_from(entry: dict) -> dict:
         """`Robot(...)` keyword arguments from a record of `structure_options`."""
-        from ._spin import BodySpin, RodSpin
+        from ._spin import spin_from_record
 
-        spin = entry.get("spin", "free")
-        if spin == "rod" and "rods" in entry:
-            spin = RodSpin(tuple(entry["rods"]))
-        if spin == "body" and "frame" in entry:
-            spin = BodySpin(entry["frame"])
-        return {"spin": spin, "collinear": bool(entry.get("collinear", False))}
+        return {"spin": spin_from_record(entry), "collinear": bool(entry.get("collinear", False))}
 
     def with_spin(self, spin) -> "Robot":
         """The same radius and model with another spin mode."""

@@ -26,6 +26,7 @@ units, so all three modes agree at the seed's first order in `delta`.
 
 from __future__ import annotations
 
+import inspect
 from typing import ClassVar
 
 import equinox as eqx
@@ -54,6 +55,12 @@ class SpinMode(eqx.Module):
         """The spheres' angular velocities relative to the body frame, a 3-tuple, from the
         body-frame angle rates `side_rates` of the sides `(k, l, m)`."""
         raise NotImplementedError
+
+    def options(self) -> dict:
+        """The mode's settings as plain values (its constructor's keyword arguments) for run
+        folders and gait files; `{}` where they are the defaults, so that such records stay
+        as they were. `spin_from_record` rebuilds the mode from them."""
+        return {}
 
     def __repr__(self):
         return f"{type(self).__name__}()"
@@ -87,6 +94,9 @@ class BodySpin(SpinMode):
         zero = 0.0 * side_rates[0]
         return (zero, zero, zero)
 
+    def options(self) -> dict:
+        return {} if self.frame == "sphere1" else {"frame": self.frame}
+
     def __repr__(self):
         return "BodySpin()" if self.frame == "sphere1" else f"BodySpin(frame={self.frame!r})"
 
@@ -115,11 +125,26 @@ class RodSpin(SpinMode):
     def relative_rates(self, side_rates):
         return tuple(side_rates[s] for s in self.rods)
 
+    def options(self) -> dict:
+        return {"rods": [_SIDE_NAMES[s] for s in self.rods]}
+
     def __repr__(self):
         return f"RodSpin(rods={tuple(_SIDE_NAMES[s] for s in self.rods)!r})"
 
 
 SPIN_MODES = ("free", "body", "rod")
+
+
+def spin_from_record(entry: dict):
+    """The spin mode of a record written from `Robot.structure_options` (`{"spin": name,
+    **options}`): the registered class built from its options; a name that is not
+    registered is returned as it is, for `as_spin` to refuse with its message."""
+    name = entry.get("spin", "free")
+    cls = _REGISTRY.get(name) if isinstance(name, str) else None
+    if cls is None:
+        return name
+    accepted = inspect.signature(cls).parameters  # the mode's own keywords; the record holds the robot's too
+    return cls(**{k: v for k, v in entry.items() if k in accepted})
 
 
 def as_spin(spin) -> SpinMode:
