@@ -72,14 +72,17 @@ def _show(value) -> str:
     return str(value.tolist()) if isinstance(value, (np.ndarray, np.generic, jax.Array)) else repr(value)
 
 
+def _real_dtype(dtype) -> bool:
+    return np.issubdtype(dtype, np.integer) or np.issubdtype(dtype, np.floating)
+
+
 def _real_scalar(value) -> bool:
     """A concrete real number: a Python or numpy scalar or a 0-d array, not a bool."""
     if isinstance(value, (bool, np.bool_, jax.core.Tracer)):
         return False
     if isinstance(value, (int, float, np.integer, np.floating)):
         return True
-    return (isinstance(value, (np.ndarray, jax.Array)) and value.shape == ()
-            and (np.issubdtype(value.dtype, np.integer) or np.issubdtype(value.dtype, np.floating)))
+    return isinstance(value, (np.ndarray, jax.Array)) and value.shape == () and _real_dtype(value.dtype)
 
 
 def integer(name: str, value, *, minimum: int | None = 1, optional: bool = False) -> int | None:
@@ -111,7 +114,7 @@ def real(name: str, x):
         except ValueError:  # ragged
             x = np.asarray(x, dtype=object)
     dtype = getattr(x, "dtype", None)
-    if dtype is None or not (np.issubdtype(dtype, np.floating) or np.issubdtype(dtype, np.integer)):
+    if dtype is None or not _real_dtype(dtype):
         raise ValueError(f"{name} needs a real number or array, got {type(x).__name__}"
                          + (f" of dtype {dtype}" if dtype is not None else ""))
     return x
