@@ -1,4 +1,4 @@
-"""`trijax._compile`: `classic_jit`, the same function at the top level and under every
+"""`trijax._compile`: `cpu_jit`, the same function at the top level and under every
 transformation (JAX refuses compiler options on a nested jit); `user_cache_dir`, the folder
 of the lasting compilation caches (the command line's and the test suite's); `stored_jit`,
 programs kept across processes: loaded, not traced; the same results; never a stale or
@@ -17,14 +17,16 @@ import trijax as tj
 from helpers import jax_events
 from trijax import _compile
 from trijax._app._cli import compile_cache_dir
-from trijax._compile import StoredJit, classic_jit, keep_programs, stored_jit, user_cache_dir
+from trijax._compile import (CLASSIC_CPU_EMITTERS, QUICK_CPU_COMPILE, StoredJit, cpu_jit, keep_programs,
+                             stored_jit, user_cache_dir)
 
 
-def test_classic_jit_at_top_level_and_nested():
+@pytest.mark.parametrize("options", [CLASSIC_CPU_EMITTERS, QUICK_CPU_COMPILE], ids=["classic", "quick"])
+def test_cpu_jit_at_top_level_and_nested(options):
     def f(x, k):
         return jnp.sin(x) * k + x**3
 
-    g = classic_jit(f)
+    g = cpu_jit(f, options)
     x = jnp.linspace(0.1, 1.0, 7)
     np.testing.assert_allclose(g(x, 2.0), f(x, 2.0), rtol=1e-15)
     np.testing.assert_allclose(jax.jit(lambda y: g(y, 2.0))(x), f(x, 2.0), rtol=1e-15)

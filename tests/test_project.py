@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from helpers import cli_exit_code
+from trijax._core._period import CHUNK
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -108,7 +109,8 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
 
 # The suite compiles with XLA's classic CPU emitters and LLVM at level 0 (tests/conftest.py);
 # users run XLA's defaults. The same gaits, spin modes and gradients in a process with the
-# defaults.
+# defaults. CHUNK gaits: eager calls of fewer rows are compiled quickly, with the suite's
+# options (trijax/_compile.py), and this batch runs the optimised program.
 _DEFAULT_EMITTERS = """
 import json, sys
 import jax
@@ -116,8 +118,8 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp, numpy as np
 import trijax as tj
 rng = np.random.default_rng(5)
-mean = jnp.asarray(1 + 0.05 * rng.standard_normal((4, 3)))
-cos, sin = (jnp.asarray(0.04 * rng.standard_normal((4, 3, 2))) for _ in range(2))
+mean = jnp.asarray(1 + 0.05 * rng.standard_normal((ROWS, 3)))
+cos, sin = (jnp.asarray(0.04 * rng.standard_normal((ROWS, 3, 2))) for _ in range(2))
 out = {}
 for spin in ("free", "body"):
     robot = tj.Robot(0.1, "rpy", spin=spin)
@@ -132,7 +134,7 @@ twists = 10.0 * jnp.array([[1, 0, 0], [1, 0, 20], [1, 0, -20], [0, 0, 1], [0, 0,
 c, s, _ = model.stroke(twists, jnp.full((7, 1), 0.7))
 out["stroke"] = np.concatenate([np.asarray(c), np.asarray(s)]).tolist()
 print(json.dumps(out))
-"""
+""".replace("ROWS", str(CHUNK))
 
 
 def test_default_xla_emitters_compute_the_same_numbers():

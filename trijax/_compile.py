@@ -5,9 +5,12 @@ default) and its classic loop emitters. For the per-period map the default runs 
 very large elementwise programs with little work per call, such as the forward-mode
 derivatives of the constrained-spin solve in the small-amplitude theory's connection, the
 classic emitters compile several times faster and also run faster (`README`, "Sphere spin").
-`classic_jit` is `jax.jit` with the classic emitters on the CPU and the backend's defaults
-elsewhere. Under an outer `jit` the function is inlined and the outer program's options
-apply.
+A program that a job runs once or a few times (a closed-form warm start, the random starts,
+a report's single-gait quadrature) costs its compile time and little else, so it is compiled
+for compiling quickly (`QUICK_CPU_COMPILE`: the classic emitters and LLVM at level 0; XLA's
+HLO passes still run). `cpu_jit` is `jax.jit` with such options on the CPU and the backend's
+defaults elsewhere. Under an outer `jit` the function is inlined and the outer program's
+options apply.
 
 `user_cache_dir` is where trijax keeps what it may always recompute: JAX's persistent
 compilation caches of the command line and of the test suite.
@@ -44,11 +47,13 @@ import threading
 import jax
 
 CLASSIC_CPU_EMITTERS = {"xla_cpu_use_fusion_emitters": False}
+# Rounding then differs from the default options' in the last bits, as between two shapes.
+QUICK_CPU_COMPILE = {**CLASSIC_CPU_EMITTERS, "xla_backend_optimization_level": 0}
 
 
-def classic_jit(fn, **jit_kwargs):
-    """`jax.jit(fn, **jit_kwargs)`, compiled with `CLASSIC_CPU_EMITTERS` when JAX's default
-    backend is the CPU (decided at the first call, when the backend is known)."""
+def cpu_jit(fn, cpu_options=CLASSIC_CPU_EMITTERS, **jit_kwargs):
+    """`jax.jit(fn, **jit_kwargs)`, compiled with the compiler options `cpu_options` when
+    JAX's default backend is the CPU (decided at the first call, when the backend is known)."""
     per_backend = {}
 
     plain = jax.jit(fn, **jit_kwargs)
@@ -59,10 +64,14 @@ def classic_jit(fn, **jit_kwargs):
             return plain(*args, **kwargs)
         backend = jax.default_backend()
         if backend not in per_backend:
-            options = CLASSIC_CPU_EMITTERS if backend == "cpu" else None
+            options = cpu_options if backend == "cpu" else None
             per_backend[backend] = jax.jit(fn, compiler_options=options, **jit_kwargs)
         return per_backend[backend](*args, **kwargs)
 
+    # Compiled programs in memory, as `jax.jit`'s (tests count compilations with it), and
+    # `trace` for shapes (`jax.eval_shape` would take static arguments for arrays here).
+    call._cache_size = lambda: plain._cache_size() + sum(f._cache_size() for f in per_backend.values())
+    call.trace = plain.trace
     return call
 
 
@@ -249,14 +258,14 @@ class _Lowered:
 class StoredJit:
     """`jax.jit(fn, static_argnames=...)` whose programs `keep_programs` keeps across
     processes (module docstring); `cpu_options`: compiler options on the CPU backend (as
-    `classic_jit`). `.lower(...)` lowers the program a call with those arguments would run."""
+    `cpu_jit`). `.lower(...)` lowers the program a call with those arguments would run."""
 
     def __init__(self, fn, static_argnames=(), cpu_options=None):
         functools.update_wrapper(self, fn)
         self._fn = fn
         self._static = tuple(static_argnames)
         self._cpu_options = cpu_options
-        self._plain = (classic_jit(fn, static_argnames=self._static) if cpu_options
+        self._plain = (cpu_jit(fn, cpu_options, static_argnames=self._static) if cpu_options
                        else jax.jit(fn, static_argnames=self._static))
         sig = inspect.signature(fn)
         self._signature = sig

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from trijax._core._period import REFINE_ROWS, _evaluate, bucket, needs_more_nodes
+from trijax._core._period import CHUNK, REFINE_ROWS, _eager_kernel, _evaluate, _evaluate_few, bucket, needs_more_nodes
 
 from helpers import HARMONICS, MODELS, jax_events, near_limit_gaits, random_gait
 
@@ -257,8 +257,9 @@ def test_batched_gait_equals_vmap_equals_loop():
 
 def test_no_recompilation(gaits):
     g = gaits[0]
+    compiled = lambda: _evaluate._cache_size() + _evaluate_few._cache_size()  # noqa: E731
     tj.net_motion(g, robot("rpy"))
-    size = _evaluate._cache_size()
+    size = compiled()
     other = tj.Gait(g.mean * 1.01, g.cos * 0.9, g.sin * 1.1)
     tj.net_motion(other, robot("rpy"))
     tj.net_motion(g, tj.Robot(0.07, "rpy"))  # another radius: a leaf, not static
@@ -266,8 +267,11 @@ def test_no_recompilation(gaits):
     f(g)
     n_jit = f._cache_size()
     f(other)
-    assert _evaluate._cache_size() == size
+    assert compiled() == size
     assert f._cache_size() == n_jit == 1
+    # Eager calls of fewer than CHUNK rows run the quickly compiled program, larger ones the
+    # optimised one (trijax/_compile.py); both compute the same map.
+    assert [_eager_kernel(n) for n in (1, CHUNK - 1, CHUNK, 10_000)] == [_evaluate_few] * 2 + [_evaluate] * 2
 
 
 def test_eager_batches_of_nearby_sizes_share_one_program():
@@ -287,7 +291,7 @@ def test_eager_batches_of_nearby_sizes_share_one_program():
             out = tj.net_motion(tj.Gait(mean[:n], c[:n], s[:n]), r)
             assert isinstance(out, jax.Array) and out.shape == (n, 3)
             np.testing.assert_allclose(out, ref[:n], rtol=1e-12, atol=1e-17)
-    traces = [name for event, name in events if event.endswith("jaxpr_trace_duration") and name == "_evaluate"]
+    traces = [name for event, name in events if event.endswith("jaxpr_trace_duration") and name == "_evaluate_summary"]
     assert len(traces) <= 1, traces  # the 32-row program, unless traced before
     two = tj.period_summary(tj.Gait(mean[:6].reshape(2, 3, 3), c[:6].reshape(2, 3, 3, -1), s[:6].reshape(2, 3, 3, -1)), r)
     assert two.net.shape == (2, 3, 3) and two.mean.centre.shape == (2, 3, 2)

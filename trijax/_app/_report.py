@@ -3,31 +3,33 @@
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import os
 
 import jax
 import numpy as np
 
-from .._compile import placed_like_outputs
+from .._compile import QUICK_CPU_COMPILE, cpu_jit, placed_like_outputs
 from .._io._runfolder import atomic_write, atomic_write_json, software_versions
 
 
 # The report's few array computations, each one jitted program (persistently cached by the
-# CLI) instead of dozens of eagerly dispatched primitives, each compiled on its own.
-@jax.jit
+# CLI) instead of dozens of eagerly dispatched primitives, each compiled on its own; each
+# runs once, so it is compiled quickly (trijax/_compile.py).
+@functools.partial(cpu_jit, cpu_options=QUICK_CPU_COMPILE)
 def _sides(gait, tau):
     return gait.sides(tau)
 
 
-@jax.jit
+@functools.partial(cpu_jit, cpu_options=QUICK_CPU_COMPILE)
 def _body_at_start(gait):
     from .._core._geometry import body_positions
 
     return body_positions(gait.sides(jax.numpy.zeros(1))[0])
 
 
-@jax.jit
+@functools.partial(cpu_jit, cpu_options=QUICK_CPU_COMPILE)
 def _towing_drag(sides, robot, velocity):
     from .._optim._objectives import towing_drag
 

@@ -30,7 +30,7 @@ import numpy as np
 from equinox.internal import unvmap_any
 
 from .. import _checks as checks
-from .._compile import on_default_device, stored_jit
+from .._compile import QUICK_CPU_COMPILE, on_default_device, stored_jit
 from . import _fourier
 from ._gait import Gait
 from ._robot import Robot
@@ -313,10 +313,22 @@ def _mean(s: PeriodSummary):
     return s.mean
 
 
-@stored_jit(static_argnames=("nodes", "mode", "select", "refine"))
-def _evaluate(gait: Gait, robot: Robot, nodes: int, mode: str, select, refine: bool = False):
+def _evaluate_summary(gait: Gait, robot: Robot, nodes: int, mode: str, select, refine: bool = False):
     summary, diag = _summary(gait, robot, nodes, mode, refine)
     return select(summary), diag
+
+
+_STATICS = ("nodes", "mode", "select", "refine")
+_evaluate = stored_jit(_evaluate_summary, static_argnames=_STATICS)
+# The same program for eager calls of fewer than `CHUNK` rows (a single gait, a report's
+# certification): compiling is then most of its cost, so it is compiled quickly
+# (trijax/_compile.py); its numbers differ from `_evaluate`'s by rounding.
+_evaluate_few = stored_jit(_evaluate_summary, static_argnames=_STATICS, cpu_options=QUICK_CPU_COMPILE)
+
+
+def _eager_kernel(rows: int):
+    """The compiled kernel for an eager call of `rows` rows (1 for a single gait)."""
+    return _evaluate_few if rows < CHUNK else _evaluate
 
 
 def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, refine):
@@ -362,9 +374,9 @@ def _eager(gait: Gait, robot: Robot, nodes: int, mode: str, select):
     batch = gait.batch_shape
     size = int(np.prod(batch)) if batch else 0
     if not batch or bucket(size) == size or not all(on_default_device(x) for x in jax.tree_util.tree_leaves(gait)):
-        return _evaluate(gait, robot, nodes, mode, select)
+        return _eager_kernel(max(size, 1))(gait, robot, nodes, mode, select)
     flat = flatten_batch(jax.tree_util.tree_map(np.asarray, gait), len(batch))
-    out = _evaluate(pad_rows(flat, bucket(size)), robot, nodes, mode, select)
+    out = _eager_kernel(bucket(size))(pad_rows(flat, bucket(size)), robot, nodes, mode, select)
     return jax.tree_util.tree_map(lambda y: jnp.asarray(np.asarray(y)[:size].reshape(batch + y.shape[1:])), out)
 
 
@@ -378,11 +390,11 @@ def _refine_rows(gait: Gait, robot: Robot, nodes: int, mode: str, summary: Perio
     finer = REFINE_FACTOR * nodes
     batch = gait.batch_shape
     if not batch:
-        return _evaluate(gait, robot, finer, mode, _all)
+        return _eager_kernel(1)(gait, robot, finer, mode, _all)
     rows = np.flatnonzero(flagged.reshape(-1))
     padded = np.concatenate([rows, np.full((1 << (len(rows) - 1).bit_length()) - len(rows), rows[-1])])
     sub = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[padded], flatten_batch(gait, len(batch)))
-    fine = _evaluate(sub, robot, finer, mode, _all)
+    fine = _eager_kernel(len(padded))(sub, robot, finer, mode, _all)
 
     def put(x, y):
         flat = jnp.asarray(x).reshape((-1,) + x.shape[len(batch):])

@@ -58,7 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _checks as checks
-from .._compile import stored_jit
+from .._compile import QUICK_CPU_COMPILE, stored_jit
 from .._core._units import Units
 from .._core._gait import Gait
 from .._io import _ahead
@@ -322,19 +322,39 @@ def _fresh_state(solver: Solver, params, task: Task, key) -> State:
     )
 
 
-_fresh_state_jit = stored_jit(_fresh_state)  # one program, not a dozen eager ones
+_fresh_state_jit = stored_jit(_fresh_state, cpu_options=QUICK_CPU_COMPILE)  # one program, run once per phase
 
 
-def _compile_step_ahead(solver: Solver, task: Task, starts: int, key):
-    """The phase's fresh state and `_iterate` compiled for `starts` starts of `task` from
-    the shapes alone (`_ahead`): the abstract signatures of the phase's first calls, so
-    that those find them compiled. Only jitted functions are traced here, so a repeated
-    run finds everything in their caches and traces nothing."""
+def _lower_step(solver: Solver, task: Task, starts: int, key):
+    """The phase's fresh state and `_iterate` lowered for `starts` starts of `task` from the
+    shapes alone: the abstract signatures of the phase's first calls, so that those find
+    them compiled once `_compile_lowered` has run. Only jitted functions are traced here,
+    so a repeated run finds everything in their caches and traces nothing."""
     fresh = _fresh_state_jit.lower(solver, task.space.params_shape(key, starts), task, key)
-    fresh.compile()
     state = fresh.out_info
     steps = jnp.asarray(1.0, jnp.float64)
-    return _iterate.lower(state, task, solver, steps, _STEP, state.done).compile()
+    return fresh, _iterate.lower(state, task, solver, steps, _STEP, state.done)
+
+
+def _compile_lowered(lowered):
+    for program in lowered:  # in the order of the phase's calls
+        program.compile()
+
+
+def _step_ahead(solver: Solver, task: Task, starts: int, key, trace_here: bool):
+    """A ticket (`_ahead`) for the phase's programs compiled on the background thread.
+    `trace_here`: trace and lower them on this thread first. Tracing holds Python's lock,
+    so the first phase's step, on which the run waits first, is traced before anything
+    else competes for it; its compilation (in C++, without the lock) then overlaps the
+    starts and the warm start. Ahead-of-time work never raises: the real call then
+    compiles, or raises, as it would have."""
+    if not trace_here:
+        return _ahead.submit(lambda: _compile_lowered(_lower_step(solver, task, starts, key)))
+    try:
+        lowered = _lower_step(solver, task, starts, key)
+    except Exception:  # noqa: BLE001 -- as a failed ahead-of-time task (`_ahead`)
+        return None
+    return _ahead.submit(_compile_lowered, lowered)
 
 
 POLISH = 8  # projections after a phase: meet the constraint tolerance to rounding
@@ -620,10 +640,10 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
         key, sub = jax.random.split(key)
         solver = config.solver()
         # The phases' steps compile on a background thread (`_ahead`) while the starts are drawn.
-        ahead = {"main": _ahead.submit(_compile_step_ahead, solver, task, config.starts, key)}
+        ahead = {"main": _step_ahead(solver, task, config.starts, key, trace_here=True)}
         if not isinstance(evaluator, FullEvaluator) and config.refine_steps > 0:
             refine_starts = min(config.refine_top, config.starts)
-            ahead["refine"] = _ahead.submit(_compile_step_ahead, solver, full, refine_starts, key)
+            ahead["refine"] = _step_ahead(solver, full, refine_starts, key, trace_here=False)
         try:
             params = _initial_params(task, config, sub, init_row)
             jax.block_until_ready(params)

@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _checks as checks
+from .._compile import QUICK_CPU_COMPILE, cpu_jit
 from .._core import _fourier
 from .._core._gait import Gait
 from .._core._robot import Robot
@@ -146,7 +147,7 @@ class GaitSpace(eqx.Module):
         """The shapes and dtypes of `init(key, starts)`'s parameters, without computing them
         (and without tracing again once traced)."""
         starts = checks.integer("starts", starts, optional=True)
-        return jax.eval_shape(_init, self, checks.key(key), starts, jnp.asarray(1.0, jnp.float64))
+        return _init.trace(self, checks.key(key), starts, jnp.asarray(1.0, jnp.float64)).out_info
 
     def mean_of(self, params):
         if not self.free_mean:
@@ -185,7 +186,9 @@ class GaitSpace(eqx.Module):
         return _params_from_gait(self, gait, jnp.asarray(fraction, jnp.float64))
 
 
-@functools.partial(jax.jit, static_argnames=("starts",))
+# The maps between parameters and gaits run once or a few times per run, eagerly (inside
+# the optimiser's step they are inlined): compiled quickly (trijax/_compile.py).
+@functools.partial(cpu_jit, cpu_options=QUICK_CPU_COMPILE, static_argnames=("starts",))
 def _init(space: GaitSpace, key, starts, scale):
     shape = () if starts is None else (starts,)
     k1, k2 = jax.random.split(key)
@@ -206,7 +209,7 @@ def _peak(space: GaitSpace, a, b):
     return space.amplitude_bound(a, b)
 
 
-@jax.jit
+@functools.partial(cpu_jit, cpu_options=QUICK_CPU_COMPILE)
 def _gait(space: GaitSpace, params) -> Gait:
     mean = space.mean_of(params)
     a, b = params["coef"][..., 0, :], params["coef"][..., 1, :]
@@ -220,7 +223,7 @@ def _gait(space: GaitSpace, params) -> Gait:
     return Gait(mean, cos, sin)
 
 
-@jax.jit
+@functools.partial(cpu_jit, cpu_options=QUICK_CPU_COMPILE)
 def _params_from_gait(space: GaitSpace, gait: Gait, fraction):
     cos = _fourier.pad_harmonics(gait.cos, space.harmonics)
     sin = _fourier.pad_harmonics(gait.sin, space.harmonics)
