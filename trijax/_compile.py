@@ -209,8 +209,12 @@ def _static_text(value) -> str | None:
 
 
 def _abstract(leaf):
+    """`(shape, dtype, weak_type)`; read off a JAX array directly (an optimiser's step looks up
+    its program at every call, with dozens of leaves)."""
+    if isinstance(leaf, jax.Array):
+        return (leaf.shape, leaf.dtype, leaf.weak_type)
     aval = jax.api_util.shaped_abstractify(leaf)
-    return (tuple(aval.shape), str(aval.dtype), bool(getattr(aval, "weak_type", False)))
+    return (tuple(aval.shape), aval.dtype, bool(getattr(aval, "weak_type", False)))
 
 
 def on_default_device(leaf) -> bool:
@@ -336,7 +340,8 @@ class StoredJit:
             return None
         backend = jax.default_backend()
         options = self._cpu_options if (self._cpu_options and backend == "cpu") else None
-        text = repr((_FORMAT, self._fn.__module__, self._fn.__qualname__, str(in_tree), avals, texts,
+        shapes = tuple((shape, str(dtype), weak) for shape, dtype, weak in avals)
+        text = repr((_FORMAT, self._fn.__module__, self._fn.__qualname__, str(in_tree), shapes, texts,
                      options, _environment()))
         digest = hashlib.sha256(text.encode()).hexdigest()[:40]
         path = os.path.join(folder, f"{self._fn.__qualname__}-{digest}{_SUFFIX}")
