@@ -15,8 +15,10 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .. import _checks as checks
+from .._compile import QUICK_CPU_COMPILE, cpu_jit
 from ._gait import Gait
 from ._geometry import lab_positions
 from .._precision import as_float64, require_float64
@@ -113,11 +115,10 @@ def _integrate_batch(gait, robot, pose0, rtol, atol, *, periods, samples, solver
     return poses, steps
 
 
-@functools.partial(
-    jax.jit,
-    static_argnames=("periods", "samples", "solver", "max_steps", "adjoint", "compose", "chunk", "mode", "single"),
-)
-def _integrate(gait, robot, pose0, rtol, atol, chunk, mode, single=False, **static):
+_STATICS = ("periods", "samples", "solver", "max_steps", "adjoint", "compose", "chunk", "mode", "single")
+
+
+def _integrate_fn(gait, robot, pose0, rtol, atol, chunk, mode, single=False, **static):
     batch = gait.batch_shape
     flat_gait, flat_pose = flatten_batch((gait, pose0), len(batch))
     diag = diagnose_nodes(flat_gait, robot)  # (B,)
@@ -161,6 +162,10 @@ def _integrate(gait, robot, pose0, rtol, atol, chunk, mode, single=False, **stat
     )
 
 
+_integrate = jax.jit(_integrate_fn, static_argnames=_STATICS)
+# One trajectory, called eagerly: compiling is most of its cost, so it is compiled quickly
+# (trijax/_compile.py; a batch ran several times slower so compiled, one gait about as fast).
+_integrate_one = cpu_jit(_integrate_fn, QUICK_CPU_COMPILE, static_argnames=_STATICS)
 _diagnose_jit = jax.jit(diagnose_nodes)
 
 
@@ -253,7 +258,8 @@ def _simulate(gaits, robot, periods, samples_per_period, rtol, atol, solver, max
     if mode == "flag":  # eagerly: refuse an invalid gait before integrating anything
         raise_invalid(local_part(gaits), robot, jax.tree_util.tree_map(local_part, _diagnose_jit(gaits, robot)),
                       _default_nodes(gaits.harmonics), label=(lambda i: "gait") if single else None)
-    return _integrate(
+    one = int(np.prod(gaits.batch_shape)) == 1
+    return (_integrate_one if one else _integrate)(
         gaits,
         robot,
         pose0,
