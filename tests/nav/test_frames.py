@@ -20,6 +20,9 @@ def test_frames_follow_the_chain(family, rng):
     # Each integrated period, composed onto its exact start, ends at the next exact start.
     ends = np.asarray(tj.compose_motions(ch.poses[:-1], jnp.asarray(within[:, -1])))
     np.testing.assert_allclose(ends, ch.poses[1:], rtol=0, atol=1e-9)
+    # A recurring member is integrated once, each period given its own member's motion.
+    order = jnp.array([2, 0, 2, 2])
+    np.testing.assert_array_equal(within_periods(family, cos[order], sin[order], samples=2), within[np.asarray(order)])
     fr = frames(family, cos, sin, ch.poses, within, per_period=2)
     assert fr.count == 7 and fr.times.tolist() == [0, 0.5, 1, 1.5, 2, 2.5, 3]
     whole = np.isclose(fr.times, np.round(fr.times))

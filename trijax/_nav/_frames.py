@@ -34,16 +34,18 @@ def within_periods(family: Family, cos, sin, samples: int = 16) -> np.ndarray:
     """`(N, samples + 1, 3)`: `[k, j]` the motion `h_k(2 pi j / samples)` from the start of
     period `k` (coefficients `cos[k]`, `sin[k]`, `(N, 3, H)`) to the `j`-th instant, in the
     body frame of that start (module docstring), by `trijax.simulate` from the identity.
-    One compiled integration serves every period (the same shapes)."""
+    One compiled integration serves every period (the same shapes), and a gait that recurs
+    (a plan repeats its primitives for hundreds of periods) is integrated once."""
     checks.integer("samples", samples)
     from .._core._integrate import simulate  # diffrax, only when integrating (trijax/__init__.py)
 
-    out = []
-    for k in range(int(np.shape(cos)[0])):
-        tr = simulate(family.gait(cos[k], sin[k]), family.robot, periods=1, samples_per_period=int(samples),
-                      validate=False)
-        out.append(np.asarray(tr.poses))
-    return np.stack(out)
+    cos, sin = np.asarray(cos), np.asarray(sin)
+    n = int(cos.shape[0])
+    rows = np.concatenate([cos.reshape(n, -1), sin.reshape(n, -1)], axis=1)
+    distinct, which = np.unique(rows, axis=0, return_index=True, return_inverse=True)[1:]
+    out = [np.asarray(simulate(family.gait(cos[k], sin[k]), family.robot, periods=1, samples_per_period=int(samples),
+                               validate=False).poses) for k in distinct]
+    return np.stack(out)[np.reshape(which, -1)]
 
 
 class Frames(eqx.Module):
