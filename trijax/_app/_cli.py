@@ -867,7 +867,7 @@ def _navigate_cmd(args):
         from .._core._se2 import compose
         from .._nav._frames import frames, within_periods
 
-        clock.start("within", "motion within the periods (diffrax, period by period)")
+        clock.start("within", "motion within the periods (diffrax, each distinct gait once)")
         # Within each period from the identity, composed onto the chain's exact period starts.
         within = {name: (s, within_periods(family, s.cos, s.sin, samples=ANIMATION_SAMPLES))
                   for name, s in (("plan", seq), ("baseline", base))}
