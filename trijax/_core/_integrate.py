@@ -9,8 +9,6 @@ the exact per-period rigid motion (`g(tau + 2 pi n) = G^n g(tau)`).
 
 from __future__ import annotations
 
-import functools
-
 import diffrax
 import equinox as eqx
 import jax
