@@ -17,11 +17,12 @@ import trijax as tj
 from helpers import jax_events
 from trijax import _compile
 from trijax._app._cli import compile_cache_dir
-from trijax._compile import (CLASSIC_CPU_EMITTERS, QUICK_CPU_COMPILE, StoredJit, cpu_jit, keep_programs,
-                             stored_jit, user_cache_dir)
+from trijax._compile import (CLASSIC_CPU_EMITTERS, QUICK_CPU_COMPILE, RUN_ONCE_CPU, StoredJit, cpu_jit,
+                             keep_programs, stored_jit, user_cache_dir)
 
 
-@pytest.mark.parametrize("options", [CLASSIC_CPU_EMITTERS, QUICK_CPU_COMPILE], ids=["classic", "quick"])
+@pytest.mark.parametrize("options", [CLASSIC_CPU_EMITTERS, QUICK_CPU_COMPILE, RUN_ONCE_CPU],
+                         ids=["classic", "quick", "once"])
 def test_cpu_jit_at_top_level_and_nested(options):
     def f(x, k):
         return jnp.sin(x) * k + x**3
@@ -35,6 +36,19 @@ def test_cpu_jit_at_top_level_and_nested(options):
     np.testing.assert_allclose(dg, 2.0 * jnp.cos(x) + 3 * x**2, rtol=1e-14)
     closure = jax.jit(lambda: g(x, 3.0))  # traced with concrete arguments: still nested
     np.testing.assert_allclose(closure(), f(x, 3.0), rtol=1e-15)
+
+
+def test_options_set_in_xla_flags_are_the_callers(monkeypatch):
+    # The suite sets both of QUICK_CPU_COMPILE's options for every program (tests/conftest.py):
+    # a program's own options then leave them as they are.
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false --xla_backend_optimization_level=0")
+    assert _compile._unless_flagged(QUICK_CPU_COMPILE) is None
+    monkeypatch.setenv("XLA_FLAGS", "--xla_backend_optimization_level=3 --xla_dump_to=/tmp/x")
+    assert _compile._unless_flagged(RUN_ONCE_CPU) == CLASSIC_CPU_EMITTERS
+    monkeypatch.setenv("XLA_FLAGS", "--xla_backend_optimization_level_extra=1")  # another flag's name
+    assert _compile._unless_flagged(QUICK_CPU_COMPILE) == QUICK_CPU_COMPILE
+    monkeypatch.delenv("XLA_FLAGS")
+    assert _compile._unless_flagged(QUICK_CPU_COMPILE) == QUICK_CPU_COMPILE and _compile._unless_flagged(None) is None
 
 
 def test_cache_folders(monkeypatch, tmp_path):

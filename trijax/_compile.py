@@ -5,12 +5,18 @@ default) and its classic loop emitters. For the per-period map the default runs 
 very large elementwise programs with little work per call, such as the forward-mode
 derivatives of the constrained-spin solve in the small-amplitude theory's connection, the
 classic emitters compile several times faster and also run faster (`README`, "Sphere spin").
-A program that a job runs once or a few times (a closed-form warm start, the random starts,
-a report's single-gait quadrature) costs its compile time and little else, so it is compiled
-for compiling quickly (`QUICK_CPU_COMPILE`: the classic emitters and LLVM at level 0; XLA's
-HLO passes still run). `cpu_jit` is `jax.jit` with such options on the CPU and the backend's
-defaults elsewhere. Under an outer `jit` the function is inlined and the outer program's
-options apply.
+A program that a job runs once (a closed-form warm start, the random starts, a report's
+drag) costs its compile time and little else, so it is compiled for compiling quickly
+(`RUN_ONCE_CPU`: the classic emitters and LLVM at level 0; XLA's HLO passes still run). The
+per-period map of one gait or of a small batch, and one trajectory, are also mostly their
+compile time, but a user may call them in a loop: `QUICK_CPU_COMPILE` (the classic
+emitters and LLVM at level 1) compiles them about as quickly and runs them about as fast
+as the defaults (at level 0 a small batch's map ran several times slower). A batched
+integration or a gradient runs slower with the classic emitters, so those keep the
+defaults. `cpu_jit` is `jax.jit` with such options on the CPU and the backend's defaults
+elsewhere; an option that the process's `XLA_FLAGS` sets is left to it (the test suite
+compiles everything with its own choice). Under an outer `jit` the function is inlined and
+the outer program's options apply.
 
 `user_cache_dir` is where trijax keeps what it may always recompute: JAX's persistent
 compilation caches of the command line and of the test suite.
@@ -48,7 +54,17 @@ import jax
 
 CLASSIC_CPU_EMITTERS = {"xla_cpu_use_fusion_emitters": False}
 # Rounding then differs from the default options' in the last bits, as between two shapes.
-QUICK_CPU_COMPILE = {**CLASSIC_CPU_EMITTERS, "xla_backend_optimization_level": 0}
+QUICK_CPU_COMPILE = {**CLASSIC_CPU_EMITTERS, "xla_backend_optimization_level": 1}
+RUN_ONCE_CPU = {**CLASSIC_CPU_EMITTERS, "xla_backend_optimization_level": 0}
+
+
+def _unless_flagged(options: dict | None) -> dict | None:
+    """`options` without those that `XLA_FLAGS` sets (`--name=value`): the caller's choice."""
+    if not options:
+        return options
+    flags = os.environ.get("XLA_FLAGS", "")
+    kept = {k: v for k, v in options.items() if not re.search(rf"--{k}(=|\s|$)", flags)}
+    return kept or None
 
 
 def cpu_jit(fn, cpu_options=CLASSIC_CPU_EMITTERS, **jit_kwargs):
@@ -64,7 +80,7 @@ def cpu_jit(fn, cpu_options=CLASSIC_CPU_EMITTERS, **jit_kwargs):
             return plain(*args, **kwargs)
         backend = jax.default_backend()
         if backend not in per_backend:
-            options = cpu_options if backend == "cpu" else None
+            options = _unless_flagged(cpu_options) if backend == "cpu" else None
             per_backend[backend] = jax.jit(fn, compiler_options=options, **jit_kwargs)
         return per_backend[backend](*args, **kwargs)
 
@@ -339,7 +355,7 @@ class StoredJit:
         if not _trusted_tree(in_tree) or any(t is None for _, t in texts):
             return None
         backend = jax.default_backend()
-        options = self._cpu_options if (self._cpu_options and backend == "cpu") else None
+        options = _unless_flagged(self._cpu_options) if backend == "cpu" else None
         shapes = tuple((shape, str(dtype), weak) for shape, dtype, weak in avals)
         text = repr((_FORMAT, self._fn.__module__, self._fn.__qualname__, str(in_tree), shapes, texts,
                      options, _environment()))

@@ -10,26 +10,26 @@ import os
 import jax
 import numpy as np
 
-from .._compile import QUICK_CPU_COMPILE, cpu_jit, placed_like_outputs
+from .._compile import RUN_ONCE_CPU, cpu_jit, placed_like_outputs
 from .._io._runfolder import atomic_write, atomic_write_json, software_versions
 
 
 # The report's few array computations, each one jitted program (persistently cached by the
 # CLI) instead of dozens of eagerly dispatched primitives, each compiled on its own; each
 # runs once, so it is compiled quickly (trijax/_compile.py).
-@functools.partial(cpu_jit, cpu_options=QUICK_CPU_COMPILE)
+@functools.partial(cpu_jit, cpu_options=RUN_ONCE_CPU)
 def _sides(gait, tau):
     return gait.sides(tau)
 
 
-@functools.partial(cpu_jit, cpu_options=QUICK_CPU_COMPILE)
+@functools.partial(cpu_jit, cpu_options=RUN_ONCE_CPU)
 def _body_at_start(gait):
     from .._core._geometry import body_positions
 
     return body_positions(gait.sides(jax.numpy.zeros(1))[0])
 
 
-@functools.partial(cpu_jit, cpu_options=QUICK_CPU_COMPILE)
+@functools.partial(cpu_jit, cpu_options=RUN_ONCE_CPU)
 def _towing_drag(sides, robot, velocity):
     from .._optim._objectives import towing_drag
 

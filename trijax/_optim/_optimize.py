@@ -58,7 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _checks as checks
-from .._compile import QUICK_CPU_COMPILE, stored_jit
+from .._compile import RUN_ONCE_CPU, stored_jit
 from .._core._units import Units
 from .._core._gait import Gait
 from .._io import _ahead
@@ -322,7 +322,7 @@ def _fresh_state(solver: Solver, params, task: Task, key) -> State:
     )
 
 
-_fresh_state_jit = stored_jit(_fresh_state, cpu_options=QUICK_CPU_COMPILE)  # one program, run once per phase
+_fresh_state_jit = stored_jit(_fresh_state, cpu_options=RUN_ONCE_CPU)  # one program, run once per phase
 
 
 def _lower_step(solver: Solver, task: Task, starts: int, key):

@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _checks as checks
-from .._compile import QUICK_CPU_COMPILE, cpu_jit
+from .._compile import RUN_ONCE_CPU, cpu_jit
 from .._core import _fourier
 from .._core._gait import Gait
 from .._core._robot import Robot
@@ -188,7 +188,7 @@ class GaitSpace(eqx.Module):
 
 # The maps between parameters and gaits run once or a few times per run, eagerly (inside
 # the optimiser's step they are inlined): compiled quickly (trijax/_compile.py).
-@functools.partial(cpu_jit, cpu_options=QUICK_CPU_COMPILE, static_argnames=("starts",))
+@functools.partial(cpu_jit, cpu_options=RUN_ONCE_CPU, static_argnames=("starts",))
 def _init(space: GaitSpace, key, starts, scale):
     shape = () if starts is None else (starts,)
     k1, k2 = jax.random.split(key)
@@ -209,7 +209,7 @@ def _peak(space: GaitSpace, a, b):
     return space.amplitude_bound(a, b)
 
 
-@functools.partial(cpu_jit, cpu_options=QUICK_CPU_COMPILE)
+@functools.partial(cpu_jit, cpu_options=RUN_ONCE_CPU)
 def _gait(space: GaitSpace, params) -> Gait:
     mean = space.mean_of(params)
     a, b = params["coef"][..., 0, :], params["coef"][..., 1, :]
@@ -223,7 +223,7 @@ def _gait(space: GaitSpace, params) -> Gait:
     return Gait(mean, cos, sin)
 
 
-@functools.partial(cpu_jit, cpu_options=QUICK_CPU_COMPILE)
+@functools.partial(cpu_jit, cpu_options=RUN_ONCE_CPU)
 def _params_from_gait(space: GaitSpace, gait: Gait, fraction):
     cos = _fourier.pad_harmonics(gait.cos, space.harmonics)
     sin = _fourier.pad_harmonics(gait.sin, space.harmonics)

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _checks as checks
-from .._compile import QUICK_CPU_COMPILE, stored_jit
+from .._compile import RUN_ONCE_CPU, stored_jit
 from .._core._gait import Gait
 from .._core._robot import Robot
 from .._core._validate import validate as validate_gait
@@ -102,7 +102,7 @@ def optimal_stroke(mean, robot: Robot, objective: str = "speed", amplitude: floa
 
 
 # A few small linear-algebra operations, run once per stroke: compiled quickly.
-@stored_jit(static_argnames=("objective",), cpu_options=QUICK_CPU_COMPILE)
+@stored_jit(static_argnames=("objective",), cpu_options=RUN_ONCE_CPU)
 def _optimal_stroke(conn, mean, robot, amplitude, direction, objective):
     chol = jnp.linalg.cholesky(conn.G)
     inv = jnp.linalg.inv(chol)
