@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from trijax._core._integrate import _integrate, _integrate_one
+from trijax._core._integrate import _integrate, _integrate_one, _integrator
 
 from helpers import BATCH_SAMPLES, HARMONICS, MODELS, batch_gaits, random_gait, vmapped_simulate
 
@@ -30,10 +30,10 @@ def direct(gait, robot, **kwargs):
 def test_trajectory_agrees_with_net_motion(model, gait):
     robot = tj.Robot(0.1, model)
     net = tj.net_motion(gait, robot)
-    batched = _integrate._cache_size()
     traj = direct(gait, robot)
-    # One gait, eagerly: the quickly compiled program (trijax/_compile.py), not the batch's.
-    assert _integrate_one._cache_size() >= 1 and _integrate._cache_size() == batched
+    # One gait, eagerly, runs the quickly compiled program (trijax/_compile.py), a batch the
+    # optimised one (where XLA_FLAGS sets the options, as in this suite, the two are one).
+    assert [_integrator(n) for n in (1, 2, 64)] == [_integrate_one, _integrate, _integrate]
     poses = np.asarray(traj.poses)
     for n in range(1, PERIODS + 1):
         expected = np.asarray(tj.power_motion(net, n))

@@ -162,8 +162,15 @@ def _integrate_fn(gait, robot, pose0, rtol, atol, chunk, mode, single=False, **s
 
 _integrate = jax.jit(_integrate_fn, static_argnames=_STATICS)
 # One trajectory, called eagerly: compiling is most of its cost, so it is compiled quickly
-# (trijax/_compile.py; a batch ran several times slower so compiled, one gait about as fast).
+# (trijax/_compile.py; a batch ran slower so compiled, one gait about as fast).
 _integrate_one = cpu_jit(_integrate_fn, QUICK_CPU_COMPILE, static_argnames=_STATICS)
+
+
+def _integrator(rows: int):
+    """The compiled integration for an eager call of `rows` gaits."""
+    return _integrate_one if rows == 1 else _integrate
+
+
 _diagnose_jit = jax.jit(diagnose_nodes)
 
 
@@ -256,8 +263,7 @@ def _simulate(gaits, robot, periods, samples_per_period, rtol, atol, solver, max
     if mode == "flag":  # eagerly: refuse an invalid gait before integrating anything
         raise_invalid(local_part(gaits), robot, jax.tree_util.tree_map(local_part, _diagnose_jit(gaits, robot)),
                       _default_nodes(gaits.harmonics), label=(lambda i: "gait") if single else None)
-    one = int(np.prod(gaits.batch_shape)) == 1
-    return (_integrate_one if one else _integrate)(
+    return _integrator(int(np.prod(gaits.batch_shape)))(
         gaits,
         robot,
         pose0,
