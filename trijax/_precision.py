@@ -8,6 +8,7 @@ public constructor calls `require_float64`, which raises instead of computing in
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 
 def enable_float64() -> None:
@@ -29,10 +30,70 @@ def as_float64(x, name: str) -> jax.Array:
         if not jnp.issubdtype(x.dtype, jnp.floating) and not jnp.issubdtype(x.dtype, jnp.integer):
             raise ValueError(f"{name} must be real, got dtype {x.dtype}")
         return x.astype(jnp.float64)
+    if isinstance(x, jax.Array):
+        if not (jnp.issubdtype(x.dtype, jnp.floating) or jnp.issubdtype(x.dtype, jnp.integer)):
+            raise ValueError(f"{name} must be real, got dtype {x.dtype}")
+        return x if x.dtype == jnp.float64 and not x.weak_type else x.astype(jnp.float64)
+    # Host data is converted on the host and placed as it is: `jnp.asarray` of a numpy
+    # array compiles a small program for each new shape (in the JAX this was written for).
     try:
-        arr = jnp.asarray(x)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"{name} must be a real array, got {type(x).__name__}: {e}") from None
-    if not (jnp.issubdtype(arr.dtype, jnp.floating) or jnp.issubdtype(arr.dtype, jnp.integer)):
+        arr = np.asarray(x)
+    except (TypeError, ValueError):  # a sequence holding tracers, say: JAX's own conversion
+        try:
+            arr = jnp.asarray(x)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{name} must be a real array, got {type(x).__name__}: {e}") from None
+        return as_float64(arr, name)
+    if arr.dtype == object:
+        raise ValueError(f"{name} must be a real array, got {type(x).__name__}")
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
         raise ValueError(f"{name} must be real, got dtype {arr.dtype}")
-    return arr.astype(jnp.float64)
+    return to_device(arr.astype(np.float64, copy=False))
+
+
+def to_device(x: np.ndarray) -> jax.Array:
+    """A host array on the default device, unchanged, without compiling anything
+    (`jax.device_put`; `jnp.asarray` compiles a small program per shape)."""
+    return jax.device_put(np.asarray(x))
+
+
+def xp_of(a):
+    """numpy for a host array (inside `on_host`), jax.numpy otherwise."""
+    return np if isinstance(a, np.ndarray) else jnp
+
+
+def on_host(fn, x):
+    """`fn(x)` for a small reshaping or indexing `fn` (written for numpy and jax arrays
+    alike), on the host for a concrete array and placed back on its device: eagerly, JAX
+    compiles a program for each such operation and shape. A traced `x`, and an array
+    spread over several devices, get `fn(x)` as it is."""
+    if isinstance(x, jax.core.Tracer):
+        return fn(x)
+    if isinstance(x, jax.Array):
+        if len(x.sharding.device_set) != 1:
+            return fn(x)
+        return _placed_like(np.asarray(fn(np.asarray(x))), [x])
+    return to_device(fn(np.asarray(x)))
+
+
+def _placed_like(y: np.ndarray, xs) -> jax.Array:
+    """`y` on the one device of the arrays `xs`, committed to it where one of them is (as
+    the result of a JAX operation on them would be: jit keys its programs on it)."""
+    committed = [x for x in xs if isinstance(x, jax.Array) and x.committed]
+    if not committed:
+        return to_device(y)
+    return jax.device_put(y, next(iter(committed[0].sharding.device_set)))
+
+
+def stack_on_host(xs) -> jax.Array:
+    """`jnp.stack(xs)`, on the host where every element is concrete and on one device
+    (placed there): eagerly, `jnp.stack` compiles a program per count and shape."""
+    if any(isinstance(x, jax.core.Tracer) for x in xs):
+        return jnp.stack(xs)
+    devices = set()
+    for x in xs:
+        if isinstance(x, jax.Array):
+            devices |= x.sharding.device_set
+    if len(devices) > 1:
+        return jnp.stack(xs)
+    return _placed_like(np.stack([np.asarray(x) for x in xs]), xs)

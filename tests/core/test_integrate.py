@@ -157,10 +157,13 @@ def test_vmap_over_simulate_refuses_an_invalid_gait():
     """Under `jax.vmap` the gait is traced, so no eager validation: the run-time guard
     raises, naming the row and side (the batch configuration above, so the vmapped
     program is the one compiled). Outside `jit`, JAX hands the callback's error on as a
-    `ValueError` (under `jit` as `jax.errors.JaxRuntimeError`: tests/test_reliability.py)."""
+    `ValueError` where the program was compiled by an earlier call, and as
+    `jax.errors.JaxRuntimeError` (as under `jit`: tests/test_reliability.py) where this
+    call compiles it: the test passes run alone and after the one above."""
     gaits, robot = batch_gaits(), tj.Robot(0.1, "rpy")
     mean = np.array(gaits.mean)
     mean[2] = (0.2, 1.0, 1.0)  # side k of gait 2 dips below 2R = 0.2
     bad = tj.Gait(mean, gaits.cos, gaits.sin)
-    with pytest.raises(ValueError, match=r"(?s)invalid gait for simulate: gait\[2\]: spheres overlap: side k"):
+    with pytest.raises((ValueError, jax.errors.JaxRuntimeError),
+                       match=r"(?s)invalid gait for simulate: gait\[2\]: spheres overlap: side k"):
         vmapped_simulate(bad, robot).poses.block_until_ready()

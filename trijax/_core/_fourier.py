@@ -27,6 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._precision import on_host, xp_of
+
 # Certification refines the grid by doubling up to this many points; a minimum within
 # about h^2 M2 / 8 ~ 1e-8 of its threshold stays uncertified (and is refused).
 MAX_NODES = 1 << 16
@@ -230,8 +232,10 @@ def pad_harmonics(coefficients, harmonics: int):
     extra = harmonics - coefficients.shape[-1]
     if extra < 0:
         raise ValueError(f"cannot pad {coefficients.shape[-1]} harmonics down to {harmonics}")
+    if not extra and isinstance(coefficients, jax.Array):
+        return coefficients
     pad = [(0, 0)] * (coefficients.ndim - 1) + [(0, extra)]
-    return jnp.pad(coefficients, pad)
+    return on_host(lambda a: xp_of(a).pad(a, pad), coefficients)
 
 
 def rate_averages(cos, sin):

@@ -17,7 +17,7 @@ import numpy as np
 
 from . import _fourier
 from .. import _checks as checks
-from .._precision import as_float64
+from .._precision import as_float64, on_host, stack_on_host
 from ._shapes import row_label
 from .._typing import Array, Coefficients, Float, Sides
 
@@ -125,9 +125,7 @@ class Gait(eqx.Module):
                 i = int(np.argmin(flat > 0))
                 where = row_label("gait", i, batch)
                 raise ValueError(f"with_amplitude: {where} does not oscillate (amplitude 0): no shape to rescale")
-        factor = (eps / peak)[..., None, None]
-        cos, sin = factor * self.cos, factor * self.sin
-        return Gait(jnp.broadcast_to(self.mean, cos.shape[:-1]), cos, sin)
+        return Gait(*_rescaled(self.mean, self.cos, self.sin, eps, peak))
 
     def with_harmonics(self, harmonics: int) -> "Gait":
         """The same gait with its coefficients padded by zeros to `harmonics` harmonics."""
@@ -178,13 +176,18 @@ class Gait(eqx.Module):
         """Spheres relabelled `(1,2,3) -> (2,3,1)` (`shift` times): sides `(k,l,m) -> (l,m,k)`."""
         if not isinstance(shift, jax.core.Tracer):
             checks.integer("shift", shift, minimum=None)
-        idx = jnp.roll(jnp.arange(3), -shift)
-        return Gait(self.mean[..., idx], self.cos[..., idx, :], self.sin[..., idx, :])
+        if isinstance(shift, jax.core.Tracer):
+            idx = jnp.roll(jnp.arange(3), -shift)
+            return Gait(self.mean[..., idx], self.cos[..., idx, :], self.sin[..., idx, :])
+        idx = np.roll(np.arange(3), -int(shift))
+        return Gait(on_host(lambda a: a[..., idx], self.mean), on_host(lambda a: a[..., idx, :], self.cos),
+                    on_host(lambda a: a[..., idx, :], self.sin))
 
     def mirrored(self) -> "Gait":
         """The mirror image, relabelled counter-clockwise: the `k` and `l` rows swapped."""
-        idx = jnp.array([1, 0, 2])
-        return Gait(self.mean[..., idx], self.cos[..., idx, :], self.sin[..., idx, :])
+        idx = np.array([1, 0, 2])
+        return Gait(on_host(lambda a: a[..., idx], self.mean), on_host(lambda a: a[..., idx, :], self.cos),
+                    on_host(lambda a: a[..., idx, :], self.sin))
 
     def shifted(self, phase) -> "Gait":
         """The same loop started at `tau = phase`: `side(tau + phase)`."""
@@ -212,6 +215,13 @@ def _relative_peak(mean, cos, sin, samples):
 
 
 @jax.jit
+def _rescaled(mean, cos, sin, eps, peak):
+    factor = (eps / peak)[..., None, None]
+    cos, sin = factor * cos, factor * sin
+    return jnp.broadcast_to(mean, cos.shape[:-1]), cos, sin
+
+
+@jax.jit
 def _shift(cos, sin, phase):
     n = jnp.arange(1, cos.shape[-1] + 1, dtype=jnp.float64)
     c, s = jnp.cos(n * phase), jnp.sin(n * phase)
@@ -228,7 +238,7 @@ def stack(gaits) -> Gait:
     if len(shapes) > 1:
         raise ValueError(f"stack_gaits needs gaits of one shape (pad with Gait.with_harmonics), got "
                          f"{sorted(str(c) for _, c in shapes)} (cos)")
-    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *gaits)
+    return jax.tree_util.tree_map(lambda *xs: stack_on_host(xs), *gaits)
 
 
 def _is_traced(*xs) -> bool:

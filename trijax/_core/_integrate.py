@@ -19,7 +19,7 @@ from .. import _checks as checks
 from .._compile import QUICK_CPU_COMPILE, cpu_jit
 from ._gait import Gait
 from ._geometry import lab_positions
-from .._precision import as_float64, require_float64
+from .._precision import as_float64, on_host, require_float64, xp_of
 from ._robot import Robot
 from ._se2 import PERIOD, compose as se2_compose, inverse as se2_inverse, power as se2_power
 from . import _fourier
@@ -44,7 +44,12 @@ class Trajectory(eqx.Module):
 
     @property
     def poses(self) -> Float[Array, "... T 3"]:
-        return jnp.concatenate([self.centroid, self.theta[..., None]], axis=-1)
+        return _poses(self.centroid, self.theta)
+
+
+@jax.jit  # one program, not one per operation, where the property is read eagerly
+def _poses(centroid, theta):
+    return jnp.concatenate([centroid, theta[..., None]], axis=-1)
 
 
 def _check_options(rtol, atol, **counts):
@@ -113,10 +118,10 @@ def _integrate_batch(gait, robot, pose0, rtol, atol, *, periods, samples, solver
     return poses, steps
 
 
-_STATICS = ("periods", "samples", "solver", "max_steps", "adjoint", "compose", "chunk", "mode", "single")
+_STATICS = ("periods", "samples", "solver", "max_steps", "adjoint", "compose", "chunk", "mode", "single", "squeeze")
 
 
-def _integrate_fn(gait, robot, pose0, rtol, atol, chunk, mode, single=False, **static):
+def _integrate_fn(gait, robot, pose0, rtol, atol, chunk, mode, single=False, squeeze=False, **static):
     batch = gait.batch_shape
     flat_gait, flat_pose = flatten_batch((gait, pose0), len(batch))
     diag = diagnose_nodes(flat_gait, robot)  # (B,)
@@ -150,7 +155,7 @@ def _integrate_fn(gait, robot, pose0, rtol, atol, chunk, mode, single=False, **s
     # NaN in every output of an invalid gait's row (under mode "raise" it never returns).
     poses, sides = (jnp.where(bad.reshape((-1,) + (1,) * (x.ndim - 1)), jnp.nan, x) for x in (poses, sides))
     unflat = lambda x: x.reshape(batch + x.shape[1:])  # noqa: E731
-    return Trajectory(
+    traj = Trajectory(
         times=jnp.broadcast_to(ts, batch + ts.shape),
         centroid=unflat(poses[..., :2]),
         theta=unflat(poses[..., 2]),
@@ -158,6 +163,9 @@ def _integrate_fn(gait, robot, pose0, rtol, atol, chunk, mode, single=False, **s
         sides=unflat(sides),
         steps=unflat(steps),
     )
+    # One gait called eagerly: its batch of one dropped here, not by eager indexing after
+    # the call (each would compile a program).
+    return jax.tree_util.tree_map(lambda x: x[0], traj) if squeeze else traj
 
 
 _integrate = jax.jit(_integrate_fn, static_argnames=_STATICS)
@@ -182,7 +190,7 @@ def _prepare(gaits, robot, periods, samples_per_period, rtol, atol, chunk, initi
     batch = gaits.batch_shape
     pose0 = as_float64(initial_pose, "initial_pose")
     if pose0.shape == (3,):
-        pose0 = jnp.broadcast_to(pose0, batch + (3,))
+        pose0 = on_host(lambda a: xp_of(a).broadcast_to(a, batch + (3,)), pose0)
     if pose0.shape != batch + (3,):
         raise ValueError(f"initial_pose must be (3,) or {batch + (3,)}, got shape {pose0.shape}")
     checks.values(None, None, initial_pose=pose0)
@@ -248,9 +256,10 @@ def simulate_batch(
 
 
 def _simulate(gaits, robot, periods, samples_per_period, rtol, atol, solver, max_steps, adjoint, compose,
-              initial_pose, chunk, validate, check, single):
+              initial_pose, chunk, validate, check, single, squeeze=False):
     """`simulate_batch`'s one path; `single`: a batch of one standing for one gait (its
-    messages say "gait", not "gait[0]")."""
+    messages say "gait", not "gait[0]"); `squeeze`: the batch of one dropped from the
+    outputs."""
     if not isinstance(solver, diffrax.AbstractSolver):
         raise ValueError(f"solver must be a diffrax solver (e.g. diffrax.Dopri8()), got {solver!r}")
     if not isinstance(adjoint, diffrax.AbstractAdjoint):
@@ -278,6 +287,7 @@ def _simulate(gaits, robot, periods, samples_per_period, rtol, atol, solver, max
         chunk=int(chunk),
         mode=kernel_mode(mode),
         single=bool(single),
+        squeeze=bool(squeeze),
     )
 
 
@@ -308,14 +318,15 @@ def simulate(
         )
     if checks.flag("validate", validate) and not is_traced(gait, robot):
         validate_gait(gait, robot)  # here, so that messages name the gait, not a batch of one
-    one = jax.tree_util.tree_map(lambda x: x[None], gait)
+    one = jax.tree_util.tree_map(lambda x: on_host(lambda a: a[None], x), gait)
+    traced = is_traced(gait, robot)
     traj = _simulate(one, robot, periods, samples_per_period, rtol, atol, solver, max_steps, adjoint, compose,
-                     _one_pose(initial_pose), 1, False, check, single=True)
-    return jax.tree_util.tree_map(lambda x: x[0], traj)
+                     _one_pose(initial_pose), 1, False, check, single=True, squeeze=not traced)
+    return jax.tree_util.tree_map(lambda x: x[0], traj) if traced else traj
 
 
 def _one_pose(initial_pose):
     pose = as_float64(initial_pose, "initial_pose")
     if pose.shape != (3,):
         raise ValueError(f"initial_pose must be (X, Y, theta), got shape {pose.shape}")
-    return pose[None]
+    return on_host(lambda a: a[None], pose)

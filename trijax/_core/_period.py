@@ -38,7 +38,7 @@ from ._se2 import MeanMotion, mean_motion_from_net
 from ._sharding import flatten_batch, local_part, over_batch, pad_rows
 from ._adjoint import twist_and_power
 from ._trig import cos_sin, sinc
-from .._precision import require_float64
+from .._precision import require_float64, to_device
 from .._typing import Array, Float, Motion
 from ._guard import diagnose, guard, kernel_mode, mode_for, raise_invalid
 from ._validate import is_traced, validate as validate_gait
@@ -141,6 +141,12 @@ def _motion_and_mean_angle(vx, vy, omega):
     return motion, jnp.mean(theta, axis=-1)
 
 
+@jax.jit  # one program where the property is read eagerly, not one per operation
+def _rotated_back(angle, v):
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    return jnp.stack([c * v[..., 0] + s * v[..., 1], c * v[..., 1] - s * v[..., 0]], axis=-1)
+
+
 class PeriodSummary(eqx.Module):
     """Everything one quadrature of the per-period map gives (see `period_summary`)."""
 
@@ -155,9 +161,7 @@ class PeriodSummary(eqx.Module):
         """Mean velocity in the seed's mean body axes (`a^`, `a^'` at `theta_bar`), the
         frame of its eq. (eqn-X-theta): the body-frame mean velocity rotated by
         `-mean_angle`."""
-        c, s = jnp.cos(self.mean_angle), jnp.sin(self.mean_angle)
-        v = self.mean.velocity
-        return jnp.stack([c * v[..., 0] + s * v[..., 1], c * v[..., 1] - s * v[..., 0]], axis=-1)
+        return _rotated_back(self.mean_angle, self.mean.velocity)
 
     @property
     def speed_per_power(self) -> Float[Array, "..."]:
@@ -377,7 +381,7 @@ def _eager(gait: Gait, robot: Robot, nodes: int, mode: str, select):
         return _eager_kernel(max(size, 1))(gait, robot, nodes, mode, select)
     flat = flatten_batch(jax.tree_util.tree_map(np.asarray, gait), len(batch))
     out = _eager_kernel(bucket(size))(pad_rows(flat, bucket(size)), robot, nodes, mode, select)
-    return jax.tree_util.tree_map(lambda y: jnp.asarray(np.asarray(y)[:size].reshape(batch + y.shape[1:])), out)
+    return jax.tree_util.tree_map(lambda y: to_device(np.asarray(y)[:size].reshape(batch + y.shape[1:])), out)
 
 
 def _refine_rows(gait: Gait, robot: Robot, nodes: int, mode: str, summary: PeriodSummary, diag):
@@ -393,12 +397,15 @@ def _refine_rows(gait: Gait, robot: Robot, nodes: int, mode: str, summary: Perio
         return _eager_kernel(1)(gait, robot, finer, mode, _all)
     rows = np.flatnonzero(flagged.reshape(-1))
     padded = np.concatenate([rows, np.full((1 << (len(rows) - 1).bit_length()) - len(rows), rows[-1])])
-    sub = jax.tree_util.tree_map(lambda x: jnp.asarray(x)[padded], flatten_batch(gait, len(batch)))
+    # Rows gathered and put back on the host: eager indexing compiles a program per shape.
+    sub = jax.tree_util.tree_map(lambda x: to_device(np.asarray(x)[padded]),
+                                 flatten_batch(jax.tree_util.tree_map(np.asarray, gait), len(batch)))
     fine = _eager_kernel(len(padded))(sub, robot, finer, mode, _all)
 
     def put(x, y):
-        flat = jnp.asarray(x).reshape((-1,) + x.shape[len(batch):])
-        return flat.at[rows].set(y[: len(rows)]).reshape(x.shape)
+        flat = np.array(x).reshape((-1,) + x.shape[len(batch):])
+        flat[rows] = np.asarray(y)[: len(rows)]
+        return jax.device_put(flat.reshape(x.shape), x.sharding) if x.committed else to_device(flat.reshape(x.shape))
 
     return jax.tree_util.tree_map(put, (summary, diag), fine)
 

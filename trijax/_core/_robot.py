@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import equinox as eqx
 import jax
+import numpy as np
 
-from .._precision import as_float64
+from .._precision import as_float64, to_device
 from .._typing import Array, Float
 from ._gait import Gait
 from ._models import HydroModel, as_model
@@ -72,8 +73,12 @@ class Robot(eqx.Module):
     @classmethod
     def from_delta(cls, delta=DEFAULT_DELTA, model="rpy", length_scale=1.0, spin="free", collinear=False) -> "Robot":
         """The robot with the seed's `delta = 3R/(4L)` (eq. small-par) for mean size `L`."""
-        return cls(radius=4.0 * as_float64(delta, "delta") * as_float64(length_scale, "length_scale") / 3.0,
-                   model=model, spin=spin, collinear=collinear)
+        delta, length_scale = as_float64(delta, "delta"), as_float64(length_scale, "length_scale")
+        if isinstance(delta, jax.core.Tracer) or isinstance(length_scale, jax.core.Tracer):
+            radius = 4.0 * delta * length_scale / 3.0
+        else:  # the same operations on the host: eagerly, each would compile a program
+            radius = to_device(4.0 * np.asarray(delta) * np.asarray(length_scale) / 3.0)
+        return cls(radius=radius, model=model, spin=spin, collinear=collinear)
 
     def delta(self, gait) -> Float[Array, "..."]:
         """The seed's `delta = 3R/(4L)` with `3L = kbar + lbar + mbar`."""

@@ -54,7 +54,7 @@ from .._core._robot import Robot
 from .._core._se2 import PERIOD, compose
 from .._core._validate import is_traced
 from .._optim._space import max_feasible_eps
-from .._precision import as_float64
+from .._precision import as_float64, on_host, xp_of
 from .._typing import Array, Float, Motion
 
 
@@ -100,7 +100,7 @@ class Family(eqx.Module):
         cos, sin = as_float64(cos, "cos"), as_float64(sin, "sin")
         if cos.ndim < 2 or cos.shape[-2] != 3 or sin.shape != cos.shape:
             raise ValueError(f"Family.gait: cos and sin must both be (..., 3, H), got {cos.shape} and {sin.shape}")
-        return Gait(self.base - jnp.sum(cos, axis=-1), cos, sin)
+        return Gait(_mean_through(self.base, cos), cos, sin)
 
     def member(self, gait: Gait) -> Gait:
         """A gait's oscillation moved into the family: the same `cos`, `sin` (padded to
@@ -120,24 +120,47 @@ class Family(eqx.Module):
         raw = as_float64(raw, "raw")
         if raw.shape[-3:] != (3, 2, self.harmonics):
             raise ValueError(f"Family.bounded: raw must be (..., 3, 2, {self.harmonics}), got {raw.shape}")
-        norms = jnp.sqrt(jnp.sum(raw * raw, axis=-2) + 1e-300)  # (..., 3, H)
-        rho = jnp.sum(norms, axis=-1, keepdims=True)[..., None]  # (..., 3, 1, 1)
-        scale = self.eps * self.base[:, None, None] * jnp.tanh(rho) / rho
-        coef = scale * raw
-        return coef[..., 0, :], coef[..., 1, :]
+        return _bounded(self.eps, self.base, raw)
 
     def unbounded(self, cos, sin) -> jax.Array:
         """The inverse of `bounded` (coefficients beyond the bound are pulled to 0.999 of it)."""
-        coef = jnp.stack([jnp.asarray(cos, jnp.float64), jnp.asarray(sin, jnp.float64)], axis=-2)
-        r = jnp.sum(jnp.sqrt(jnp.sum(coef * coef, axis=-2)), axis=-1)[..., None, None] / (
-            self.eps * self.base[:, None, None])
-        r_c = jnp.clip(r, 1e-300, 0.999)
-        return coef * (jnp.arctanh(r_c) / (r_c * self.eps * self.base[:, None, None])) * jnp.where(r > 0, 1.0, 0.0)
+        return _unbounded(self.eps, self.base, as_float64(cos, "cos"), as_float64(sin, "sin"))
 
     def relative_amplitude(self, cos, sin) -> jax.Array:
         """`max_i sum_n |(c_in, s_in)| / (eps base_i)`: below 1 inside the bound."""
-        norms = jnp.sqrt(jnp.asarray(cos) ** 2 + jnp.asarray(sin) ** 2)
-        return jnp.max(jnp.sum(norms, axis=-1) / (self.eps * self.base), axis=-1)
+        return _relative_amplitude(self.eps, self.base, as_float64(cos, "cos"), as_float64(sin, "sin"))
+
+
+# The family's arithmetic, one compiled program each: called eagerly (planning, the
+# library, figures), its operations written out would each be compiled on their own.
+
+
+@jax.jit
+def _mean_through(base, cos):
+    return base - jnp.sum(cos, axis=-1)
+
+
+@jax.jit
+def _bounded(eps, base, raw):
+    norms = jnp.sqrt(jnp.sum(raw * raw, axis=-2) + 1e-300)  # (..., 3, H)
+    rho = jnp.sum(norms, axis=-1, keepdims=True)[..., None]  # (..., 3, 1, 1)
+    scale = eps * base[:, None, None] * jnp.tanh(rho) / rho
+    coef = scale * raw
+    return coef[..., 0, :], coef[..., 1, :]
+
+
+@jax.jit
+def _unbounded(eps, base, cos, sin):
+    coef = jnp.stack([cos, sin], axis=-2)
+    r = jnp.sum(jnp.sqrt(jnp.sum(coef * coef, axis=-2)), axis=-1)[..., None, None] / (eps * base[:, None, None])
+    r_c = jnp.clip(r, 1e-300, 0.999)
+    return coef * (jnp.arctanh(r_c) / (r_c * eps * base[:, None, None])) * jnp.where(r > 0, 1.0, 0.0)
+
+
+@jax.jit
+def _relative_amplitude(eps, base, cos, sin):
+    norms = jnp.sqrt(cos ** 2 + sin ** 2)
+    return jnp.max(jnp.sum(norms, axis=-1) / (eps * base), axis=-1)
 
 
 def continuity_gap(first: Gait, second: Gait) -> Float[Array, "..."]:
@@ -196,10 +219,17 @@ def chain(family: Family, cos, sin, start=(0.0, 0.0, 0.0), *, check: bool = True
     n = cos.shape[0]
     size = 1 << max(0, n - 1).bit_length() if n <= 256 else 256 * -(-n // 256)
     pad = [(0, size - n)] + [(0, 0)] * (cos.ndim - 1)
-    summary = period_summary(family.gait(jnp.pad(cos, pad), jnp.pad(sin, pad)), family.robot, check=check,
+    padded = lambda a: xp_of(a).pad(a, pad)  # noqa: E731
+    summary = period_summary(family.gait(on_host(padded, cos), on_host(padded, sin)), family.robot, check=check,
                              validate=False)
-    nets = summary.net[:n]
-    return Chain(poses=compose_chain(start, summary.net)[: n + 1], nets=nets, energy=PERIOD * summary.mean_power[:n])
+    poses, energy = _chain_of(start, summary.net, summary.mean_power)
+    return Chain(poses=on_host(lambda a: a[: n + 1], poses), nets=on_host(lambda a: a[:n], summary.net),
+                 energy=on_host(lambda a: a[:n], energy))
+
+
+@jax.jit
+def _chain_of(start, nets, mean_power):
+    return compose_chain(start, nets), PERIOD * mean_power
 
 
 class Transition(eqx.Module):

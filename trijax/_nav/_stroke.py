@@ -39,7 +39,7 @@ from .._compile import stored_jit
 from .._core import _fourier
 from .._core._period import period_summary
 from .._core._se2 import PERIOD, exp as se2_exp
-from .._precision import as_float64
+from .._precision import as_float64, on_host, xp_of
 from .._theory._small_amplitude import _connection as connection  # the family's shapes are valid
 from .._theory._strokes import _axial
 from .._typing import Motion
@@ -81,22 +81,29 @@ class StrokeModel(eqx.Module):
         `twist` (`(..., 3)`, `(V_x, V_y, Omega)` body frame at `tau = 0`), scaled by
         `scale <= 1` to stay within `limit` of the family's bound (the twist then scales by
         about `scale^2`). Called eagerly, `twist` must be finite and `limit` in `(0, 1]`."""
-        twist = jnp.asarray(twist, jnp.float64)
+        twist = as_float64(twist, "twist")
         if twist.ndim < 1 or twist.shape[-1] != 3:
             raise ValueError(f"stroke: twist must have shape (..., 3) (V_x, V_y, Omega), got {twist.shape}")
         checks.values("stroke", None, twist=twist)
         checks.values("stroke", "(0, 1]", limit=limit)  # of the family's amplitude bound
         batch = twist.shape[:-1]
-        limit = jnp.broadcast_to(jnp.asarray(limit, jnp.float64), batch + (1,) if batch else ())
         # Batches padded to a multiple of 8 twists: one compiled program serves every
-        # caller with up to 8 (the library's 7, an arc's 1, a few robots).
+        # caller with up to 8 (the library's 7, an arc's 1, a few robots). Padded and cut
+        # back on the host when called eagerly (`on_host`).
         n = int(np.prod(batch, dtype=int))
         size = 8 * max(1, -(-n // 8))
-        flat = jnp.zeros((size, 3)).at[:n].set(twist.reshape(n, 3))
-        lim = jnp.full((size, 1), 0.5).at[:n].set(limit.reshape(n, 1))
+
+        def padded(a, width, fill):
+            xp = xp_of(a)
+            rows = xp.broadcast_to(a, batch + (width,)).reshape(n, width)
+            return xp.concatenate([rows, xp.full((size - n, width), fill)])
+
+        flat = on_host(lambda a: padded(a, 3, 0.0), twist)
+        lim = on_host(lambda a: padded(a, 1, 0.5), as_float64(limit, "limit"))
         cos, sin, scale = _stroke(self, flat, lim)
         h = self.family.harmonics
-        return cos[:n].reshape(batch + (3, h)), sin[:n].reshape(batch + (3, h)), scale[:n].reshape(batch)
+        cut = lambda shape: lambda a: a[:n].reshape(shape)  # noqa: E731
+        return on_host(cut(batch + (3, h)), cos), on_host(cut(batch + (3, h)), sin), on_host(cut(batch), scale)
 
     def _stroke(self, twist, limit):
         fam = self.family
