@@ -18,10 +18,10 @@ from __future__ import annotations
 import functools
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .._precision import on_host, xp_of
 from ._gait import Gait
 
 AXIS = "gaits"
@@ -96,17 +96,17 @@ def over_batch(fn, tree, batch: tuple, most: int, *, remat: bool = False, split:
 
 def pad_rows(tree, multiple: int):
     """Pad the leading axis of every leaf to a multiple of `multiple` with its last row
-    (numpy leaves with numpy, so that nothing is compiled for them)."""
+    (on the host where the leaf is concrete, so that nothing is compiled for it)."""
     size = batch_size(tree)
     extra = -size % multiple
     if not extra:
         return tree
 
-    def pad(x):
-        xp = np if isinstance(x, np.ndarray) else jnp
-        return xp.concatenate([x, xp.repeat(x[-1:], extra, axis=0)], axis=0)
+    def pad(a):
+        xp = xp_of(a)
+        return xp.concatenate([a, xp.repeat(a[-1:], extra, axis=0)], axis=0)
 
-    return jax.tree_util.tree_map(pad, tree)
+    return jax.tree_util.tree_map(lambda x: pad(x) if isinstance(x, np.ndarray) else on_host(pad, x), tree)
 
 
 def shard_gaits(gait):

@@ -48,6 +48,7 @@ import tempfile
 import warnings
 from collections.abc import Callable, Iterable
 
+import jax
 import equinox as eqx
 import numpy as np
 
@@ -355,7 +356,7 @@ class RunFolder:
                           f"run resumes, but its result need not be bit-for-bit that of an uninterrupted run",
                           VersionMismatchWarning, stacklevel=3)
         try:
-            tree = eqx.tree_deserialise_leaves(io.BytesIO(body[split + 1:]), like)
+            tree = eqx.tree_deserialise_leaves(io.BytesIO(body[split + 1:]), like, filter_spec=_load_leaf)
         except Exception as e:  # the digest matched: the file is as written, the run differs
             root = e
             while root.__cause__ is not None:
@@ -462,3 +463,11 @@ def read_manifest(path, kind: str | None = None) -> dict | None:
     if manifest.get("version") != VERSION:
         raise ValueError(f"{file} has format version {manifest.get('version')!r}; this trijax reads version {VERSION}")
     return manifest
+
+
+def _load_leaf(f, x):
+    """equinox's default, with JAX arrays read by numpy and placed as they are:
+    `jnp.load` compiles a small program for each shape."""
+    if isinstance(x, (jax.Array, jax.ShapeDtypeStruct)):
+        return jax.device_put(np.load(f))
+    return eqx.default_deserialise_filter_spec(f, x)

@@ -35,7 +35,7 @@ from .. import _checks as checks
 from .._core._period import check_nodes, period_summary
 from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse, log as se2_log, wrap_angle
 from .._noise._map import period_noise
-from .._precision import as_float64
+from .._precision import as_float64, on_host, stack_on_host, xp_of
 from .._typing import Array, Float
 from ._family import Family
 from ._library import Sequence, _pose
@@ -62,6 +62,7 @@ class Run(eqx.Module):
         return float(np.mean(np.asarray(self.arrival)[r])) if r.any() else float("nan")
 
 
+@jax.jit  # also called eagerly (the start, a run's arrivals): one program, not one per operation
 def _arrived(pose, target, tols):
     return (jnp.hypot(pose[..., 0] - target[0], pose[..., 1] - target[1]) <= tols[0]) & (
         jnp.abs(wrap_angle(pose[..., 2] - target[2])) <= tols[1])
@@ -122,10 +123,7 @@ def feedback(model: StrokeModel, start, target, *, periods: int, robots: int = 1
     family = model.family
     nodes = check_nodes(nodes, family.harmonics)
     tols = jnp.array([tol_position, tol_angle])
-    pose = jnp.broadcast_to(start, (robots, 3))
-    done = _arrived(pose, target, tols)
-    arrival = jnp.where(done, 0, periods + 1)
-    energy = jnp.zeros(robots)
+    pose, done, arrival, energy = _feedback_start(start, target, tols, periods, robots)
     poses = [pose]
     args = (target, tols, jnp.asarray(gain, jnp.float64), jnp.asarray(limit, jnp.float64),
             jnp.sqrt(jnp.asarray(kT, jnp.float64)))
@@ -134,7 +132,15 @@ def feedback(model: StrokeModel, start, target, *, periods: int, robots: int = 1
         poses.append(pose)
         if bool(all_done):
             break
-    return Run(poses=jnp.stack(poses, axis=1), reached=done, arrival=arrival, energy=energy)
+    stacked = on_host(lambda a: xp_of(a).swapaxes(a, 0, 1), stack_on_host(poses))  # (R, T + 1, 3)
+    return Run(poses=stacked, reached=done, arrival=arrival, energy=energy)
+
+
+@functools.partial(jax.jit, static_argnames="robots")
+def _feedback_start(start, target, tols, periods, robots):
+    pose = jnp.broadcast_to(start, (robots, 3))
+    done = _arrived(pose, target, tols)
+    return pose, done, jnp.where(done, 0, periods + 1), jnp.zeros(robots)
 
 
 @functools.partial(jax.jit, static_argnames=("nodes", "robots"))
@@ -168,10 +174,18 @@ def open_loop(family: Family, sequence, start, target, *, robots: int = 1, kT: f
     k = checks.key(key)
     poses = _open_loop(family, cos, sin, start, jnp.sqrt(jnp.asarray(kT, jnp.float64)), k, nodes, int(robots))
     tols = jnp.array([tol_position, tol_angle])
+    summ = period_summary(family.gait(cos, sin), family.robot, validate=False)
+    reached, arrival, energy = _arrival_and_energy(poses, target, tols, summ.mean_power)
+    return Run(poses=poses, reached=reached, arrival=arrival, energy=energy)
+
+
+@jax.jit
+def _arrival_and_energy(poses, target, tols, mean_power):
+    """Whether and when (`T + 1` if never) each robot arrived, and the energy it spent up to
+    then (`poses` `(R, T + 1, 3)`, `mean_power` `(T,)`)."""
+    periods = mean_power.shape[0]
     at = _arrived(poses, target, tols)  # (R, T + 1)
     reached = jnp.any(at, axis=1)
-    arrival = jnp.where(reached, jnp.argmax(at, axis=1), cos.shape[0] + 1)
-    summ = period_summary(family.gait(cos, sin), family.robot, validate=False)
-    cum = jnp.concatenate([jnp.zeros(1), jnp.cumsum(PERIOD * summ.mean_power)])
-    energy = jnp.where(reached, cum[jnp.minimum(arrival, cos.shape[0])], cum[-1])
-    return Run(poses=poses, reached=reached, arrival=arrival, energy=energy)
+    arrival = jnp.where(reached, jnp.argmax(at, axis=1), periods + 1)
+    cum = jnp.concatenate([jnp.zeros(1), jnp.cumsum(PERIOD * mean_power)])
+    return reached, arrival, jnp.where(reached, cum[jnp.minimum(arrival, periods)], cum[-1])

@@ -211,6 +211,7 @@ def centre_of_mobility(m) -> Float[Array, "... 2"]:
     return _centre_of_mobility(m)
 
 
+@jax.jit  # called eagerly: one program, not one per operation
 def _centre_of_mobility(m):
     c = m[..., :2, 2]
     return jnp.stack([-c[..., 1], c[..., 0]], axis=-1) / m[..., 2, 2][..., None]

@@ -64,6 +64,7 @@ from .._core._gait import Gait
 from .._io import _ahead
 from .._io._progress import Phases, Progress
 from .._io._runfolder import RunFolder
+from .._precision import on_host
 from ._evaluators import EVALUATORS, FullEvaluator, Measures, make_evaluator
 from ._objectives import Problem, Scales
 from ._solvers import OPTIMIZERS, Solver, freeze
@@ -674,7 +675,7 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
     clock.stop(f"feasible {int(feasible.sum())}/{values.size}, best {display.label} "
                f"{display.value(float(values[best]))}" + ("" if feasible[best] else " (infeasible)"))
     gaits = space.gait(state.params)
-    pick = lambda x: x[best]  # noqa: E731
+    pick = lambda x: on_host(lambda a: a[best], x)  # noqa: E731  (eager indexing compiles per shape)
     return OptimizeResult(
         gait=jax.tree_util.tree_map(pick, gaits),
         value=float(values[best]),
