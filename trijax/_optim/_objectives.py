@@ -64,9 +64,14 @@ class Scales(eqx.Module):
     @classmethod
     def of(cls, eps_max, radius, length) -> "Scales":
         """Speed `delta eps_max^2 L` (`delta = 3R/(4L)`), rate and power `eps_max^2`."""
-        eps2 = jnp.asarray(eps_max, jnp.float64) ** 2
-        delta = 0.75 * jnp.asarray(radius, jnp.float64) / length
-        return cls(speed=delta * eps2 * length, omega=eps2, power=eps2)
+        return cls(*_scales(eps_max, radius, length))
+
+
+@jax.jit  # called eagerly (the optimiser's set-up): one program, not one per operation
+def _scales(eps_max, radius, length):
+    eps2 = jnp.asarray(eps_max, jnp.float64) ** 2
+    delta = 0.75 * jnp.asarray(radius, jnp.float64) / length
+    return delta * eps2 * length, eps2, eps2
 
 
 # -- objectives ----------------------------------------------------------------------------

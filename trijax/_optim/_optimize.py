@@ -558,6 +558,13 @@ def _pad(x, harmonics):
     return pad_harmonics(jnp.asarray(x, jnp.float64), harmonics)
 
 
+@jax.jit  # one program, not one per eager operation
+def _seed_keys(seed):
+    """`(key, sub)`: `jax.random.split(jax.random.PRNGKey(seed))`."""
+    key, sub = jax.random.split(jax.random.PRNGKey(seed))
+    return key, sub
+
+
 def _initial_params(task: Task, config: OptimizeConfig, key, init_row=None):
     """Random starts; start 0 is `init_row` (`_init_coef` of the warm start) when given, the
     next the closed-form small-amplitude optimum where the problem has one (module
@@ -571,10 +578,19 @@ def _initial_params(task: Task, config: OptimizeConfig, key, init_row=None):
 
         stroke = optimal_stroke(space.mean, task.robot, kind, amplitude=0.5 * space.eps_max)
         rows.append(space.params_from_gait(stroke.gait, fraction=0.9)["coef"])
-    coef = params["coef"]
-    for i, row in enumerate(rows[: config.starts]):
-        coef = coef.at[i].set(row)
-    return dict(params, coef=coef)
+    rows = rows[: config.starts]
+
+    def with_rows(a):
+        if isinstance(a, np.ndarray):  # on the host (`on_host`): eager scatters compile per shape
+            a = a.copy()
+            for i, row in enumerate(rows):
+                a[i] = np.asarray(row)
+            return a
+        for i, row in enumerate(rows):
+            a = a.at[i].set(row)
+        return a
+
+    return dict(params, coef=on_host(with_rows, params["coef"]) if rows else params["coef"])
 
 
 def _run_options(space: GaitSpace, problem: Problem, config: OptimizeConfig, init=None) -> dict:
@@ -637,8 +653,7 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
     # A start that fails leaves nothing in the folder to block the rerun (`RunFolder`).
     with folder.open(resume) if folder else contextlib.nullcontext():
         clock.start("setup", "starts" + (" with the warm start" if init_row is not None or problem.stroke() else ""))
-        key = jax.random.PRNGKey(config.seed)
-        key, sub = jax.random.split(key)
+        key, sub = _seed_keys(config.seed)
         solver = config.solver()
         # The phases' steps compile on a background thread (`_ahead`) while the starts are drawn.
         ahead = {"main": _step_ahead(solver, task, config.starts, key, trace_here=True)}

@@ -28,9 +28,11 @@ from typing import ClassVar
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 from .. import _checks as checks
+from .._precision import to_device
 from .._registry import register
 
 _REGISTRY: dict[str, type] = {}
@@ -101,7 +103,8 @@ class Solver(eqx.Module):
     def from_config(cls, config) -> "Solver":
         """The solver with every field taken from the `OptimizeConfig` field of that name."""
         ints = ("patience", "al_every")
-        values = {f.name: jnp.asarray(getattr(config, f.name), jnp.int32 if f.name in ints else jnp.float64)
+        # Placed from the host: eagerly, `jnp.asarray` with a dtype compiles a conversion.
+        values = {f.name: to_device(np.asarray(getattr(config, f.name), np.int32 if f.name in ints else np.float64))
                   for f in dataclasses.fields(cls)}
         return cls(**values)
 
