@@ -20,12 +20,12 @@ spheres are the lab-frame centres `trijax.lab_positions(sides, pose)`.
 from __future__ import annotations
 
 import equinox as eqx
-import jax.numpy as jnp
 import numpy as np
 
 from .. import _checks as checks
 from .._core._geometry import lab_positions
 from .._core._se2 import PERIOD, compose
+from .._precision import to_device
 from .._typing import Array, Float
 from ._family import Family
 
@@ -89,13 +89,13 @@ def frames(family: Family, cos, sin, poses, within, per_period: int = 4, max_fra
     k_f = np.repeat(ks, per_period)
     j_f = np.tile(j, len(ks))
     rel = within[k_f, j_f * (samples // per_period)]
-    pose_f = np.asarray(compose(jnp.asarray(poses[k_f]), jnp.asarray(rel)))
+    pose_f = np.asarray(compose(to_device(poses[k_f]), to_device(rel)))
     tau = PERIOD * j / per_period
-    gaits = family.gait(jnp.asarray(cos)[ks], jnp.asarray(sin)[ks])
+    gaits = family.gait(to_device(np.asarray(cos)[ks]), to_device(np.asarray(sin)[ks]))
     sides_f = np.asarray(gaits.sides(tau)).reshape(-1, 3)  # (periods shown, per_period, 3), period-major
     # The end: the last period's end pose (the chain's), the shape back at the base.
     pose_f = np.concatenate([pose_f, poses[-1:]])
     sides_f = np.concatenate([sides_f, np.asarray(family.base)[None]])
     times = np.concatenate([k_f + j_f / per_period, [float(n)]])
-    spheres = np.asarray(lab_positions(jnp.asarray(sides_f), jnp.asarray(pose_f)))
+    spheres = np.asarray(lab_positions(to_device(sides_f), to_device(pose_f)))
     return Frames(times=times, period=np.concatenate([k_f, [n]]), poses=pose_f, sides=sides_f, spheres=spheres)

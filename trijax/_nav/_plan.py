@@ -84,11 +84,13 @@ def _end(family, raw, start):
     return compose_chain(start, s.net)[-1], jnp.sum(PERIOD * s.mean_power)
 
 
+@jax.jit  # also called eagerly, on the plan found: one program, not one per operation
 def _miss(end, target):
     """`(position, angle)` distance of the pose `end` from `target`."""
     return jnp.stack([jnp.hypot(end[0] - target[0], end[1] - target[1]), jnp.abs(wrap_angle(end[2] - target[2]))])
 
 
+@jax.jit
 def _error(end, target, tols):
     return jnp.stack([(end[0] - target[0]) / tols[0], (end[1] - target[1]) / tols[0],
                       wrap_angle(end[2] - target[2]) / tols[1]])

@@ -28,6 +28,7 @@ equations, `6H` unknowns: `d = J^T (J J^T)^-1 r`, `J` by forward-mode differenti
 
 from __future__ import annotations
 
+import functools
 
 import equinox as eqx
 import jax
@@ -230,12 +231,15 @@ def _straight_members(family: Family, params):
     `(..., 6)`: side `i` oscillates as `f_i eps base_i cos(tau - phi_i)`, `params =
     (phi_1, phi_2, phi_3, f_1, f_2, f_3)` (phases in rad, amplitudes as fractions of the
     bound)."""
-    params = jnp.asarray(params, jnp.float64)
+    return _straight_coefficients(family.eps, family.base, as_float64(params, "params"), family.harmonics)
+
+
+@functools.partial(jax.jit, static_argnums=3)  # called eagerly too: one program, not one per operation
+def _straight_coefficients(eps, base, params, harmonics):
     phases, frac = params[..., :3], params[..., 3:]
-    amp = frac * family.eps * family.base
-    h = family.harmonics
-    return (_fourier.pad_harmonics((amp * jnp.cos(phases))[..., None], h),
-            _fourier.pad_harmonics((amp * jnp.sin(phases))[..., None], h))
+    amp = frac * eps * base
+    return (_fourier.pad_harmonics((amp * jnp.cos(phases))[..., None], harmonics),
+            _fourier.pad_harmonics((amp * jnp.sin(phases))[..., None], harmonics))
 
 
 def _motion_and_power(family: Family, params):
