@@ -4,6 +4,10 @@ trijax switches JAX's `jax_enable_x64` flag on when it is imported: the physics 
 meaningful in float64 (the per-period map is accurate to 1e-9 and its gradients are checked
 against finite differences). Because a user could switch the flag off again afterwards, every
 public constructor calls `require_float64`, which raises instead of computing in float32.
+
+Host data becomes float64 device arrays here (`as_float64`, `to_device`), and small glue
+between compiled kernels runs on the host where its operand is concrete (`on_host`,
+`stack_on_host`): eagerly, JAX compiles a program for each operation and shape.
 """
 
 import jax
