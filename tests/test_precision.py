@@ -44,6 +44,19 @@ def test_host_data_is_placed_without_compiling_and_where_jax_would_put_it():
     np.testing.assert_array_equal(np.asarray(glued), host[None, 2:, ::2])
     np.testing.assert_array_equal(np.asarray(stacked), host[:3])
     assert not glued.committed and not stacked.committed
+    # The device arrays own their data: writing to the host array afterwards changes none
+    # of them. (`jax.device_put` keeps an aligned host buffer of this size as it is: a
+    # gait built from a numpy array that its caller then reuses would change with it.)
+    for big in (host, rng.standard_normal(300_000)):
+        kept = big.copy()
+        placed = (as_float64(big, "x"), on_host(lambda v: v[:], big), stack_on_host([big]))
+        big[...] = np.nan
+        for y in placed:
+            np.testing.assert_array_equal(np.asarray(y).reshape(kept.shape), kept)
+    cos = 0.01 * rng.standard_normal((100_000, 3, 1))
+    gait = tj.Gait(np.ones((100_000, 3)), cos, np.zeros_like(cos))
+    kept, cos[...] = cos.copy(), 1.0
+    np.testing.assert_array_equal(np.asarray(gait.cos), kept)
     # An array committed to its device stays so, as the result of a JAX operation on it would
     # (jit keys its programs on it).
     device = jax.devices()[0]

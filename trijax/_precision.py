@@ -52,13 +52,17 @@ def as_float64(x, name: str) -> jax.Array:
         raise ValueError(f"{name} must be a real array, got {type(x).__name__}")
     if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
         raise ValueError(f"{name} must be real, got dtype {arr.dtype}")
-    return to_device(arr.astype(np.float64, copy=False))
+    return to_device(np.array(arr, dtype=np.float64), fresh=True)  # a copy: see `to_device`
 
 
-def to_device(x: np.ndarray) -> jax.Array:
+def to_device(x, *, fresh: bool = False) -> jax.Array:
     """A host array on the default device, unchanged, without compiling anything
-    (`jax.device_put`; `jnp.asarray` compiles a small program per shape)."""
-    return jax.device_put(np.asarray(x))
+    (`jax.device_put`; `jnp.asarray` compiles a small program per shape). The result owns
+    its data: `device_put` may keep an aligned host buffer as it is, which its owner could
+    then write to, so `x` is copied first unless `fresh` (made here, or a view of a JAX
+    array's own buffer, which nothing writes to)."""
+    x = np.asarray(x)
+    return jax.device_put(x if fresh else x.copy())
 
 
 def xp_of(a):
@@ -81,11 +85,12 @@ def on_host(fn, x):
 
 
 def _placed_like(y: np.ndarray, xs) -> jax.Array:
-    """`y` on the one device of the arrays `xs`, committed to it where one of them is (as
-    the result of a JAX operation on them would be: jit keys its programs on it)."""
+    """`y` (made from JAX arrays' buffers or new: `to_device`'s `fresh`) on the one device
+    of the arrays `xs`, committed to it where one of them is (as the result of a JAX
+    operation on them would be: jit keys its programs on it)."""
     committed = [x for x in xs if isinstance(x, jax.Array) and x.committed]
     if not committed:
-        return to_device(y)
+        return to_device(y, fresh=True)
     return jax.device_put(y, next(iter(committed[0].sharding.device_set)))
 
 
