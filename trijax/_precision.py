@@ -94,15 +94,15 @@ def _placed_like(y: np.ndarray, xs) -> jax.Array:
     return jax.device_put(y, next(iter(committed[0].sharding.device_set)))
 
 
-def stack_on_host(xs) -> jax.Array:
-    """`jnp.stack(xs)`, on the host where every element is concrete and on one device
+def stack_on_host(xs, axis: int = 0) -> jax.Array:
+    """`jnp.stack(xs, axis)`, on the host where every element is concrete and on one device
     (placed there): eagerly, `jnp.stack` compiles a program per count and shape."""
     if any(isinstance(x, jax.core.Tracer) for x in xs):
-        return jnp.stack(xs)
+        return jnp.stack(xs, axis)
     devices = set()
     for x in xs:
         if isinstance(x, jax.Array):
             devices |= x.sharding.device_set
     if len(devices) > 1:
-        return jnp.stack(xs)
-    return _placed_like(np.stack([np.asarray(x) for x in xs]), xs)
+        return jnp.stack(xs, axis)
+    return _placed_like(np.stack([np.asarray(x) for x in xs], axis), xs)

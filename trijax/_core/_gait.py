@@ -177,17 +177,19 @@ class Gait(eqx.Module):
         if not isinstance(shift, jax.core.Tracer):
             checks.integer("shift", shift, minimum=None)
         if isinstance(shift, jax.core.Tracer):
-            idx = jnp.roll(jnp.arange(3), -shift)
-            return Gait(self.mean[..., idx], self.cos[..., idx, :], self.sin[..., idx, :])
-        idx = np.roll(np.arange(3), -int(shift))
-        return Gait(on_host(lambda a: a[..., idx], self.mean), on_host(lambda a: a[..., idx, :], self.cos),
-                    on_host(lambda a: a[..., idx, :], self.sin))
+            return self._sides_in_order(jnp.roll(jnp.arange(3), -shift))
+        return self._sides_in_order(np.roll(np.arange(3), -int(shift)))
 
     def mirrored(self) -> "Gait":
         """The mirror image, relabelled counter-clockwise: the `k` and `l` rows swapped."""
-        idx = np.array([1, 0, 2])
-        return Gait(on_host(lambda a: a[..., idx], self.mean), on_host(lambda a: a[..., idx, :], self.cos),
-                    on_host(lambda a: a[..., idx, :], self.sin))
+        return self._sides_in_order(np.array([1, 0, 2]))
+
+    def _sides_in_order(self, idx) -> "Gait":
+        """The sides taken in the order `idx` (on the host where `idx` and the gait are
+        concrete: eager indexing compiles a program per shape)."""
+        take = (lambda fn, a: fn(a)) if isinstance(idx, jax.core.Tracer) else on_host
+        return Gait(take(lambda a: a[..., idx], self.mean), take(lambda a: a[..., idx, :], self.cos),
+                    take(lambda a: a[..., idx, :], self.sin))
 
     def shifted(self, phase) -> "Gait":
         """The same loop started at `tau = phase`: `side(tau + phase)`."""

@@ -35,7 +35,7 @@ from .. import _checks as checks
 from .._core._period import check_nodes, period_summary
 from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse, log as se2_log, wrap_angle
 from .._noise._map import period_noise
-from .._precision import as_float64, on_host, stack_on_host, xp_of
+from .._precision import as_float64, stack_on_host
 from .._typing import Array, Float
 from ._family import Family
 from ._library import Sequence, _pose
@@ -132,8 +132,7 @@ def feedback(model: StrokeModel, start, target, *, periods: int, robots: int = 1
         poses.append(pose)
         if bool(all_done):
             break
-    stacked = on_host(lambda a: xp_of(a).swapaxes(a, 0, 1), stack_on_host(poses))  # (R, T + 1, 3)
-    return Run(poses=stacked, reached=done, arrival=arrival, energy=energy)
+    return Run(poses=stack_on_host(poses, axis=1), reached=done, arrival=arrival, energy=energy)
 
 
 @functools.partial(jax.jit, static_argnames="robots")

@@ -64,7 +64,7 @@ from .._core._gait import Gait
 from .._io import _ahead
 from .._io._progress import Phases, Progress
 from .._io._runfolder import RunFolder
-from .._precision import on_host
+from .._precision import on_host, xp_of
 from ._evaluators import EVALUATORS, FullEvaluator, Measures, make_evaluator
 from ._objectives import Problem, Scales
 from ._solvers import OPTIMIZERS, Solver, freeze
@@ -579,18 +579,14 @@ def _initial_params(task: Task, config: OptimizeConfig, key, init_row=None):
         stroke = optimal_stroke(space.mean, task.robot, kind, amplitude=0.5 * space.eps_max)
         rows.append(space.params_from_gait(stroke.gait, fraction=0.9)["coef"])
     rows = rows[: config.starts]
+    if not rows:
+        return params
 
-    def with_rows(a):
-        if isinstance(a, np.ndarray):  # on the host (`on_host`): eager scatters compile per shape
-            a = a.copy()
-            for i, row in enumerate(rows):
-                a[i] = np.asarray(row)
-            return a
-        for i, row in enumerate(rows):
-            a = a.at[i].set(row)
-        return a
+    def with_rows(a):  # on the host where concrete (`on_host`): eager scatters compile per shape
+        xp = xp_of(a)
+        return xp.concatenate([xp.stack([xp.asarray(r) for r in rows]), a[len(rows):]])
 
-    return dict(params, coef=on_host(with_rows, params["coef"]) if rows else params["coef"])
+    return dict(params, coef=on_host(with_rows, params["coef"]))
 
 
 def _run_options(space: GaitSpace, problem: Problem, config: OptimizeConfig, init=None) -> dict:
