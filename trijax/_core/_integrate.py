@@ -67,13 +67,16 @@ def _max_rms(error):
     return jnp.max(jnp.sqrt((error[0] ** 2 + error[1] ** 2 + error[2] ** 2) / 3.0))
 
 
+@jax.jit
 def _batch_vector_field(tau, y, args):
     """`d(X, Y, theta)/dtau` for the batch, each a `(B,)` array; coefficients batch-last.
 
     The state is a tuple, not a stacked array (XLA evaluates a stacked result row by row,
     recomputing what the rows share), and `cos(theta)`, `sin(theta)` are the vectorised
     `_trig.cos_sin` (libm's are scalar calls on the CPU, repeated in every kernel that
-    reads them)."""
+    reads them). One nested `jit`: the solver evaluates the field at every stage of every
+    step, and its transformations (the adjoint's linearisation and transpose) are then
+    traced once per program, not once per stage."""
     mean, cos, sin, robot = args
     sides, rates = _fourier.at_time(mean, cos, sin, tau)
     vx, vy, omega, _ = twist_and_power(sides, rates, robot)
