@@ -85,6 +85,28 @@ def test_at_nodes_and_its_derivatives_are_the_sums_term_by_term(rng):
     along = _direct(np.zeros((2, 3)), dcos, np.zeros_like(dsin), tau)
     np.testing.assert_allclose(hvp, 2 * along @ np.cos(np.outer(tau, np.arange(1, h + 1))), rtol=1e-12, atol=1e-13)
 
+def test_rate_averages_are_the_period_means_of_side_times_rate(rng):
+    # W[j, i] = <p_j p_i'> by the trapezoidal rule on the sums term by term (exact for a
+    # trigonometric polynomial of degree < nodes), for 1 and 3 harmonics, with broadcast batch
+    # axes; `signed_areas` gives the same entries (to rounding: eagerly against one compiled
+    # program), and W is antisymmetric.
+    nodes = 16
+    tau = 2 * np.pi * np.arange(nodes) / nodes
+    for h in (1, 3):
+        cos = 0.1 * rng.standard_normal((2, 1, 3, h))
+        sin = 0.1 * rng.standard_normal((4, 3, h))
+        c, s = np.broadcast_arrays(cos, sin)
+        p = _direct(np.zeros(c.shape[:-1]), c, s, tau)  # (2, 4, 3, N)
+        dp = _direct_rate(c, s, tau)
+        expected = np.mean(p[..., :, None, :] * dp[..., None, :, :], axis=-1)
+        w = np.asarray(_fourier.rate_averages(cos, sin))
+        np.testing.assert_allclose(w, expected, rtol=0, atol=1e-16)
+        np.testing.assert_array_equal(w, -np.swapaxes(w, -1, -2))
+        pairs = ((0, 1), (1, 2), (2, 0))
+        for (j, i), value in zip(pairs, _fourier.signed_areas(jnp.asarray(cos), jnp.asarray(sin), pairs)):
+            np.testing.assert_allclose(np.asarray(value), w[..., j, i], rtol=1e-15, atol=1e-18)
+
+
 def test_peak_bounds_bracket_the_true_peak(rng):
     # `peak` samples from below, `peak_bound` certifies from above: the true maximum of |p|
     # (here on 2^16 points, far finer than either grid) lies between them.

@@ -238,10 +238,31 @@ def pad_harmonics(coefficients, harmonics: int):
     return on_host(lambda a: xp_of(a).pad(a, pad), coefficients)
 
 
+def signed_areas(cos, sin, pairs):
+    """`W[..., j, i] = (1/2) sum_n n (a_jn b_in - b_jn a_in)` (`rate_averages`) for each
+    `(j, i)` of `pairs`, a list of `(...)` arrays.
+
+    The sum over the `H` harmonics is written out: an `einsum` over the short last axis is
+    a reduction that XLA's CPU code ran several times slower than the same products in
+    one elementwise kernel (`benchmarks/bench_surrogate.py`)."""
+    out = []
+    for j, i in pairs:
+        total = 0.0
+        for h in range(cos.shape[-1]):
+            total = total + (h + 1) * (cos[..., j, h] * sin[..., i, h] - sin[..., j, h] * cos[..., i, h])
+        out.append(0.5 * total)
+    return out
+
+
+@jax.jit  # one program where it is called eagerly (`trijax.averages`)
 def rate_averages(cos, sin):
     """`W[..., j, i] = <p_j p_i'>` over a period for the rows `j, i` of `cos`/`sin`
     (`(..., R, H)`), from the coefficients alone: `W = (1/2) sum_n n (a_jn b_in - b_jn a_in)`.
-    Antisymmetric; the signed areas that drive net motion at second order."""
-    n = harmonics_range(cos.shape[-1], jnp)
-    cs = jnp.einsum("n,...jn,...in->...ji", n, cos, sin)
-    return 0.5 * (cs - jnp.swapaxes(cs, -1, -2))
+    Antisymmetric (the entries above the diagonal by `signed_areas`, the others their
+    negatives and zeros); the signed areas that drive net motion at second order."""
+    rows = cos.shape[-2]
+    pairs = [(j, i) for j in range(rows) for i in range(j + 1, rows)]
+    upper = dict(zip(pairs, signed_areas(cos, sin, pairs)))
+    zero = jnp.zeros(jnp.broadcast_shapes(cos.shape[:-2], sin.shape[:-2]), jnp.result_type(cos, sin))
+    return jnp.stack([jnp.stack([upper[j, i] if j < i else (-upper[i, j] if j > i else zero)
+                                 for i in range(rows)], axis=-1) for j in range(rows)], axis=-2)

@@ -301,12 +301,17 @@ def guard_at_nodes(out, gait: Gait, robot, mode: str, what: str = "", result=())
     # the spheres apart and the triangle inequalities strict passes the node check for
     # certain; the nodes are evaluated only when some gait of the batch is not so certified
     # (the same `Diagnosis` either way).
-    bound = jnp.sum(jnp.hypot(gait.cos, gait.sin), axis=-1)  # (..., 3)
-    lower = gait.mean - bound
-    triangle = jnp.all(jnp.sum(gait.mean, axis=-1, keepdims=True) - 2.0 * gait.mean - jnp.sum(bound, axis=-1, keepdims=True) > 0.0, axis=-1)
-    certain = (jnp.all(lower >= 2.0 * jnp.asarray(robot.radius)[..., None], axis=-1)
-               & (True if robot.collinear else triangle)
-               & jnp.all(jnp.isfinite(lower), axis=-1))
+    # Written out per side and harmonic: reductions over the short last axes ran several
+    # times slower than the surrogate itself on the CPU (`benchmarks/bench_surrogate.py`).
+    mean, cos, sin = gait.mean, gait.cos, gait.sin
+    bound = [sum(jnp.hypot(cos[..., i, h], sin[..., i, h]) for h in range(gait.harmonics)) for i in range(3)]
+    lower = [mean[..., i] - bound[i] for i in range(3)]
+    total_mean, total_bound = mean[..., 0] + mean[..., 1] + mean[..., 2], bound[0] + bound[1] + bound[2]
+    certain = jnp.ones(batch, bool)
+    for i in range(3):
+        certain = certain & (lower[i] >= 2.0 * robot.radius) & jnp.isfinite(lower[i])
+        if not robot.collinear:
+            certain = certain & (total_mean - 2.0 * mean[..., i] - total_bound > 0.0)
     diag = jax.lax.cond(unvmap_any(jnp.any(~certain)), at_nodes, certainly_valid)
     out = guard(out, diag, mode, robot.radius, nodes, what)
     return out if mode == "raise" else (out, diag)

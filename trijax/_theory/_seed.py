@@ -49,13 +49,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _checks as checks
+from .._core import _fourier
 from .._core._gait import Gait
 from .._core._robot import Robot
 from .._core._guard import guard_at_nodes, guarded
 from .._core._validate import is_traced, validate as validate_gait
 from .._precision import require_float64
 from .._typing import Array, Float
-from ._small_amplitude import averages
+
 
 SQRT3 = float(np.sqrt(3.0))
 
@@ -110,8 +111,9 @@ def paper_surrogate(gait: Gait, robot: Robot, *, as_printed: bool = False, valid
 @functools.partial(jax.jit, static_argnames=("as_printed", "mode"))
 def _paper_surrogate(gait: Gait, robot: Robot, as_printed: bool, mode: str) -> SeedSurrogate:
     length = gait.length_scale
-    w = averages(gait) / (length**2)[..., None, None]
-    w_kl, w_lm, w_mk = w[..., 0, 1], w[..., 1, 2], w[..., 2, 0]
+    # The three entries of `averages(gait)` the closed forms read, not the whole matrix
+    # (which XLA does not reduce to them).
+    w_kl, w_lm, w_mk = (w / length**2 for w in _fourier.signed_areas(gait.cos, gait.sin, ((0, 1), (1, 2), (2, 0))))
     a = 0.5 * SQRT3 * (w_lm - w_mk)
     b = 0.5 * (w_lm + w_mk - 2.0 * w_kl)
     d = 4.0 / (3.0 * SQRT3) * (w_kl + w_lm + w_mk)
