@@ -117,6 +117,12 @@ def test_sweep_names_the_invalid_gait_by_its_index_and_writes_no_chunk_of_it(tmp
     power = masked["mean_power"]
     assert np.isnan(power[2:]).all() and np.isfinite(power[:2]).all()
     np.testing.assert_array_equal(power[:2], np.load(tmp_path / "s" / "chunk_000000.npz")["mean_power"])
+    # The certified validation (`validate=True`, run while the chunk's kernel runs) names the
+    # gait the same way, and the chunk before, computed by then, is kept too.
+    with pytest.raises(ValueError, match=r"^gait 2 of the sweep: spheres overlap: side k"):
+        tj.sweep(fn, BATCH, ROBOT, tmp_path / "v", chunk=2, progress=False, validate=True)
+    assert sorted(os.listdir(tmp_path / "v")) == ["chunk_000000.npz", "manifest.json"]
+    np.testing.assert_array_equal(np.load(tmp_path / "v" / "chunk_000000.npz")["mean_power"], power[:2])
 
 
 # -- 2. bad inputs at every door --------------------------------------------------------

@@ -341,18 +341,27 @@ def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, r
     traced = is_traced(gait, robot)
     refine = checks.flag("refine", refine, optional=True)
     refine = (nodes is None and not traced) if refine is None else refine
-    nodes = _prepare(gait, robot, nodes, validate)
+    eager = not traced and jax.process_count() == 1
+    validate = checks.flag("validate", validate)
+    # Eagerly the kernel is dispatched first and the gaits are certified on the host while
+    # it runs (JAX returns before the program finishes); an invalid gait raises the
+    # certified validation's error before any result is read. The kernel's own guard makes
+    # it safe to run on any gait.
+    nodes = _prepare(gait, robot, nodes, validate and not eager)
     mode = mode_for(check, gait, robot)
     kernel = kernel_mode(mode)
-    eager = not traced and jax.process_count() == 1
+    if eager:
+        pending = _eager(gait, robot, nodes, kernel, _all if refine else select)
+        if validate:
+            validate_gait(gait, robot)
     if refine and eager:
         # Concrete gaits are refined row by row on the host: the finer program is compiled
         # only when some gait needs it, and only those gaits pay for it. The whole summary
         # (one program for every entry point: the estimate is most of what `select` drops).
-        summary, diag = _refine_rows(gait, robot, nodes, kernel, *_eager(gait, robot, nodes, kernel, _all))
+        summary, diag = _refine_rows(gait, robot, nodes, kernel, *pending)
         out = select(summary)
     elif eager:
-        out, diag = _eager(gait, robot, nodes, kernel, select)  # `refine` is false here
+        out, diag = pending  # `refine` is false here
     else:
         out, diag = _evaluate(gait, robot, nodes, kernel, select, refine)
     if mode == "flag":
@@ -448,8 +457,9 @@ def period_summary(
       `refine=True` there evaluates again the flagged gaits of each chunk (`CHUNK` gaits),
       `REFINE_ROWS` at a time (`_refine_flagged`); under a caller's `vmap` of single gaits,
       the whole vmapped batch when one of them is flagged.
-    - `validate`: called eagerly, certify the gait over the whole period first
-      (`trijax.validate`, a `ValueError` naming the problem). Traced values cannot be
+    - `validate`: called eagerly, certify the gait over the whole period
+      (`trijax.validate`, a `ValueError` naming the problem) before any result is
+      returned; on the host, while the compiled kernel runs. Traced values cannot be
       validated when tracing; `validate=False` skips it for gaits known to be valid.
     - `check`: the sides at the nodes and the result are checked at run time, and an invalid
       gait raises instead of returning numbers: called eagerly, a `ValueError` naming the

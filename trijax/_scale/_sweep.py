@@ -184,7 +184,8 @@ def sweep(
       in the sweep, the side and the time, before its chunk is written (the chunks before
       it stay, and a rerun resumes after them); `check=False` gives NaN in every output of
       such a gait, for masked sweeps. `validate=True` also certifies every chunk with
-      `trijax.validate` on the host first (slower than the map itself).
+      `trijax.validate` on the host, while the chunk is evaluated, before it is written
+      (slower than the map itself); its refusal names the gait as the check does.
     - `name`: the function's name in the manifest (default `module.qualname`; required for a
       lambda or local function).
     - `resume`: skip the chunks already on disk (an existing folder must hold this same
@@ -312,10 +313,16 @@ def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes,
         for i in todo:
             g = first if i == 0 else gaits_of(i)
             size = g.mean.shape[0]
+            # Pad the last chunk: one compiled shape for every chunk. Asynchronous: the
+            # chunk is certified (`validate`) and the previous one written while it runs.
+            out = evaluate(pad_rows(g, chunk) if size < chunk else g, robot)
             if validate:
-                validate_gaits(g, robot)
-            # Pad the last chunk: one compiled shape for every chunk.
-            out = evaluate(pad_rows(g, chunk) if size < chunk else g, robot)  # asynchronous: overlaps the write
+                try:
+                    validate_gaits(g, robot)
+                except ValueError as e:
+                    if pending is not None:  # the chunk before is valid and computed: kept
+                        write(*pending)
+                    raise _in_sweep(e, g, robot, i * chunk) from None
             if pending is not None:
                 write(*pending)
             pending = (i, out, size, g)
@@ -324,6 +331,17 @@ def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes,
     finally:
         if todo:
             bar.close(f"chunk {done_chunks}/{chunks}")
+
+
+def _in_sweep(error: ValueError, g: Gait, robot, offset: int) -> ValueError:
+    """`trijax.validate`'s refusal of a chunk, naming the gait by its index in the sweep
+    (as the run-time check does) instead of its row in the chunk."""
+    for j in range(g.mean.shape[0]):
+        try:
+            validate_gaits(jax.tree_util.tree_map(lambda x: np.asarray(x)[j], g), robot)
+        except ValueError as e:
+            return ValueError(f"gait {offset + j} of the sweep: {str(e).split(': ', 1)[-1]}")
+    return error
 
 
 def load_sweep(path) -> dict[str, np.ndarray]:
