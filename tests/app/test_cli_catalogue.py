@@ -8,7 +8,6 @@ import json
 import os
 
 import numpy as np
-import pytest
 
 import trijax as tj
 from trijax._app import _cli

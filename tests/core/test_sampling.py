@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from trijax._core import _fourier
 
 from helpers import MODELS
 

@@ -1,7 +1,6 @@
 """Constants and helpers of the thermal-noise tests (the fixtures are in conftest.py)."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 import trijax as tj

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import trijax as tj
-from noise_common import KT_WALK, ROBOT, WALK
+from noise_common import KT_WALK, ROBOT
 from trijax._noise._mobility import shift_mobility
 
 pytestmark = pytest.mark.optimised  # ensembles of random walks: they run far longer than they compile
