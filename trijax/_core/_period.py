@@ -342,17 +342,19 @@ def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, r
     refine = checks.flag("refine", refine, optional=True)
     refine = (nodes is None and not traced) if refine is None else refine
     eager = not traced and jax.process_count() == 1
-    validate = checks.flag("validate", validate)
-    # Eagerly the kernel is dispatched first and the gaits are certified on the host while
-    # it runs (JAX returns before the program finishes); an invalid gait raises the
-    # certified validation's error before any result is read. The kernel's own guard makes
-    # it safe to run on any gait.
-    nodes = _prepare(gait, robot, nodes, validate and not eager)
+    nodes = _prepare(gait, robot, nodes)
+    certify = checks.flag("validate", validate) and not traced
     mode = mode_for(check, gait, robot)
     kernel = kernel_mode(mode)
+    if certify and not eager:
+        validate_gait(local_part(gait), robot)  # under jax.distributed: this process's gaits
     if eager:
+        # The kernel dispatched first and the gaits certified on the host while it runs
+        # (JAX returns before the program finishes): an invalid gait raises the certified
+        # validation's error before any result is read. The kernel's own guard makes it
+        # safe to run on any gait.
         pending = _eager(gait, robot, nodes, kernel, _all if refine else select)
-        if validate:
+        if certify:
             validate_gait(gait, robot)
     if refine and eager:
         # Concrete gaits are refined row by row on the host: the finer program is compiled
@@ -419,16 +421,13 @@ def _refine_rows(gait: Gait, robot: Robot, nodes: int, mode: str, summary: Perio
     return jax.tree_util.tree_map(put, (summary, diag), fine)
 
 
-def _prepare(gait: Gait, robot: Robot, nodes, validate: bool) -> int:
+def _prepare(gait: Gait, robot: Robot, nodes) -> int:
     require_float64()  # x64 switched off after the gait was built would compute in float32
     if not isinstance(gait, Gait):
         raise ValueError(f"expected a trijax.Gait, got {type(gait).__name__}")
     if not isinstance(robot, Robot):
         raise ValueError(f"expected a trijax.Robot, got {type(robot).__name__}")
-    nodes = check_nodes(nodes, gait.harmonics)
-    if checks.flag("validate", validate) and not is_traced(gait, robot):
-        validate_gait(local_part(gait), robot)  # under jax.distributed: this process's gaits
-    return nodes
+    return check_nodes(nodes, gait.harmonics)
 
 
 def period_summary(

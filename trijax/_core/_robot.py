@@ -74,11 +74,11 @@ class Robot(eqx.Module):
     def from_delta(cls, delta=DEFAULT_DELTA, model="rpy", length_scale=1.0, spin="free", collinear=False) -> "Robot":
         """The robot with the seed's `delta = 3R/(4L)` (eq. small-par) for mean size `L`."""
         delta, length_scale = as_float64(delta, "delta"), as_float64(length_scale, "length_scale")
-        if isinstance(delta, jax.core.Tracer) or isinstance(length_scale, jax.core.Tracer):
-            radius = 4.0 * delta * length_scale / 3.0
-        else:  # the same operations on the host: eagerly, each would compile a program
-            radius = to_device(4.0 * np.asarray(delta) * np.asarray(length_scale) / 3.0)
-        return cls(radius=radius, model=model, spin=spin, collinear=collinear)
+        traced = isinstance(delta, jax.core.Tracer) or isinstance(length_scale, jax.core.Tracer)
+        if not traced:  # the same operations on the host: eagerly, each would compile a program
+            delta, length_scale = np.asarray(delta), np.asarray(length_scale)
+        radius = 4.0 * delta * length_scale / 3.0
+        return cls(radius=radius if traced else to_device(radius), model=model, spin=spin, collinear=collinear)
 
     def delta(self, gait) -> Float[Array, "..."]:
         """The seed's `delta = 3R/(4L)` with `3L = kbar + lbar + mbar`."""

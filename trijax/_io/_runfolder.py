@@ -52,6 +52,8 @@ import jax
 import equinox as eqx
 import numpy as np
 
+from .._precision import to_device
+
 MANIFEST = "manifest.json"
 LOCK = ".lock"
 FORMAT = "trijax-run"
@@ -466,8 +468,8 @@ def read_manifest(path, kind: str | None = None) -> dict | None:
 
 
 def _load_leaf(f, x):
-    """equinox's default, with JAX arrays read by numpy and placed as they are:
+    """equinox's default, with JAX arrays read by numpy and placed with `to_device`:
     `jnp.load` compiles a small program for each shape."""
     if isinstance(x, (jax.Array, jax.ShapeDtypeStruct)):
-        return jax.device_put(np.load(f))
+        return to_device(np.load(f), fresh=True)
     return eqx.default_deserialise_filter_spec(f, x)
