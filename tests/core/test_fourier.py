@@ -118,12 +118,27 @@ def test_peak_bounds_bracket_the_true_peak(rng):
     assert np.max(high - low) > 1e-3  # the two grids are coarse: the bracket is not trivially tight
 
 
+def _true_minimum(c, s):
+    """The minimum over `tau` of `sum_n c_n cos(n tau) + s_n sin(n tau)`, independently of
+    `_fourier`: every local minimum of a grid of 4096 points (spacing far below the
+    polynomial's shortest period `2 pi / h`), polished by Newton's method on the
+    derivatives written out, to rounding."""
+    n = np.arange(1, len(c) + 1)
+    tau = np.linspace(0, 2 * np.pi, 4096, endpoint=False)
+    p = np.cos(np.outer(tau, n)) @ c + np.sin(np.outer(tau, n)) @ s
+    t = tau[(p <= np.roll(p, 1)) & (p <= np.roll(p, -1))]
+    for _ in range(8):
+        d1 = np.cos(np.outer(t, n)) @ (n * s) - np.sin(np.outer(t, n)) @ (n * c)
+        d2 = -(np.cos(np.outer(t, n)) @ (n**2 * c) + np.sin(np.outer(t, n)) @ (n**2 * s))
+        t = t - d1 / np.where(d2 > 0, d2, np.inf)  # a step only where the polynomial is convex
+    return min(p.min(), (np.cos(np.outer(t, n)) @ c + np.sin(np.outer(t, n)) @ s).min())
+
+
 def test_certified_minimum_brackets_true_minimum(rng):
     for _ in range(50):
         h = rng.integers(1, 10)
         c, s = rng.normal(size=(1, h)), rng.normal(size=(1, h))
-        tau = np.linspace(0, 2 * np.pi, 200001)
-        true_min = (np.cos(np.outer(tau, np.arange(1, h + 1))) @ c[0] + np.sin(np.outer(tau, np.arange(1, h + 1))) @ s[0]).min()
+        true_min = _true_minimum(c[0], s[0])
         ok_below, *_ = _fourier.certified_minimum(np.zeros(1), c, s, threshold=true_min - 1e-6)
         ok_above, *_ = _fourier.certified_minimum(np.zeros(1), c, s, threshold=true_min + 1e-6)
         assert ok_below[0] and not ok_above[0]
