@@ -1,11 +1,12 @@
 """The element-by-element dense linear algebra (`trijax._core._linalg`) against numpy's
 LAPACK."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from trijax._core._linalg import is_positive_definite, solve_spd, solve_sym3
+from trijax._core._linalg import is_positive_definite, reciprocal, solve_spd, solve_sym3
 
 
 def _spd(rng, n, batch):
@@ -44,3 +45,17 @@ def test_solves_equal_lapack(rng, n):
     if n == 3:
         x3 = np.stack(solve_sym3(rows, tuple(jnp.asarray(b[:, i]) for i in range(3))), axis=-1)
         np.testing.assert_allclose(x3, ref, rtol=1e-10, atol=1e-12)
+
+
+def test_reciprocal_and_its_derivatives_are_those_of_one_over_x(rng):
+    # The value is the division's bit for bit; its derivative rule reuses the value
+    # (`-dx / x^2`, `2 dx^2 / x^3`): against the closed forms, in forward and reverse mode,
+    # under vmap, and a central difference.
+    x = jnp.asarray(rng.uniform(0.2, 3.0, 50) * rng.choice([-1.0, 1.0], 50))
+    np.testing.assert_array_equal(np.asarray(reciprocal(x)), np.asarray(1.0 / x))
+    first = jax.vmap(jax.grad(reciprocal))(x)
+    np.testing.assert_allclose(first, -1.0 / x**2, rtol=1e-15)
+    np.testing.assert_allclose(jax.jvp(reciprocal, (x,), (jnp.ones_like(x),))[1], -1.0 / x**2, rtol=1e-15)
+    np.testing.assert_allclose(jax.vmap(jax.grad(jax.grad(reciprocal)))(x), 2.0 / x**3, rtol=1e-14)
+    h = 1e-6
+    np.testing.assert_allclose(first, (1.0 / (x + h) - 1.0 / (x - h)) / (2 * h), rtol=1e-8)

@@ -49,11 +49,12 @@ def test_matrices_symmetric_positive_definite(model, rng):
 def test_definiteness_at_contact():
     # Touching spheres (r = 2R) in an equilateral triangle: the RPY and Oseen mobilities stay
     # positive definite, the seed's first-order resistance I - delta S does not (so
-    # validation refuses such gaits for "oseen-linear").
-    rho = triangle([1.0, 1.0, 1.0])
-    assert np.linalg.eigvalsh(np.asarray(tj.mobility_matrix(rho, tj.Robot(0.5, "rpy")))).min() > 0
-    assert np.linalg.eigvalsh(np.asarray(tj.mobility_matrix(rho, tj.Robot(0.5, "oseen")))).min() > 0
-    assert np.linalg.eigvalsh(np.asarray(interaction_matrix(rho, 0.5, "oseen-linear"))).min() < 0
+    # validation refuses such gaits for "oseen-linear"). The positions come from the sides
+    # with a few ulp of rounding, so their spheres touch to rounding: R = 0.5 (1 - 1e-12).
+    rho, touching = triangle([1.0, 1.0, 1.0]), 0.5 * (1.0 - 1e-12)
+    assert np.linalg.eigvalsh(np.asarray(tj.mobility_matrix(rho, tj.Robot(touching, "rpy")))).min() > 0
+    assert np.linalg.eigvalsh(np.asarray(tj.mobility_matrix(rho, tj.Robot(touching, "oseen")))).min() > 0
+    assert np.linalg.eigvalsh(np.asarray(interaction_matrix(rho, touching, "oseen-linear"))).min() < 0
     g = tj.Gait(np.ones(3), np.zeros((3, 1)), np.zeros((3, 1)))
     with pytest.raises(ValueError, match="not positive definite"):
         tj.validate(g, tj.Robot(0.5, "oseen-linear"))

@@ -10,23 +10,24 @@ import trijax as tj
 
 
 class MyOseen(tj.HydroModel):
-    """The Oseen mobility written again outside trijax."""
+    """The Oseen mobility written again outside trijax (its arithmetic as the built-in's,
+    so that the results are bit for bit the same)."""
 
     name: ClassVar[str] = "test-my-oseen"
 
     def pair(self, r, radius):
-        g = 0.75 * radius / r
+        g = 0.75 * radius * (1.0 / r)
         return g, g
 
 
 class MySeedResistance(tj.HydroModel):
-    """The seed's first-order resistance written again outside trijax."""
+    """The seed's first-order resistance written again outside trijax (as above)."""
 
     name: ClassVar[str] = "test-my-seed"
     resistance: ClassVar[bool] = True
 
     def pair(self, r, radius):
-        g = 0.75 * radius / r
+        g = 0.75 * radius * (1.0 / r)
         return g, g
 
 

@@ -42,7 +42,7 @@ from jax.interpreters import ad, batching, mlir
 
 from ._fusion import in_pairs
 from ._geometry import body_components
-from ._linalg import solve_sym3
+from ._linalg import reciprocal, solve_sym3
 from ._models import SIDE_ENDS
 from ._solve import _Shape, _mobility_twist, _third, solve_components
 
@@ -90,7 +90,7 @@ def _geometry(k, l, m):
     sides = (k, l, m)
     out = []
     for s, (tail, head) in enumerate(SIDE_ENDS):
-        inv = 1.0 / sides[s]
+        inv = reciprocal(sides[s])
         out += [(rho[head][0] - rho[tail][0]) * inv, (rho[head][1] - rho[tail][1]) * inv]
     return (*out, c[0])
 
@@ -109,7 +109,7 @@ def _adjoint(k, l, m, kd, ld, md, radius, cts, *, model, want_radius):
     zero = jnp.zeros_like(k)
     cvx, cvy, com, cp = (zero if c is None else c for c in cts)
 
-    w = com / a
+    w = com * reciprocal(a)  # `1 / a` shared with the geometry's
     a_bar = -w * omega
     ux, uy = cvx * (1.0 / 3.0), (cvy - w) * (1.0 / 3.0)
     u_bar = [(ux, uy + w), (ux, uy), (ux, uy)]

@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 
 from .._typing import Array, Float, Positions, Sides
+from ._linalg import reciprocal
 from ._shapes import check_geometry
 
 
@@ -33,13 +34,16 @@ def body_components(k, l, m):
     rotating it onto the positive x-axis gives the body frame. Component form (no stacking)
     keeps the hot path a single fused elementwise kernel.
     """
-    x3 = (l * l + k * k - m * m) / (2.0 * l)
+    # `1 / l` once (the solve's pair laws divide by the sides too, and XLA shares it):
+    # divisions are the costliest of the kernel's elementwise operations.
+    half_inv_l = 0.5 * reciprocal(l)
+    x3 = (l * l + k * k - m * m) * half_inv_l
     # Clamped at 0: a flat (collinear) shape has Heron's product 0, which rounding can
     # make slightly negative. (Proper triangles are unchanged; improper ones are refused
     # by validation and the run-time guard, which test the sides, not this product.)
-    y3 = jnp.sqrt(jnp.maximum((k + l + m) * (-k + l + m) * (k - l + m) * (k + l - m), 0.0)) / (2.0 * l)
-    a = jnp.sqrt(2.0 * (k * k + l * l) - m * m) / 3.0
-    inv = 1.0 / (3.0 * a)
+    y3 = jnp.sqrt(jnp.maximum((k + l + m) * (-k + l + m) * (k - l + m) * (k + l - m), 0.0)) * half_inv_l
+    a = jnp.sqrt(2.0 * (k * k + l * l) - m * m) * (1.0 / 3.0)
+    inv = reciprocal(a) * (1.0 / 3.0)  # `1 / a` shared with the solve's `Omega = (u_1y - V_y) / a`
     ca, sa = -(l + x3) * inv, -y3 * inv  # direction of a in the construction frame
     return (a, jnp.zeros_like(a), a + l * ca, -l * sa, a + ca * x3 + sa * y3, ca * y3 - sa * x3)
 

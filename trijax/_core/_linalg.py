@@ -11,6 +11,21 @@ from __future__ import annotations
 import jax
 
 
+@jax.custom_jvp
+def reciprocal(x):
+    """`1 / x`, whose derivative `-dx (1/x)^2` reuses the value: JAX's rule for `1 / x`
+    divides again (`dx / x^2`), and divisions are the slow elementwise operations on the
+    CPU, in the forward pass and more so in derivatives. Where the same `x` is inverted in
+    several places, XLA computes the one division once."""
+    return 1.0 / x
+
+
+@reciprocal.defjvp
+def _reciprocal_jvp(primals, tangents):
+    r = reciprocal(primals[0])
+    return r, -tangents[0] * r * r
+
+
 def solve_sym3(a, b):
     """Solve `A x = b` for symmetric `A` by LDL^T without pivoting (fine for SPD `A`).
 
@@ -19,13 +34,13 @@ def solve_sym3(a, b):
     operations here, in the forward pass and even more in its derivative (`d(1/x) =
     -dx / x^2` costs no further division once `1/x` is known).
     """
-    r0 = 1.0 / a[0][0]
+    r0 = reciprocal(a[0][0])
     l10 = a[1][0] * r0
     l20 = a[2][0] * r0
     d1 = a[1][1] - l10 * a[1][0]
-    r1 = 1.0 / d1
+    r1 = reciprocal(d1)
     l21 = (a[2][1] - l20 * a[1][0]) * r1
-    r2 = 1.0 / (a[2][2] - l20 * a[2][0] - l21 * l21 * d1)
+    r2 = reciprocal(a[2][2] - l20 * a[2][0] - l21 * l21 * d1)
     y1 = b[1] - l10 * b[0]
     y2 = b[2] - l20 * b[0] - l21 * y1
     x2 = y2 * r2
@@ -51,7 +66,7 @@ def _ldl(a, n):
         for k in range(i):
             s = s - low[i][k] * low[i][k] * d[k]
         d[i] = s
-        d_inv[i] = 1.0 / s
+        d_inv[i] = reciprocal(s)
     return low, d, d_inv
 
 

@@ -75,6 +75,7 @@ import numpy as np
 
 from .._registry import instance, register
 from .._typing import Array, Float, Positions
+from ._linalg import reciprocal
 from ._shapes import check_positions
 
 # The spheres joined by each side, in the order (k, l, m): k = x1 - x3, l = x2 - x1,
@@ -107,7 +108,8 @@ class HydroModel(eqx.Module):
         """`(c_self, c_rt, c_rr)`: the self rotational mobility `3/(4R^2)`, the
         rotation-translation coupling `3R/(4r^2)` and the rotation-rotation coupling
         `-3R/(8r^3)` at separation `r` (module docstring; the RPY/Oseen-level forms)."""
-        return 0.75 / radius**2, 0.75 * radius / r**2, -0.375 * radius / r**3
+        inv = reciprocal(r)  # one division per side, shared with the geometry's 1/r
+        return 0.75 / radius**2, 0.75 * radius * inv * inv, -0.375 * radius * inv * inv * inv
 
     def block_norm(self, r, radius):
         """Spectral norm `max(|alpha|, |alpha + beta|)` of the pair block."""
@@ -156,7 +158,7 @@ class Oseen(HydroModel):
     name: ClassVar[str] = "oseen"
 
     def pair(self, r, radius):
-        g = 0.75 * radius / r
+        g = 0.75 * radius * reciprocal(r)  # one division per side, shared with the geometry's 1/r
         return g, g
 
 
@@ -168,8 +170,8 @@ class RPY(HydroModel):
     always_definite: ClassVar[bool] = True
 
     def pair(self, r, radius):
-        g = 0.75 * radius / r
-        q = (radius / r) ** 2
+        s = radius * reciprocal(r)  # one division per side, shared with the geometry's 1/r
+        g, q = 0.75 * s, s * s
         return g * (1.0 + 2.0 * q / 3.0), g * (1.0 - 2.0 * q)
 
 
@@ -181,7 +183,7 @@ class OseenLinear(HydroModel):
     resistance: ClassVar[bool] = True
 
     def pair(self, r, radius):
-        g = 0.75 * radius / r
+        g = 0.75 * radius * reciprocal(r)  # one division per side, shared with the geometry's 1/r
         return g, g
 
 

@@ -37,6 +37,7 @@ from ._robot import Robot
 from ._se2 import MeanMotion, mean_motion_from_net
 from ._sharding import flatten_batch, local_part, over_batch, pad_rows
 from ._adjoint import twist_and_power
+from ._linalg import reciprocal
 from ._trig import cos_sin, sinc
 from .._precision import require_float64, to_device
 from .._typing import Array, Float, Motion
@@ -131,11 +132,12 @@ def _motion_and_mean_angle(vx, vy, omega):
     def q(n):
         j = n + shift
         resonant = j == 0
-        return jnp.where(resonant, 1.0, delta / jnp.where(resonant, 1.0, delta + j))
+        return jnp.where(resonant, 1.0, delta * reciprocal(jnp.where(resonant, 1.0, delta + j)))
 
     # The Nyquist coefficient stands for the modes +N/2 and -N/2 equally.
-    nyq = freq == -(n_nodes // 2)
-    weight = jnp.where(nyq, 0.5 * (q(freq) + q(-freq)), q(freq))
+    # (Its two quotients only for that one coefficient: divisions are slow.)
+    half = n_nodes // 2
+    weight = jnp.where(freq == -half, 0.5 * (q(-half) + q(half)), q(freq))
     dz = factor[..., 0] * jnp.sum(g_hat * weight, axis=-1)
     motion = jnp.stack([dz.real, dz.imag, 2.0 * jnp.pi * omega_bar[..., 0]], axis=-1)
     return motion, jnp.mean(theta, axis=-1)

@@ -69,7 +69,7 @@ import numpy as np
 
 from ._geometry import body_components
 from ._models import SIDE_ENDS
-from ._linalg import solve_spd, solve_sym3
+from ._linalg import reciprocal, solve_spd, solve_sym3
 from ._shapes import check_rates, check_sides
 from .._typing import Array, Float, Positions, Sides, Twist
 
@@ -102,7 +102,7 @@ class _Shape:
         self.rho = [(c[0], c[1]), (c[2], c[3]), (c[4], c[5])]
         self.e, self.ab = [], []
         for s, (tail, head) in enumerate(SIDE_ENDS):
-            inv = 1.0 / sides[s]
+            inv = reciprocal(sides[s])
             h, t = self.rho[head], self.rho[tail]
             self.e.append(((h[0] - t[0]) * inv, (h[1] - t[1]) * inv))
             self.ab.append(model.pair(sides[s], radius))
@@ -167,7 +167,7 @@ def _mobility_twist(shape, rates):
     u = shape.couple(f, 1.0)
     vx = (u[0][0] + u[1][0] + u[2][0]) * (1.0 / 3.0)  # a product: divisions are slow
     vy = (u[0][1] + u[1][1] + u[2][1]) * (1.0 / 3.0)
-    omega = (u[0][1] - vy) / shape.rho[0][0]
+    omega = (u[0][1] - vy) * reciprocal(shape.rho[0][0])  # `1 / a` shared with the geometry's
     power = tension[0] * rates[0] + tension[1] * rates[1] + tension[2] * rates[2]
     return (vx, vy, omega, power), (g_inv, tension, f, u)
 
