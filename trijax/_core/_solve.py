@@ -204,15 +204,16 @@ def _side_angle_rates(sides, rates):
     A forward-mode derivative of the geometry would do the same with a larger program."""
     k, l, m = sides
     kd, ld, md = rates
-    inv_l = 1.0 / l
+    # The sides' reciprocals are the solve's own (XLA computes each division once).
+    inv_k, inv_l, inv_m = reciprocal(k), reciprocal(l), reciprocal(m)
     x3 = (l * l + k * k - m * m) * (0.5 * inv_l)
     y3 = jnp.sqrt(jnp.maximum(k * k - x3 * x3, 0.0))
     x3d = (l * ld + k * kd - m * md - x3 * ld) * inv_l
-    y3d = (k * kd - x3 * x3d) / y3
-    theta_k = (x3 * y3d - y3 * x3d) / (k * k)  # d_k = -(x3, y3)
-    theta_m = ((x3 - l) * y3d - y3 * (x3d - ld)) / (m * m)  # d_m = (x3 - l, y3)
+    y3d = (k * kd - x3 * x3d) * reciprocal(y3)
+    theta_k = (x3 * y3d - y3 * x3d) * (inv_k * inv_k)  # d_k = -(x3, y3)
+    theta_m = ((x3 - l) * y3d - y3 * (x3d - ld)) * (inv_m * inv_m)  # d_m = (x3 - l, y3)
     ax, axd = l + x3, ld + x3d  # the body axis, up to sign: (l + x3, y3)
-    alpha = (ax * y3d - y3 * axd) / (ax * ax + y3 * y3)
+    alpha = (ax * y3d - y3 * axd) * reciprocal(ax * ax + y3 * y3)
     return (theta_k - alpha, -alpha, theta_m - alpha)  # theta_l = 0: d_l = (l, 0)
 
 
