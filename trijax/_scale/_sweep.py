@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import re
 import typing
 import warnings
 from collections.abc import Callable, Mapping
@@ -322,7 +323,7 @@ def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes,
                 except ValueError as e:
                     if pending is not None:  # the chunk before is valid and computed: kept
                         write(*pending)
-                    raise _in_sweep(e, g, robot, i * chunk) from None
+                    raise _in_sweep(e, i * chunk) from None
             if pending is not None:
                 write(*pending)
             pending = (i, out, size, g)
@@ -333,15 +334,12 @@ def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes,
             bar.close(f"chunk {done_chunks}/{chunks}")
 
 
-def _in_sweep(error: ValueError, g: Gait, robot, offset: int) -> ValueError:
+def _in_sweep(error: ValueError, offset: int) -> ValueError:
     """`trijax.validate`'s refusal of a chunk, naming the gait by its index in the sweep
-    (as the run-time check does) instead of its row in the chunk."""
-    for j in range(g.mean.shape[0]):
-        try:
-            validate_gaits(jax.tree_util.tree_map(lambda x: np.asarray(x)[j], g), robot)
-        except ValueError as e:
-            return ValueError(f"gait {offset + j} of the sweep: {str(e).split(': ', 1)[-1]}")
-    return error
+    (as the run-time check does) instead of its row `gait[j]` in the chunk; a refusal that
+    names no row (the robot's) as it is."""
+    row = re.match(r"gait\[(\d+)\]: (.*)", str(error), re.S)
+    return ValueError(f"gait {offset + int(row.group(1))} of the sweep: {row.group(2)}") if row else error
 
 
 def load_sweep(path) -> dict[str, np.ndarray]:
