@@ -110,6 +110,28 @@ OBJECTIVE_CASES = [
 ]
 
 
+def test_a_run_returns_its_best_iterate_and_never_less_than_its_warm_start():
+    # A gait at 99.5% of the amplitude bound (results lie just inside it: the space's map
+    # reaches the bound only at infinity), the warm start, is reproduced exactly (it used to
+    # be pulled to 98%): the closed-form optimum of the efficiency (small-amplitude theory,
+    # near the optimum at this amplitude). Steps far too large (learning rate 50) throw
+    # start 0 about and leave it lower; the result is each start's best feasible iterate, so
+    # start 0's is the best of its iterates, each measured here on its own.
+    space = GaitSpace(ROBOT, harmonics=1, eps_max=0.1)
+    init = tj.optimal_stroke(np.ones(3), ROBOT, "speed", amplitude=0.0995).gait
+    path = [init]
+    config = OptimizeConfig(starts=STARTS, steps=6, seed=1, learning_rate=50.0, warm_start=False)
+    res = optimize(space, Problem("efficiency"), config, init=init,
+                   callback=lambda phase, k, st: path.append(space.gait(st.params)))
+    starts0 = [init] + [tj.Gait(*(np.asarray(x)[0] for x in (g.mean, g.cos, g.sin))) for g in path[1:]]
+    summary = tj.period_summary(tj.stack_gaits(starts0), ROBOT)
+    values = np.asarray(summary.speed_per_power) / float(res.scales.speed / res.scales.power)
+    np.testing.assert_allclose(res.history["best_value"][0], values[0], rtol=1e-10)  # the warm start, exactly
+    assert values[-1] < 0.99 * values[0]  # start 0 ended well below where it started
+    np.testing.assert_allclose(res.values[0], values.max(), rtol=1e-10)
+    assert res.value >= res.history["best_value"].max()
+
+
 @pytest.mark.parametrize("case", range(len(OBJECTIVE_CASES)))
 def test_objectives_move_the_right_way_with_valid_iterates(case):
     problem, measure, sign = OBJECTIVE_CASES[case]

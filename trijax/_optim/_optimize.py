@@ -17,11 +17,15 @@ projection keeps the iterates on the constraint manifold while the multipliers c
 A start is *done* when it is feasible (normalised violation <= `problem.tol`) and
 stationary (gradient norm <= `gtol`, or relative loss change <= `ftol` for `patience`
 steps); done starts are frozen, and the run stops when all are done or after `steps`
-steps. Eight projections then polish every start. With a surrogate evaluator the
+steps. Each start then goes back to its best feasible iterate (`State.best_params`) where
+that beats the one it ended on, so that a run never returns less than it passed through
+(its warm start included), and eight projections polish every start. With a surrogate
+evaluator the
 `refine_top` best starts are refined on the full model for `refine_steps` steps. The result
 is the best feasible start on the full model, with the spread over all starts.
 
-**Warm start.** `init=gait` makes start 0 that gait (a previous result, `tj.load_gait`).
+**Warm start.** `init=gait` makes start 0 that gait (a previous result, `tj.load_gait`),
+exactly where it lies inside the amplitude box.
 Where the problem has a closed-form small-amplitude counterpart (`Problem.stroke`), the
 next start is `trijax.optimal_stroke` at half of `eps_max`.
 
@@ -176,6 +180,8 @@ class State(eqx.Module):
 
     params: dict
     opt_state: object
+    best_params: dict  # each start's best feasible iterate so far (its `params` until there is one)
+    best_value: jax.Array  # its objective (-inf until a feasible iterate)
     lam_eq: jax.Array
     lam_in: jax.Array
     mu: jax.Array
@@ -298,6 +304,10 @@ def _iterate(state: State, task: Task, solver: Solver, steps, project, keep):
         return dataclasses.replace(state, params=params), jnp.zeros_like(loss)
 
     new, gnorm = jax.lax.cond(project, projection, step, None) if n else step(None)
+    # The iterate this half-iteration started from, kept where it is the start's best feasible one.
+    better = (viol <= problem.tol) & (value > state.best_value)
+    new = dataclasses.replace(new, best_value=jnp.where(better, value, state.best_value),
+                              best_params=freeze(~better, state.params, state.best_params))
     return new, {"loss": loss, "value": value, "violation": viol, "gnorm": gnorm, "measures": m}
 
 
@@ -309,6 +319,8 @@ def _fresh_state(solver: Solver, params, task: Task, key) -> State:
     return State(
         params=params,
         opt_state=solver.init(params),
+        best_params=params,
+        best_value=jnp.full((b,), -jnp.inf, jnp.float64),
         # Explicit dtypes: a weakly typed leaf would change type after one step and
         # trigger a second compilation.
         lam_eq=jnp.zeros((b, task.problem.n_eq), jnp.float64),
@@ -524,7 +536,7 @@ class _Run:
             save()
         status = "converged" if bool(jnp.all(state.done)) else "max_steps"
         # Deterministic in the checkpointed state, so a resumed run polishes identically.
-        polished = state
+        polished = _with_best(self.solver, task, state, steps_arr)
         if constrained:
             clock.start("polish", f"{POLISH} projections onto the constraints")
             none = jnp.zeros_like(state.done)
@@ -537,7 +549,8 @@ class _Run:
 
 def _init_coef(space: GaitSpace, init: Gait):
     """Raw coefficients that give `init`'s oscillation exactly in `space` (about the space's
-    mean), or, where it leaves the amplitude box, the same shape at 98% of the box."""
+    mean) where it lies inside the amplitude box, or, where it reaches or leaves the box's
+    edge (the map's `tanh` reaches it only at infinity), the same shape at 98% of it."""
     if not isinstance(init, Gait) or init.batch_shape:
         raise ValueError("init must be one trijax.Gait (no batch axes)")
     if space.free_mean:
@@ -549,7 +562,9 @@ def _init_coef(space: GaitSpace, init: Gait):
     rel = float(jnp.max(_peak(space, cos, sin) / (space.eps_max * space.mean)))  # the space's map's own peak
     if not rel > 0:
         raise ValueError("the init gait has no oscillation (all its coefficients are zero)")
-    return space.params_from_gait(init, fraction=min(rel, 0.98))["coef"]
+    # Exact up to the edge: an optimiser's result usually lies just inside it (the optimum of
+    # a speed or efficiency is on the bound), and 98% of the box lost it 6% of its speed.
+    return space.params_from_gait(init, fraction=rel if rel < 1.0 else 0.98)["coef"]
 
 
 def _pad(x, harmonics):
@@ -702,6 +717,26 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
         scales=task.scales,
         phases=dict(clock.seconds),
     )
+
+
+def _with_best(solver: Solver, task: Task, state: State, steps):
+    """`state` with each start's parameters those of its best feasible iterate
+    (`State.best_params`) where that beats the iterate the start ended on, or where that one
+    is infeasible: a run never returns less than it passed through (a warm start that the
+    first steps left, the oscillation of Adam's last steps). The end's values come from the
+    compiled step with every start frozen (`_evaluate_by_step`), so nothing is compiled."""
+    frozen = jnp.ones_like(state.done)
+    _, info = _iterate(dataclasses.replace(state, done=frozen), task, solver, steps, _PROJECT, frozen)
+    end = np.where(np.asarray(info["violation"]) <= float(task.problem.tol), np.asarray(info["value"]), -np.inf)
+    back = np.asarray(state.best_value) > end
+    if not back.any():
+        return state
+
+    def pick(best, now):  # on the host (`on_host`): an eager `where` compiles per shape
+        rows = back.reshape(back.shape + (1,) * (np.ndim(now) - 1))
+        return on_host(lambda x: xp_of(x).where(rows, np.asarray(best), x), now)
+
+    return dataclasses.replace(state, params=jax.tree_util.tree_map(pick, state.best_params, state.params))
 
 
 def _evaluate(task: Task, params):
