@@ -20,9 +20,9 @@ steps); done starts are frozen, and the run stops when all are done or after `st
 steps. Each start then goes back to its best feasible iterate (`State.best_params`) where
 that beats the one it ended on, so that a run never returns less than it passed through
 (its warm start included), and eight projections polish every start. With a surrogate
-evaluator the
-`refine_top` best starts are refined on the full model for `refine_steps` steps. The result
-is the best feasible start on the full model, with the spread over all starts.
+evaluator the `refine_top` best starts are refined on the full model for `refine_steps`
+steps. The result is the best feasible start on the full model, with the spread over all
+starts.
 
 **Warm start.** `init=gait` makes start 0 that gait (a previous result, `tj.load_gait`),
 exactly where it lies inside the amplitude box.
@@ -724,7 +724,7 @@ def _with_best(solver: Solver, task: Task, state: State, steps):
     (`State.best_params`) where that beats the iterate the start ended on, or where that one
     is infeasible: a run never returns less than it passed through (a warm start that the
     first steps left, the oscillation of Adam's last steps). The end's values come from the
-    compiled step with every start frozen (`_evaluate_by_step`), so nothing is compiled."""
+    phase's own compiled step with every start frozen, as in `_evaluate_by_step`."""
     frozen = jnp.ones_like(state.done)
     _, info = _iterate(dataclasses.replace(state, done=frozen), task, solver, steps, _PROJECT, frozen)
     end = np.where(np.asarray(info["violation"]) <= float(task.problem.tol), np.asarray(info["value"]), -np.inf)
