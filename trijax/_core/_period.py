@@ -216,6 +216,15 @@ def _one_period(gait: Gait, robot: Robot, nodes: int):
     return out, diagnose(gait, sides, robot, result=(out[0],))
 
 
+def _rows_period(gaits: Gait, robot: Robot, nodes: int):
+    """`_one_period` of the rows of a chunk (leading axis): the quadrature on the whole
+    chunk at once (its arithmetic broadcasts over leading axes), the diagnosis per row.
+    Traced for the chunk rather than under `vmap` of one gait, it traces in about 0.6 of
+    the time (`benchmarks/HISTORY.md`), with the same numbers."""
+    out, sides = _quadrature(gaits, robot, nodes)
+    return out, jax.vmap(lambda g, s, n: diagnose(g, s, robot, result=(n,)))(gaits, sides, out[0])
+
+
 REFINE_ROWS = 32  # flagged gaits of a chunk evaluated again at a time (`_refine_flagged`)
 
 
@@ -226,7 +235,7 @@ def _chunk_periods(gaits: Gait, robot: Robot, nodes: int):
     gaits the refinement's `lax.cond` is taken for the whole vmapped batch when one of them
     is flagged (a `cond` on a per-gait predicate would compute both branches for every
     gait)."""
-    out, sides = jax.vmap(lambda g: _quadrature(g, robot, nodes))(gaits)
+    out, sides = _quadrature(gaits, robot, nodes)
     out = _refine_flagged(gaits, robot, nodes, out)
     return out, jax.vmap(lambda g, s, n: diagnose(g, s, robot, result=(n,)))(gaits, sides, out[0])
 
@@ -245,7 +254,7 @@ def _refine_flagged(gaits: Gait, robot: Robot, nodes: int, out):
     rounds = -(-rows // per)
     order = jnp.nonzero(flags, size=rounds * per, fill_value=rows)[0]  # flagged rows first, then out of range
     count = jnp.sum(flags)
-    finer = jax.vmap(lambda g: _quadrature(g, robot, REFINE_FACTOR * nodes)[0])
+    finer = lambda g: _quadrature(g, robot, REFINE_FACTOR * nodes)[0]  # noqa: E731
 
     def one_round(out, start):
         idx = jax.lax.dynamic_slice(order, (start,), (per,))
@@ -271,7 +280,8 @@ def _summary(gait: Gait, robot: Robot, nodes: int, mode: str, refine: bool = Fal
         rows = functools.partial(_chunk_periods, robot=robot, nodes=nodes)
         one = lambda g: jax.tree_util.tree_map(lambda x: x[0], rows(jax.tree_util.tree_map(lambda x: x[None], g)))  # noqa: E731
     else:
-        rows, one = None, functools.partial(_one_period, robot=robot, nodes=nodes)
+        rows = functools.partial(_rows_period, robot=robot, nodes=nodes)
+        one = functools.partial(_one_period, robot=robot, nodes=nodes)
     (net, power, angle, error), diag = _over_batch(one, gait, rows)
     net, power, angle, error = guard((net, power, angle, error), diag, mode, robot.radius, nodes)
     summary = PeriodSummary(net=net, mean_power=power, mean_angle=angle, error=error, mean=mean_motion_from_net(net))
