@@ -219,8 +219,8 @@ def _one_period(gait: Gait, robot: Robot, nodes: int):
 def _rows_period(gaits: Gait, robot: Robot, nodes: int):
     """`_one_period` of the rows of a chunk (leading axis): the quadrature on the whole
     chunk at once (its arithmetic broadcasts over leading axes), the diagnosis per row.
-    Traced for the chunk rather than under `vmap` of one gait, it traces in about 0.6 of
-    the time (`benchmarks/HISTORY.md`), with the same numbers."""
+    Traced for the chunk rather than under `vmap` of one gait: less to trace, the same
+    numbers (`benchmarks/HISTORY.md`)."""
     out, sides = _quadrature(gaits, robot, nodes)
     return out, jax.vmap(lambda g, s, n: diagnose(g, s, robot, result=(n,)))(gaits, sides, out[0])
 
@@ -294,21 +294,22 @@ CHUNK = 256
 def _over_batch(fn, gait: Gait, rows=None):
     """Apply a per-gait `fn` over the batch axes of `gait`, at most `CHUNK` gaits at a time.
 
-    The chunks are vmapped and looped over (`lax.map`): the intermediates of one chunk
-    (about 30 arrays of `CHUNK x N`) stay in cache, which is faster on the CPU than one
-    vmap over a large batch (`benchmarks/`).
+    Each chunk is evaluated whole (`rows`, or `jax.vmap(fn)`) and the chunks are looped over
+    (`lax.map`): the intermediates of one chunk (about 30 arrays of `CHUNK x N`) stay in
+    cache, which is faster on the CPU than one vmap over a large batch (`benchmarks/`).
 
     Under reverse-mode differentiation each chunk is rematerialised (`jax.checkpoint`): the
     backward pass recomputes the chunk's forward pass rather than reading back residuals
     stored for the whole batch (about 300 arrays of `N` values per gait), so the gradient
     also stays in cache and its memory is `O(CHUNK N)` instead of `O(batch N)`. A batch of
-    one chunk is vmapped alone and keeps its residuals, which are bounded by the chunk
+    one chunk is evaluated alone and keeps its residuals, which are bounded by the chunk
     already: its gradient skips the recomputation (`benchmarks/bench_gradient.py`, batch
     256). The forward pass is unchanged.
 
     With several devices the flattened batch is split over them first (`_sharding`); each
     device loops over the chunks of its own slice. `rows`, if given, evaluates a whole chunk
-    in place of `jax.vmap(fn)` (`_chunk_periods`).
+    in place of `jax.vmap(fn)` (`_rows_period`, `_chunk_periods`); `fn` is then used for a
+    single gait (no batch axes).
     """
     return over_batch(fn, gait, gait.batch_shape, CHUNK, remat=True, split=True, rows=rows)
 
