@@ -137,7 +137,8 @@ def _status_text(result, config, tol):
                f"after {result.steps} steps")
     else:
         why = (f"not converged: the step limit ({result.steps} steps) came first, {converged}/{n} starts had "
-               f"converged; more --steps with --resume continue the run")
+               f"converged; more --steps with --resume continue the run, and --init result.json --optimizer lbfgs "
+               f"refines its best gait")
     return why + ("" if result.feasible else "; the best start is INFEASIBLE (violation above tol)")
 
 
