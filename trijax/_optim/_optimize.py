@@ -39,7 +39,7 @@ result costs no second program.
 records the run's options (everything but `steps` and `checkpoint_every`, so a run can be
 extended), a lock keeps a second writer out, and every `checkpoint_every` steps, on
 SIGINT/SIGTERM and at the end of each phase the whole state (parameters, optimiser state,
-multipliers, penalties, flags, step, RNG key) is written atomically, with the software
+best iterates, multipliers, penalties, flags, step, RNG key) is written atomically, with the software
 versions and a digest; the history is appended to `history-<phase>.jsonl` (never
 rewritten whole), and the checkpoint records how much of it belongs to the saved state.
 Resuming reloads them and continues. XLA on the CPU is deterministic, so a resumed run ends
