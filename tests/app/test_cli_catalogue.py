@@ -266,3 +266,16 @@ def test_init_gait_is_start_zero_exactly():
     ratio = back[finite] / coef[finite]
     assert np.ptp(ratio) < 1e-12 and 0 < ratio[0] < 0.2 / 0.35 + 1e-12  # the same shape, scaled down
     assert float(shrunk.amplitude()) < 0.2
+    # Gaits of the space itself up against the edge: at these raw scales the largest side's
+    # `tanh` is the double just below 1 (or 1), where `arctanh` was infinite; exact, or 98%.
+    raw = _init_coef(space, gait)
+    for scale in (20.0, 25.85, 25.95, 26.75, 26.9, 40.0):
+        edge = space.gait({"coef": raw * scale})
+        coef = np.asarray(_init_coef(space, edge))
+        assert np.all(np.isfinite(coef)), scale
+        rel = float(np.max(np.asarray(space.amplitude_bound(edge.cos, edge.sin) / (0.2 * edge.mean))))
+        back = space.gait({"coef": coef})
+        if rel < 1:
+            np.testing.assert_allclose(back.cos, edge.cos, rtol=1e-12, atol=1e-15)
+        else:
+            assert float(back.amplitude()) < 0.2

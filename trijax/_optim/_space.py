@@ -229,6 +229,9 @@ def _params_from_gait(space: GaitSpace, gait: Gait, fraction):
     sin = _fourier.pad_harmonics(gait.sin, space.harmonics)
     bound = _peak(space, cos, sin)  # the map's own `u` (one harmonic: the certified bound distorted the shape)
     rel = bound / (space.eps_max * space.mean)
-    t = fraction * rel / jnp.max(rel, axis=-1, keepdims=True)
+    # Below 1 also where rounding puts a side at the edge (a gait of the space at `tanh(u)`
+    # within an ulp of 1): `arctanh(1)` is infinite, that of the largest double below 1 is
+    # 18.7, whose `tanh` gives the gait back to rounding.
+    t = jnp.minimum(fraction * rel / jnp.max(rel, axis=-1, keepdims=True), np.nextafter(1.0, 0.0))
     beta = jnp.where(bound > 0, jnp.arctanh(t) / jnp.where(bound > 0, bound, 1.0), 0.0)
     return {"coef": jnp.stack([cos, sin], axis=-2) * beta[..., None, None]}
