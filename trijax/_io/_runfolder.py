@@ -364,7 +364,8 @@ class RunFolder:
             while root.__cause__ is not None:
                 root = root.__cause__
             raise ValueError(f"checkpoint {path} does not match the state of this run ({type(root).__name__}: "
-                             f"{root})") from None
+                             f"{root}); one written by another version of trijax, whose state has other fields, is "
+                             f"finished with that version, or the run is started over in another folder") from None
         return tree, header.get("extra", {})
 
     # -- logs ----------------------------------------------------------------------------
