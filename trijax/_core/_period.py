@@ -211,33 +211,29 @@ def needs_more_nodes(net, error, xp=jnp):
 def _one_period(gait: Gait, robot: Robot, nodes: int):
     """The per-period quantities of one gait, `(net, mean_power, mean_angle, error)`, and
     its run-time `Diagnosis` (`_guard`: the sides at the nodes and a finite result). With
-    refinement, `_chunk_periods` takes its place."""
+    refinement, `_rows_period(..., refine=True)` takes its place."""
     out, sides = _quadrature(gait, robot, nodes)
     return out, diagnose(gait, sides, robot, result=(out[0],))
 
 
-def _rows_period(gaits: Gait, robot: Robot, nodes: int):
+def _rows_period(gaits: Gait, robot: Robot, nodes: int, refine: bool = False):
     """`_one_period` of the rows of a chunk (leading axis): the quadrature on the whole
     chunk at once (its arithmetic broadcasts over leading axes), the diagnosis per row.
     Traced for the chunk rather than under `vmap` of one gait: less to trace, the same
-    numbers (`benchmarks/HISTORY.md`)."""
+    numbers (`benchmarks/HISTORY.md`).
+
+    With `refine`, the rows that `needs_more_nodes` flags are evaluated again on
+    `REFINE_FACTOR * nodes` nodes (`_refine_flagged`). A single gait is a chunk of one;
+    under a caller's `vmap` of single gaits the refinement's `lax.cond` is taken for the
+    whole vmapped batch when one of them is flagged (a `cond` on a per-gait predicate would
+    compute both branches for every gait)."""
     out, sides = _quadrature(gaits, robot, nodes)
+    if refine:
+        out = _refine_flagged(gaits, robot, nodes, out)
     return out, jax.vmap(lambda g, s, n: diagnose(g, s, robot, result=(n,)))(gaits, sides, out[0])
 
 
 REFINE_ROWS = 32  # flagged gaits of a chunk evaluated again at a time (`_refine_flagged`)
-
-
-def _chunk_periods(gaits: Gait, robot: Robot, nodes: int):
-    """`_one_period` of the rows of a chunk (leading axis), with the rows that
-    `needs_more_nodes` flags evaluated again on `REFINE_FACTOR * nodes` nodes
-    (`_refine_flagged`). A single gait is a chunk of one; under a caller's `vmap` of single
-    gaits the refinement's `lax.cond` is taken for the whole vmapped batch when one of them
-    is flagged (a `cond` on a per-gait predicate would compute both branches for every
-    gait)."""
-    out, sides = _quadrature(gaits, robot, nodes)
-    out = _refine_flagged(gaits, robot, nodes, out)
-    return out, jax.vmap(lambda g, s, n: diagnose(g, s, robot, result=(n,)))(gaits, sides, out[0])
 
 
 def _refine_flagged(gaits: Gait, robot: Robot, nodes: int, out):
@@ -277,7 +273,7 @@ def _summary(gait: Gait, robot: Robot, nodes: int, mode: str, refine: bool = Fal
     per-gait `Diagnosis`. Callers that need only some fields select them inside their
     `jit`, and XLA drops the rest; the guard's checked scalar stays in every field."""
     if refine:
-        rows = functools.partial(_chunk_periods, robot=robot, nodes=nodes)
+        rows = functools.partial(_rows_period, robot=robot, nodes=nodes, refine=True)
         one = lambda g: jax.tree_util.tree_map(lambda x: x[0], rows(jax.tree_util.tree_map(lambda x: x[None], g)))  # noqa: E731
     else:
         rows = functools.partial(_rows_period, robot=robot, nodes=nodes)
@@ -308,7 +304,7 @@ def _over_batch(fn, gait: Gait, rows=None):
 
     With several devices the flattened batch is split over them first (`_sharding`); each
     device loops over the chunks of its own slice. `rows`, if given, evaluates a whole chunk
-    in place of `jax.vmap(fn)` (`_rows_period`, `_chunk_periods`); `fn` is then used for a
+    in place of `jax.vmap(fn)` (`_rows_period`); `fn` is then used for a
     single gait (no batch axes).
     """
     return over_batch(fn, gait, gait.batch_shape, CHUNK, remat=True, split=True, rows=rows)

@@ -536,7 +536,7 @@ class _Run:
             save()
         status = "converged" if bool(jnp.all(state.done)) else "max_steps"
         # Deterministic in the checkpointed state, so a resumed run polishes identically.
-        polished = _with_best(self.solver, task, state, steps_arr)
+        polished = _with_best(self.solver, task, state)
         if constrained:
             clock.start("polish", f"{POLISH} projections onto the constraints")
             none = jnp.zeros_like(state.done)
@@ -719,15 +719,14 @@ def optimize(space: GaitSpace, problem: Problem, config: OptimizeConfig = Optimi
     )
 
 
-def _with_best(solver: Solver, task: Task, state: State, steps):
+def _with_best(solver: Solver, task: Task, state: State):
     """`state` with each start's parameters those of its best feasible iterate
     (`State.best_params`) where that beats the iterate the start ended on, or where that one
     is infeasible: a run never returns less than it passed through (a warm start that the
     first steps left, the oscillation of Adam's last steps). The end's values come from the
-    phase's own compiled step with every start frozen, as in `_evaluate_by_step`."""
-    frozen = jnp.ones_like(state.done)
-    _, info = _iterate(dataclasses.replace(state, done=frozen), task, solver, steps, _PROJECT, frozen)
-    end = np.where(np.asarray(info["violation"]) <= float(task.problem.tol), np.asarray(info["value"]), -np.inf)
+    phase's own compiled step (`_evaluate_by_step`)."""
+    value, viol, _ = _evaluate_by_step(solver, task, state)
+    end = np.where(viol <= float(task.problem.tol), value, -np.inf)
     back = np.asarray(state.best_value) > end
     if not back.any():
         return state
