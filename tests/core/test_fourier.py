@@ -144,6 +144,25 @@ def test_certified_minimum_brackets_true_minimum(rng):
         assert ok_below[0] and not ok_above[0]
 
 
+def test_amplitude_certificate_is_a_lower_bound_and_tight_for_one_harmonic(rng):
+    # Random polynomials: wherever `c0 - sum_n |p_n| >= t` certifies `p >= t`, the true
+    # minimum (dense grid and Newton polish) is at least `t`.
+    for _ in range(200):
+        h = rng.integers(1, 6)
+        c, s = rng.normal(size=(1, h)), rng.normal(size=(1, h))
+        true_min = _true_minimum(c[0], s[0])
+        for t in true_min + np.array([-1e-3, -1e-9, 0.0, 1e-9, 1e-3]):
+            if _fourier.certified_by_amplitude(np.zeros(1), c, s, threshold=t)[0]:
+                assert true_min >= t
+    # One harmonic: min = c0 - |p_1| exactly, so the certificate holds just below it and
+    # not just above it (beyond its 1e-12 of slack against rounding).
+    c0, a, b = 1.3, 0.3, -0.4
+    edge = c0 - np.hypot(a, b)
+    below = _fourier.certified_by_amplitude(np.array([c0]), np.array([[a]]), np.array([[b]]), threshold=edge - 1e-9)
+    above = _fourier.certified_by_amplitude(np.array([c0]), np.array([[a]]), np.array([[b]]), threshold=edge + 1e-9)
+    assert below[0] and not above[0]
+
+
 def test_certified_minimum_from_given_starting_values(rng):
     # `validate` hands over the starting grid's values (`first`) where it has them; the
     # verdicts, minima and their times are those of the evaluation it replaces, for rows

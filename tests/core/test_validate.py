@@ -115,6 +115,53 @@ def test_batched_validation_names_the_gait():
         tj.net_motion(batch, tj.Robot(0.1))
 
 
+def test_amplitude_certificate_changes_no_verdict_and_no_message(monkeypatch):
+    """`validate` skips the grid for gaits certified by their amplitude bounds alone
+    (`_validate._certain`). Over batches spanning two chunks, with gaits near contact, near
+    a flat triangle and invalid ones in either chunk, its verdict and message are those of
+    the grid alone (the certificate switched off)."""
+    from trijax._core import _validate
+
+    rng = np.random.default_rng(7)
+    n, h = 5000, 2
+    mean = 1.0 + 0.05 * rng.standard_normal((n, 3))
+    scale = rng.choice([0.02, 0.08, 0.1], size=(n, 1, 1), p=[0.8, 0.1, 0.1])
+    cos, sin = scale * rng.standard_normal((n, 3, h)), scale * rng.standard_normal((n, 3, h))
+    # Planted: spheres 1-3 overlap (side k) at 700 and 4100, a flat triangle at 2600.
+    for row, m, side, amp in ((700, (0.45, 1.0, 1.0), 0, 0.1), (2600, (1.0, 1.0, 1.9), 2, 0.2),
+                              (4100, (0.5, 1.0, 1.0), 0, 0.15)):
+        mean[row], cos[row], sin[row] = m, 0.0, 0.0
+        cos[row, side, 0] = amp
+    robot = tj.Robot(0.2, "oseen")  # a model without a definiteness theorem: that check too
+    sure = _validate._certain(mean, cos, sin, 0.2, robot.model, _validate.DEFAULT_TRIANGLE_MARGIN)
+    assert 20 < (~sure).sum() < n // 2  # the certificate is used, and the grid too
+
+    def verdict(m, c, s):
+        try:
+            tj.validate(tj.Gait(m, c, s), robot)
+        except ValueError as e:
+            return str(e)
+        return None
+
+    def grid_alone(m, c, s):
+        with monkeypatch.context() as patch:
+            patch.setattr(_validate, "_certain", lambda mean, *a: np.zeros(len(mean), dtype=bool))
+            return verdict(m, c, s)
+
+    keep = np.ones(n, dtype=bool)
+    found = {}
+    for _ in range(8):  # the first invalid gait, then the next one with it removed, ...
+        got = verdict(mean[keep], cos[keep], sin[keep])
+        assert got == grid_alone(mean[keep], cos[keep], sin[keep])
+        if got is None:
+            break
+        row = np.flatnonzero(keep)[int(got.split("[")[1].split("]")[0])]
+        found[int(row)] = got.split(": ")[1]
+        keep[row] = False
+    assert got is None  # every invalid gait found, and the rest passes
+    assert {700: "spheres overlap", 2600: "not a valid triangle", 4100: "spheres overlap"}.items() <= found.items()
+
+
 def test_invalid_gait_under_jit_raises_not_nan():
     # m = 1 + 1.1 cos(tau) > k + l near tau = 0: no triangle at the first node.
     bad = tj.Gait(np.ones(3), np.array([[0.0], [0.0], [1.1]]), np.zeros((3, 1)))

@@ -13,7 +13,10 @@ Coefficients are stored with the harmonic axis last (`cos`, `sin` of shape `(...
 `h^2 M2 / 8` of the chord (the error of linear interpolation). So
 
 - `grid min - h^2 M2 / 8 >= t` proves `p >= t` for every `tau` (`certified_minimum`);
-- `grid max |p| + h^2 M2 / 8` bounds `max |p|` from above (`peak_bound`).
+- `grid max |p| + h^2 M2 / 8` bounds `max |p|` from above (`peak_bound`);
+- without a grid, `|p - c_0| <= B = sum_n |p_n|`, so `c_0 - B >= t` proves `p >= t`
+  (`certified_by_amplitude`): no evaluation at all for a gait whose oscillation is small against
+  its margin, as most are.
 
 Functions here take an array namespace `xp` where they serve both the host (numpy, for
 validation) and traced code (jax.numpy, for the optimiser's parametrisation).
@@ -173,6 +176,19 @@ def curvature_bound(cos, sin, xp=np):
 def interpolation_slack(cos, sin, nodes: int, xp=np):
     """`h^2 M2 / 8` for a grid of `nodes` points: how far `p` may dip between grid points."""
     return (2.0 * np.pi / nodes) ** 2 * curvature_bound(cos, sin, xp) / 8.0
+
+
+def amplitude_bound(cos, sin, xp=np):
+    """`B = sum_n |p_n| >= max_tau |p(tau) - c_0|` (last axis: harmonics)."""
+    return xp.sum(xp.sqrt(cos * cos + sin * sin), axis=-1)
+
+
+def certified_by_amplitude(const, cos, sin, threshold=0.0):
+    """True where `const - amplitude_bound >= threshold` proves `p >= threshold` for every
+    `tau` (numpy, `const` `(B,)`, `cos`/`sin` `(B, H)`); False proves nothing. The bound is
+    asked to hold by `1e-12` of the polynomial's scale more, against its own rounding."""
+    bound = amplitude_bound(cos, sin)
+    return const - bound - threshold >= 1e-12 * (np.abs(const) + bound + np.abs(threshold))
 
 
 def peak_bound(cos, sin, nodes: int, xp=np):

@@ -4,7 +4,10 @@ Every constraint on the shape is a trigonometric polynomial in `tau`: a side min
 contact distance, `side_i - 2R >= 0`, and the triangle inequalities with margin,
 `s_j + s_k - s_i - margin * (kbar + lbar + mbar) >= 0`. Each is certified for every `tau`
 by `_fourier.certified_minimum` (a grid minimum above `h^2 max|p''| / 8` proves it; a
-negative grid value disproves it; in between the grid is refined).
+negative grid value disproves it; in between the grid is refined). A gait whose constraints
+hold by more than their oscillations' amplitude bounds `sum_n |p_n|` is certified without
+the grid (`_certain`): most gaits of a batch, so the grid's cost falls on the few near an
+edge.
 
 **Definiteness of the hydrodynamic matrix.** Models that are positive definite for every
 configuration without overlap by a theorem (`RPY`, `Stokes`) need nothing more. For the
@@ -84,7 +87,9 @@ def validate(gait, robot, *, triangle_margin: float = DEFAULT_TRIANGLE_MARGIN) -
         triangle_margin = None  # a straight robot: no triangle inequalities to keep
     for start in range(0, mean.shape[0], _CHUNK):
         sl = slice(start, start + _CHUNK)
-        _validate_chunk(mean[sl], cos[sl], sin[sl], radius, robot.model, triangle_margin, batch, start)
+        rows = start + np.flatnonzero(~_certain(mean[sl], cos[sl], sin[sl], radius, robot.model, triangle_margin))
+        if rows.size:
+            _validate_chunk(mean[rows], cos[rows], sin[rows], radius, robot.model, triangle_margin, batch, rows)
         spin = getattr(robot, "spin", None)
         if spin is not None and spin.constrained and not robot.model.always_definite:
             _check_grand_definite(mean[sl], cos[sl], sin[sl], robot, batch, start)
@@ -104,7 +109,33 @@ def _check_collinear(mean, cos, sin, batch):
                          "build the gait with trijax.collinear_gait")
 
 
-def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
+def _triangle_polynomials(mean, cos, sin, margin):
+    """For each side `i`, `s_j + s_k - s_i - margin * perimeter` as `(const, cos, sin)`."""
+    perim = mean.sum(axis=-1)
+    for i in range(3):
+        sign = np.ones(3)
+        sign[i] = -1.0
+        yield i, mean @ sign - margin * perim, np.einsum("i,bih->bh", sign, cos), np.einsum("i,bih->bh", sign, sin)
+
+
+def _certain(mean, cos, sin, radius, model, margin):
+    """The rows valid for certain from their amplitude bounds alone, without evaluating a
+    side anywhere (`_fourier.certified_by_amplitude`): each side above `2R`, each triangle
+    inequality above its margin, and the model's definiteness certified from the sides'
+    lower bounds `mean - B`. The other rows are checked on the grid (`_validate_chunk`),
+    which names the problem where there is one."""
+    sure = np.ones(mean.shape[0], dtype=bool)
+    for i in range(3):
+        sure &= _fourier.certified_by_amplitude(mean[:, i], cos[:, i], sin[:, i], threshold=2 * radius)
+    for _, const, c, s in _triangle_polynomials(mean, cos, sin, margin) if margin is not None else ():
+        sure &= _fourier.certified_by_amplitude(const, c, s)
+    if not model.always_definite and sure.any():
+        sure &= model.certifies_definite(mean - _fourier.amplitude_bound(cos, sin), radius)
+    return sure
+
+
+def _validate_chunk(mean, cos, sin, radius, model, margin, batch, rows):
+    """The grid's certificate of the gaits `rows` of the batch (their coefficients given)."""
     # The sides on the starting grid, once: every check below starts from them (the
     # triangle inequalities' values are sums of the sides' values).
     start = _fourier.default_grid(cos.shape[-1])
@@ -116,22 +147,19 @@ def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
         if not ok.all():
             j = int(np.argmin(ok))
             raise ValueError(
-                f"{_where(offset + j, batch)}: spheres overlap: side {NAMES[i]} reaches "
+                f"{_where(rows[j], batch)}: spheres overlap: side {NAMES[i]} reaches "
                 f"{mn[j]:.6g} < 2R = {2 * radius:.6g} near tau = {tau[j]:.4f}"
             )
     # Triangle inequality with margin: s_j + s_k - s_i >= margin * perimeter.
     perim = mean.sum(axis=-1)
     total = sides.sum(axis=1)
-    for i in range(3 if margin is not None else 0):
-        sign = np.ones(3)
-        sign[i] = -1.0
-        const = mean @ sign - margin * perim
-        ok, mn, tau = certified_minimum(const, np.einsum("i,bih->bh", sign, cos), np.einsum("i,bih->bh", sign, sin),
-                                        start_nodes=start, first=total - 2.0 * sides[:, i] - (margin * perim)[:, None])
+    for i, const, c, s in _triangle_polynomials(mean, cos, sin, margin) if margin is not None else ():
+        ok, mn, tau = certified_minimum(const, c, s, start_nodes=start,
+                                        first=total - 2.0 * sides[:, i] - (margin * perim)[:, None])
         if not ok.all():
             j = int(np.argmin(ok))
             raise ValueError(
-                f"{_where(offset + j, batch)}: not a valid triangle: {triangle_inequality(i)} reaches "
+                f"{_where(rows[j], batch)}: not a valid triangle: {triangle_inequality(i)} reaches "
                 f"{mn[j] + margin * perim[j]:.6g}, below the margin "
                 f"{margin * perim[j]:.3g} (= {margin:g} x mean perimeter) near tau = {tau[j]:.4f}"
             )
@@ -139,7 +167,7 @@ def _validate_chunk(mean, cos, sin, radius, model, margin, batch, offset):
         unsure = ~model.certifies_definite(_lower_bound(sides, cos, sin), radius)
         if unsure.any():
             idx = np.nonzero(unsure)[0]
-            _check_definite(mean[idx], cos[idx], sin[idx], radius, model, batch, offset, idx)
+            _check_definite(mean[idx], cos[idx], sin[idx], radius, model, batch, rows[idx])
 
 
 def _lower_bound(sides, cos, sin):
@@ -148,7 +176,7 @@ def _lower_bound(sides, cos, sin):
     return sides.min(axis=-1) - _fourier.interpolation_slack(cos, sin, sides.shape[-1])
 
 
-def _check_definite(mean, cos, sin, radius, model, batch, offset, rows):
+def _check_definite(mean, cos, sin, radius, model, batch, rows):
     from ._geometry import _body_positions as body_positions  # local: import-light; sides checked
 
     h = cos.shape[-1]
@@ -162,7 +190,7 @@ def _check_definite(mean, cos, sin, radius, model, batch, offset, rows):
         n = int(np.argmin(lam[j]))
         kind = "resistance" if model.resistance else "mobility"
         raise ValueError(
-            f"{_where(offset + int(rows[j]), batch)}: the {model.name!r} {kind} matrix is not positive definite "
+            f"{_where(int(rows[j]), batch)}: the {model.name!r} {kind} matrix is not positive definite "
             f"(smallest eigenvalue {lam[j, n]:.3g}) near tau = {tau[n]:.4f}: spheres too close "
             f"for this model; use model='rpy' or a smaller radius"
         )
