@@ -41,6 +41,41 @@ def test_mask_agrees_with_the_certified_validation(model):
     assert not bool(tj.is_valid(bad, robot)[0])
 
 
+@pytest.mark.parametrize("model, radius, wide", [("rpy", 0.3, (0.3, 0.5)), ("oseen", 0.12, (0.6, 0.8))])
+def test_mask_skips_the_grid_only_for_chunks_certified_whole(model, radius, wide):
+    # Three chunks of tame gaits (all certified by their amplitude bounds, no grid), the
+    # second with an invalid gait, the third with a valid one that only the grid certifies:
+    # the mask is the certified validation's, batched and under `vmap` (both branches).
+    from trijax._core import _validate
+
+    rng = np.random.default_rng(11)
+    robot = tj.Robot(radius, model)
+    chunk = _validate._MASK_CHUNK
+
+    def draw(n, eps):
+        return tj.Gait(np.ones(3), rng.normal(size=(n, 3, 2)), rng.normal(size=(n, 3, 2))).with_amplitude(eps)
+
+    def certain(g):
+        return _validate._certain(*(np.asarray(x) for x in (g.mean, g.cos, g.sin)), radius, robot.model,
+                                  _validate.DEFAULT_TRIANGLE_MARGIN)
+
+    gaits = draw(3 * chunk, 0.1)
+    wide = draw(40, np.linspace(*wide, 40))
+    ok, sure = _validate_each(wide, robot), certain(wide)
+    assert ok.any() and (~ok).any() and (ok & ~sure).any()
+    cos, sin = np.array(gaits.cos), np.array(gaits.sin)
+    (bad,), (edge,) = np.flatnonzero(~ok)[:1], np.flatnonzero(ok & ~sure)[:1]
+    cos[chunk + 17], sin[chunk + 17] = wide.cos[bad], wide.sin[bad]
+    cos[2 * chunk + 40], sin[2 * chunk + 40] = wide.cos[edge], wide.sin[edge]
+    gaits = tj.Gait(gaits.mean, cos, sin)
+    sure = certain(gaits).reshape(3, chunk).all(axis=-1)
+    np.testing.assert_array_equal(sure, [True, False, False])
+    mask = np.asarray(tj.is_valid(gaits, robot))
+    np.testing.assert_array_equal(mask, _validate_each(gaits, robot))
+    assert not mask[chunk + 17] and mask[2 * chunk + 40] and mask.sum() == 3 * chunk - 1
+    np.testing.assert_array_equal(np.asarray(jax.vmap(lambda g: tj.is_valid(g, robot))(gaits)), mask)
+
+
 def test_mask_is_jittable_vmappable_and_its_margin_is_a_leaf():
     gaits = tj.random_gaits(jax.random.PRNGKey(3), 64, eps=0.3)
     robot = tj.Robot()

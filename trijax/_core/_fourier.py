@@ -179,16 +179,18 @@ def interpolation_slack(cos, sin, nodes: int, xp=np):
 
 
 def amplitude_bound(cos, sin, xp=np):
-    """`B = sum_n |p_n| >= max_tau |p(tau) - c_0|` (last axis: harmonics)."""
-    return xp.sum(xp.sqrt(cos * cos + sin * sin), axis=-1)
+    """`B = sum_n |p_n| >= max_tau |p(tau) - c_0|` (last axis: harmonics). The sum is
+    written out: XLA's CPU code reduces a short last axis several times slower than the
+    same arithmetic in one elementwise kernel (`benchmarks/bench_surrogate.py`)."""
+    return sum(xp.hypot(cos[..., h], sin[..., h]) for h in range(cos.shape[-1]))
 
 
-def certified_by_amplitude(const, cos, sin, threshold=0.0):
+def certified_by_amplitude(const, cos, sin, threshold=0.0, xp=np):
     """True where `const - amplitude_bound >= threshold` proves `p >= threshold` for every
-    `tau` (numpy, `const` `(B,)`, `cos`/`sin` `(B, H)`); False proves nothing. The bound is
-    asked to hold by `1e-12` of the polynomial's scale more, against its own rounding."""
-    bound = amplitude_bound(cos, sin)
-    return const - bound - threshold >= 1e-12 * (np.abs(const) + bound + np.abs(threshold))
+    `tau` (`const` `(...)`, `cos`/`sin` `(..., H)`); False proves nothing. The bound is asked
+    to hold by `1e-12` of the polynomial's scale more, against its own rounding."""
+    bound = amplitude_bound(cos, sin, xp)
+    return const - bound - threshold >= 1e-12 * (xp.abs(const) + bound + xp.abs(threshold))
 
 
 def peak_bound(cos, sin, nodes: int, xp=np):

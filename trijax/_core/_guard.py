@@ -32,6 +32,7 @@ from equinox.internal import unvmap_any
 from jax.sharding import PartitionSpec
 
 from .. import _checks as checks
+from . import _fourier
 from ._gait import Gait
 from ._sharding import batch_mesh
 from ._shapes import NAMES as SIDES, row_label, triangle_inequality
@@ -301,10 +302,10 @@ def guard_at_nodes(out, gait: Gait, robot, mode: str, what: str = "", result=())
     # the spheres apart and the triangle inequalities strict passes the node check for
     # certain; the nodes are evaluated only when some gait of the batch is not so certified
     # (the same `Diagnosis` either way).
-    # Written out per side and harmonic: reductions over the short last axes ran several
-    # times slower than the surrogate itself on the CPU (`benchmarks/bench_surrogate.py`).
+    # Per side: reductions over the short side axis ran several times slower than the
+    # surrogate itself on the CPU (`benchmarks/bench_surrogate.py`).
     mean, cos, sin = gait.mean, gait.cos, gait.sin
-    bound = [sum(jnp.hypot(cos[..., i, h], sin[..., i, h]) for h in range(gait.harmonics)) for i in range(3)]
+    bound = [_fourier.amplitude_bound(cos[..., i, :], sin[..., i, :], jnp) for i in range(3)]
     lower = [mean[..., i] - bound[i] for i in range(3)]
     total_mean, total_bound = mean[..., 0] + mean[..., 1] + mean[..., 2], bound[0] + bound[1] + bound[2]
     certain = jnp.ones(batch, bool)

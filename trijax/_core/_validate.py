@@ -241,14 +241,32 @@ _MASK_CHUNK = 256
 
 @functools.partial(jax.jit, static_argnames=("nodes",))
 def _mask(gait, robot, margin, nodes: int):
-    return over_batch(lambda g: _mask_one(g, robot, margin, nodes), gait, gait.batch_shape, _MASK_CHUNK)
+    def chunk(g):  # of a whole chunk (leading axis): its `lax.cond` is the chunk's
+        return _mask_one(g, robot, margin, nodes)
+
+    return over_batch(chunk, gait, gait.batch_shape, _MASK_CHUNK, rows=chunk)
 
 
 def _mask_one(gait, robot, margin, nodes: int):
     const, cos, sin = _constraint_polynomials(gait, margin)
+    threshold = jnp.concatenate([jnp.full(3, 2.0 * robot.radius), jnp.zeros(3)])
+    if robot.collinear:
+        return _mask_on_grid(gait, robot, const, cos, sin, threshold, nodes)
+    # As `validate` (`_certain`): a chunk whose every gait is certified by the amplitude
+    # bounds alone skips the grid. Under `vmap` both branches run.
+    certain = jnp.all(_fourier.certified_by_amplitude(const, cos, sin, threshold, jnp), axis=-1)
+    certain = certain & jnp.all(gait.mean > 0, axis=-1)
+    if not robot.model.always_definite:
+        lower = gait.mean - jnp.stack([_fourier.amplitude_bound(gait.cos[..., i, :], gait.sin[..., i, :], jnp)
+                                       for i in range(3)], axis=-1)
+        certain = certain & robot.model.certifies_definite(lower, robot.radius, xp=jnp)
+    return jax.lax.cond(jnp.all(certain), lambda: certain,
+                        lambda: _mask_on_grid(gait, robot, const, cos, sin, threshold, nodes))
+
+
+def _mask_on_grid(gait, robot, const, cos, sin, threshold, nodes: int):
     vals = _fourier.on_grid(const, cos, sin, nodes, summed=True)  # (..., 6, nodes), per chunk
     lower = jnp.min(vals, axis=-1) - _fourier.interpolation_slack(cos, sin, nodes, jnp)
-    threshold = jnp.concatenate([jnp.full(3, 2.0 * robot.radius), jnp.zeros(3)])
     if robot.collinear:  # the sides only (no triangle inequalities), and k = l + m
         ok = jnp.all(lower[..., :3] >= threshold[:3], axis=-1)
         gap = jnp.maximum(jnp.abs(gait.mean[..., 0] - gait.mean[..., 1] - gait.mean[..., 2]), jnp.maximum(
@@ -267,12 +285,15 @@ def _mask_one(gait, robot, margin, nodes: int):
         # (sampled, as `validate` does), by the signs of the LDL^T pivots.
         from ._geometry import _body_positions as body_positions  # invalid rows replaced below
 
-        h = gait.harmonics
-        sides = jnp.swapaxes(_fourier.on_grid(gait.mean, gait.cos, gait.sin, _fourier.default_grid(h)), -1, -2)
-        sides = jnp.where(ok[..., None, None], sides, 1.0)  # keep the geometry defined
-        mat = interaction_matrix(body_positions(sides), robot.radius, model)
-        sampled = jnp.all(is_positive_definite(mat, 1e-12), axis=-1)  # min eigenvalue > 1e-12
-        ok = ok & (certified | sampled)
+        def sampled():
+            h = gait.harmonics
+            sides = jnp.swapaxes(_fourier.on_grid(gait.mean, gait.cos, gait.sin, _fourier.default_grid(h)), -1, -2)
+            sides = jnp.where(ok[..., None, None], sides, 1.0)  # keep the geometry defined
+            mat = interaction_matrix(body_positions(sides), robot.radius, model)
+            return jnp.all(is_positive_definite(mat, 1e-12), axis=-1)  # min eigenvalue > 1e-12
+
+        # Sampled only where some gait of the chunk needs it (under `vmap`: always).
+        ok = ok & (certified | jax.lax.cond(jnp.all(certified | ~ok), lambda: certified, sampled))
     return ok
 
 
@@ -286,6 +307,8 @@ def is_valid(gait, robot, *, triangle_margin=DEFAULT_TRIANGLE_MARGIN, nodes: int
     `1e-5 L` at the default grid for amplitude 0.2, `H = 2`) of a bound, where `validate`
     would refine the grid. Definiteness of the `"oseen"` and `"oseen-linear"` matrices as
     in `validate` (block-Gershgorin certificate, sampled eigenvalues where inconclusive).
+    The batch is checked 256 gaits at a time, and a chunk whose every gait `validate`'s
+    amplitude certificate passes (module docstring) skips the grid.
     `triangle_margin` is a leaf: changing it does not recompile.
     """
     if not isinstance(gait, Gait) or not isinstance(robot, Robot):
