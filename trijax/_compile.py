@@ -56,6 +56,10 @@ CLASSIC_CPU_EMITTERS = {"xla_cpu_use_fusion_emitters": False}
 # Rounding then differs from the default options' in the last bits, as between two shapes.
 QUICK_CPU_COMPILE = {**CLASSIC_CPU_EMITTERS, "xla_backend_optimization_level": 1}
 RUN_ONCE_CPU = {**CLASSIC_CPU_EMITTERS, "xla_backend_optimization_level": 0}
+# Without XLA's CPU pass that splits large kernels over its threads (xla/service/cpu/
+# parallel_task_assignment.cc) a program runs wholly on its calling thread: for the parts of
+# a batch that host threads run side by side (`_core/_streams.py`).
+SERIAL_CPU = {"xla_disable_hlo_passes": "cpu-parallel-task-assigner"}
 
 
 def _unless_flagged(options: dict | None) -> dict | None:

@@ -30,11 +30,12 @@ import numpy as np
 from equinox.internal import unvmap_any
 
 from .. import _checks as checks
-from .._compile import QUICK_CPU_COMPILE, on_default_device, stored_jit
+from .._compile import QUICK_CPU_COMPILE, SERIAL_CPU, on_default_device, stored_jit
 from . import _fourier
 from ._gait import Gait
 from ._robot import Robot
 from ._se2 import MeanMotion, mean_motion_from_net
+from ._streams import parts_for, split_rows
 from ._sharding import flatten_batch, local_part, over_batch, pad_rows
 from ._adjoint import twist_and_power
 from ._linalg import reciprocal
@@ -339,6 +340,10 @@ _evaluate = stored_jit(_evaluate_summary, static_argnames=_STATICS)
 _evaluate_few = stored_jit(_evaluate_summary, static_argnames=_STATICS, cpu_options=QUICK_CPU_COMPILE)
 
 
+# The same program for the parts of a large eager batch, one per host thread (`_streams`).
+_evaluate_serial = stored_jit(_evaluate_summary, static_argnames=_STATICS, cpu_options=SERIAL_CPU)
+
+
 def _eager_kernel(rows: int):
     """The compiled kernel for an eager call of `rows` rows (1 for a single gait)."""
     return _evaluate_few if rows < CHUNK else _evaluate
@@ -365,6 +370,8 @@ def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, r
         pending = _eager(gait, robot, nodes, kernel, _all if refine else select)
         if certify:
             validate_gait(gait, robot)
+        if callable(pending):  # a batch split over host threads: its parts are waited for here
+            pending = pending()
     if refine and eager:
         # Concrete gaits are refined row by row on the host: the finer program is compiled
         # only when some gait needs it, and only those gaits pay for it. The whole summary
@@ -394,10 +401,18 @@ def _eager(gait: Gait, robot: Robot, nodes: int, mode: str, select):
     copies of its last gait (valid wherever the batch is: the guard's verdict on the real
     rows is unchanged), on the host, so that no eager array operation compiles either; the
     padding is dropped from every output. Batches of a bucket's size, and batches placed
-    anywhere but on the default device alone, are evaluated as they are (and where they are)."""
+    anywhere but on the default device alone, are evaluated as they are (and where they are).
+    A batch large enough to split over host threads (`_streams.parts_for`) is, and then the
+    return value is a function that waits for the result."""
     batch = gait.batch_shape
     size = int(np.prod(batch)) if batch else 0
-    if not batch or bucket(size) == size or not all(on_default_device(x) for x in jax.tree_util.tree_leaves(gait)):
+    placed = all(on_default_device(x) for x in jax.tree_util.tree_leaves(gait))
+    parts = parts_for(size) if placed and size > CHUNK else 1
+    if parts > 1:  # one part per host thread (`_streams`), the same numbers
+        flat = flatten_batch(jax.tree_util.tree_map(np.asarray, gait), len(batch))
+        finish = split_rows(_evaluate_serial, flat, robot, nodes, mode, select, parts=parts, wait=False)
+        return lambda: jax.tree_util.tree_map(lambda y: to_device(y.reshape(batch + y.shape[1:])), finish())
+    if not batch or bucket(size) == size or not placed:
         return _eager_kernel(max(size, 1))(gait, robot, nodes, mode, select)
     flat = flatten_batch(jax.tree_util.tree_map(np.asarray, gait), len(batch))
     out = _eager_kernel(bucket(size))(pad_rows(flat, bucket(size)), robot, nodes, mode, select)
