@@ -35,7 +35,8 @@ too and must agree to 1e-12, and its rate is reported beside.
 `jax.block_until_ready`, timed in alternating rounds (trijax, then the peer at each
 setting) and each quantity's best round kept, so that the machine's drift does not enter
 the ratios: trijax at its default accuracy at the peer's batch
-and at 10^4 (its throughput), the peer at its batch (`--batch`, vmapped). Gradients of
+and at 10^4 (its throughput), under `jax.jit` and as its eager call (certified validation
+included; split over one host thread per core), the peer at its batch (`--batch`, vmapped). Gradients of
 `|dZ|^2` (`dZ = dX + i dY`) w.r.t. the `6 H` Fourier coefficients: trijax `jax.grad` of the
 batch sum (`bench_gradient.functions`); the peer forward mode (`jax.jacfwd`, per gait,
 vmapped): an earlier measurement (issue 16) found its reverse mode through the RK4 scan did
@@ -321,15 +322,24 @@ def main(argv=None):
     rep = args.repeats
     big = take(gait, slice(0, THROUGHPUT_BATCH))
     _, _, tj_grad_big = functions(robot, big.mean)
+    # trijax's eager call too (certified validation and refinement included), which splits a
+    # concrete batch over one host thread per core (trijax/_core/_streams.py).
+    def tj_eager(g):
+        return tj.net_motion(g, robot)
+
+    eager_diff = float(np.abs(np.asarray(tj_eager(big)) - np.asarray(tj_fwd(big))).max() / np.abs(ref).max())
+    if not eager_diff < 1e-12:
+        raise RuntimeError(f"trijax's eager and jitted maps disagree: {eager_diff}")
     for f, a in ((tj_fwd, (small,)), (tj_fwd, (big,)), (tj_grad_big, (big.cos, big.sin)), (public, (d_small,))):
         jax.block_until_ready(f(*a))
     inf = float("inf")
-    t_tj_small = t_tj_big = t_tj_grad = t_public = inf
+    t_tj_small = t_tj_big = t_tj_grad = t_public = t_tj_eager = inf
     t_peer = {s["steps"]: inf for s in settings}
     t_jac = dict(t_peer)
     for r in range(max(rep, 2)):
         t_tj_small = min(t_tj_small, mean_call_time(tj_fwd, small, min_time=0.2))
         t_tj_big = min(t_tj_big, mean_call_time(tj_fwd, big, min_time=0.2))
+        t_tj_eager = min(t_tj_eager, mean_call_time(tj_eager, big, min_time=0.2))
         t_tj_grad = min(t_tj_grad, mean_call_time(tj_grad_big, big.cos, big.sin, min_time=0.2))
         t_public = min(t_public, mean_call_time(public, d_small))
         for s in settings:
@@ -338,9 +348,11 @@ def main(argv=None):
             if r < max(1, rep - 1):
                 t_jac[n] = min(t_jac[n], mean_call_time(jac, coeffs, g_small.mean, n))
     tj_rate = THROUGHPUT_BATCH / t_tj_big
+    tj_eager_rate = THROUGHPUT_BATCH / t_tj_eager
     tj_grad_rate = THROUGHPUT_BATCH / t_tj_grad
     print(f"\ntrijax: error {tj_err:.1e} (default nodes); {args.batch / t_tj_small:.3g} gait-periods/s at batch "
-          f"{args.batch}, {tj_rate:.3g}/s at {THROUGHPUT_BATCH}; gradients {tj_grad_rate:.3g}/s at {THROUGHPUT_BATCH}")
+          f"{args.batch}, {tj_rate:.3g}/s at {THROUGHPUT_BATCH} (jitted), {tj_eager_rate:.3g}/s eagerly (validated, "
+          f"as the jitted map to {eager_diff:.0e}); gradients {tj_grad_rate:.3g}/s at {THROUGHPUT_BATCH}")
     print(f"peer compile: forward {peer_compile:.0f} s, public rollout {pub_compile:.0f} s, "
           f"forward-mode gradient {peer_grad_compile:.0f} s")
     print(f"\n{'setting':>8s} {'steps':>6s} {'peer err':>9s} {'peer /s':>9s} {'trijax/peer':>12s} "
@@ -353,6 +365,7 @@ def main(argv=None):
         row = dict(s, peer_rate=args.batch / t_peer[n], peer_grad_rate=args.grad_batch / t_jac[n],
                    grad_rel_diff=gdiff, trijax_rate=tj_rate, trijax_grad_rate=tj_grad_rate)
         row["ratio"] = tj_rate / row["peer_rate"]
+        row["eager_ratio"] = tj_eager_rate / row["peer_rate"]
         row["grad_ratio"] = tj_grad_rate / row["peer_grad_rate"]
         rows.append(row)
         print(f"{s['target']:8.0e} {n:6d} {s['max_rel_err']:9.1e} {row['peer_rate']:9.3g} {row['ratio']:11.3g}x "
@@ -372,6 +385,7 @@ def main(argv=None):
         batch=args.batch, grad_batch=args.grad_batch, reference_nodes=REFERENCE_NODES,
         scipy_gaits=args.scipy_gaits, scipy_rel_diff=scipy_diff, trijax_max_rel_err=tj_err,
         trijax_rate_small_batch=args.batch / t_tj_small, trijax_rate=tj_rate, trijax_grad_rate=tj_grad_rate,
+        trijax_eager_rate=tj_eager_rate, trijax_eager_vs_jitted=eager_diff,
         throughput_batch=THROUGHPUT_BATCH, peer_scan=scan, rows=rows,
         public_rollout=dict(steps=n6, rate=public_rate, max_diff=pub_diff, compile_s=pub_compile),
         peer_compile_s=dict(forward=peer_compile, forward_mode_gradient=peer_grad_compile),

@@ -6,7 +6,8 @@ R = 0.1) is first checked: the error of the default quadrature (`N = default_nod
 is timed under `jax.jit` (the way it runs inside a user's jitted sweep or optimiser; the
 run-time node checks are on) for batches of 1, 100, 10^4 and 10^5 gaits: best of several
 blocked calls after compilation. Extra rows: the eager call at 10^4 (which certifies
-every gait with `trijax.validate` first), `N = 48` (only claimed where it meets 1e-9 on
+every gait with `trijax.validate` meanwhile and refines where its estimate asks; a concrete
+batch is split over one host thread per core), the same without validation and refinement, `N = 48` (only claimed where it meets 1e-9 on
 the same 10^4 gaits), and the batch split over 2 CPU devices (`shard_map`, in a fresh
 process with `--xla_force_host_platform_device_count=2`).
 
@@ -111,6 +112,8 @@ def main(argv=None, base=None):
             g = take(gaits, slice(0, 10_000))
             t = best_time(lambda g: tj.net_motion(g, robot), g, repeats=2)  # warm-up compiles
             row(model, "eager (validates)", 10_000, 10_000 / t, err)
+            t = best_time(lambda g: tj.net_motion(g, robot, validate=False, refine=False), g, repeats=5)
+            row(model, "eager, refine=False, validate=False", 10_000, 10_000 / t, err)
             for small in (48, 64):
                 e = accuracy(acc_set, robot, small)
                 if e < TARGET_ACCURACY:

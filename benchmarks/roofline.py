@@ -38,6 +38,11 @@ for the program trijax runs, in three steps, and compares it with the program's 
    one process leaves of it. Each stream's result is checked against this process's map of
    the same gaits.
 
+The map is timed twice: under `jax.jit` (as inside a caller's jitted program) and as the
+eager call of a concrete batch, which trijax splits over one host thread per core, each
+running a program compiled without XLA's own splitting (`trijax/_core/_streams.py`),
+with and without its certified validation.
+
 The count is checked against XLA's own cost analysis (within 30%: XLA also counts the FFT),
 the map's result at batch 10^4 against the chunk alone and against twice the nodes; then
 the map is timed at batch 10^4, in alternation with the costs.
@@ -72,6 +77,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import trijax as tj  # noqa: E402
 from _common import RADIUS, RESULTS, benchmark_gaits, mean_call_time, take, write_json  # noqa: E402
+from trijax._core._streams import streams as tj_streams  # noqa: E402  (how many host threads)
 
 CHUNK = 256  # gaits per chunk of the map (README, "Many gaits"): one kernel, no loop
 
@@ -370,12 +376,25 @@ def main(argv=None):
     unit_timer, lib_timer = cost_timers((CHUNK, nodes)), library_timers(work, CHUNK)
     # The machine's speed drifts (up to 2x within a minute here): the costs and the map are
     # timed in alternation, and each quantity's best round kept (the least disturbed).
+    # The eager call of a concrete batch as well: split over one host thread per core
+    # (trijax/_core/_streams.py), which a map inside a caller's `jit` cannot be.
+    def eager(g, validate):
+        return jax.block_until_ready(tj.net_motion(g, robot, nodes=nodes, refine=False, validate=validate))
+
+    streamed = eager(gaits, False)
+    agree_eager = float(jnp.max(jnp.abs(streamed - big)) / jnp.max(jnp.abs(big)))
+    if not agree_eager < 1e-12:
+        raise RuntimeError(f"map check failed: eager (split over threads) vs jitted {agree_eager:.1e}")
     units, libs, t_chunk, t_batch = [], [], math.inf, math.inf
+    t_eager = {False: math.inf, True: math.inf}
     for _ in range(args.rounds):
         units.append(unit_timer())
         libs.append(lib_timer())
         t_chunk = min(t_chunk, mean_call_time(net, chunk, min_time=0.1) / CHUNK)
         t_batch = min(t_batch, mean_call_time(net, gaits, min_time=0.2) / args.batch)
+        for validate in t_eager:
+            t_eager[validate] = min(t_eager[validate], mean_call_time(
+                lambda g, v=validate: eager(g, v), gaits, min_time=0.2) / args.batch)
     unit = {k: min(u[k] for u in units) for k in units[0]}
     lib = {k: min(v[k] for v in libs) for k in libs[0]}
     parts = _bound_parts(work, unit, lib)
@@ -402,6 +421,10 @@ def main(argv=None):
     print(f"  {'total':34s} {bound * 1e6:7.3f} us  -> roofline {1 / bound:.3g} gait-periods/s")
     print(f"trijax: {1 / t_batch:.3g} gait-periods/s at batch {args.batch} ({bound / t_batch:.2f} "
           f"of the roofline), {1 / t_chunk:.3g} at batch {CHUNK}")
+    print(f"trijax eagerly, split over {tj_streams()} host threads (`net_motion(..., refine=False)`): "
+          f"{1 / t_eager[False]:.3g} gait-periods/s ({bound / t_eager[False]:.2f} of the roofline), "
+          f"{1 / t_eager[True]:.3g} with its certified validation ({bound / t_eager[True]:.2f}); "
+          f"results as the jitted map's to {agree_eager:.0e}")
     if cores is not None:
         print(f"per core ({cores['cpus']} CPUs; step 4): the same arithmetic on one core "
               f"{cores['bound_one_core_s'] * 1e6:.3f} us per gait-period, of which matrix product and FFT "
@@ -416,6 +439,9 @@ def main(argv=None):
                   work_per_gait={k: v for k, v in work.items() if isinstance(v, float)}, xla_flops_per_gait=xla_flops,
                   cost_per_op_s=unit, bound_parts_s=parts, bound_s=bound, roofline_rate=1 / bound,
                   rate=1 / t_batch, rate_chunk=1 / t_chunk, fraction_of_roofline=bound / t_batch,
+                  eager=dict(streams=tj_streams(), rate=1 / t_eager[False], fraction_of_roofline=bound / t_eager[False],
+                             rate_validated=1 / t_eager[True], fraction_validated=bound / t_eager[True],
+                             vs_jitted=agree_eager),
                   overlap_s=dict(divisions=t_div, multiply_adds=t_muladd, both=t_both),
                   check=dict(batch_vs_chunk=agree, error_vs_double_nodes=error), per_core=cores)
     write_json(args.out, "roofline.json", result)

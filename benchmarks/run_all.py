@@ -59,13 +59,20 @@ def targets(base, period, gradient, simulate, surrogate, compile_rows, peer=None
         out.append(("  or the measured roofline of its arithmetic (roofline.py; reached: >= 0.9 of it)",
                     f"roofline {bound['roofline_rate']:.3g}/s; the map {bound['rate']:.3g}/s in that stage, "
                     f"{bound['fraction_of_roofline']:.2f} of it", bound["fraction_of_roofline"] >= 0.9))
+        eager = bound.get("eager")
+        if eager:  # a concrete batch, split over one host thread per core (trijax/_core/_streams.py)
+            out.append((f"  the eager map, split over {eager['streams']} host threads (refine=False; same roofline)",
+                        f"{eager['rate']:.3g}/s, {eager['fraction_of_roofline']:.2f} of it; validated "
+                        f"{eager['rate_validated']:.3g}/s, {eager['fraction_validated']:.2f}",
+                        eager["fraction_of_roofline"] >= 0.9))
         cores = bound.get("per_core")
         if cores:  # the same arithmetic at one core's rates, every core busy (roofline.py, step 4)
             fraction = bound["rate"] / cores["roofline_rate"]
             out.append(("  or the per-core bound (roofline.py, step 4; reached: >= 0.9 of it)",
                         f"per-core bound {cores['roofline_rate']:.3g}/s; the map {fraction:.2f} of it, one "
-                        f"single-CPU process per core {cores['streams_rate'] / cores['roofline_rate']:.2f}",
-                        fraction >= 0.9))
+                        f"single-CPU process per core {cores['streams_rate'] / cores['roofline_rate']:.2f}"
+                        + (f", the eager map {eager['rate'] / cores['roofline_rate']:.2f}" if eager else ""),
+                        fraction >= 0.9 or bool(eager and eager["rate"] >= 0.9 * cores["roofline_rate"])))
     for batch in (256, 10_000):
         g = _pick(gradient, batch=batch)
         if g:
@@ -96,6 +103,9 @@ def targets(base, period, gradient, simulate, surrogate, compile_rows, peer=None
         out.append((f"map >= 4000x SoftMobility at its 1e-6 setting ({first['steps']} RK4 steps)",
                     f"{first['ratio']:.3g}x (peer {first['peer_rate']:.3g}/s, err {first['max_rel_err']:.0e})",
                     first["ratio"] >= 4000))
+        if "eager_ratio" in first:  # trijax's eager call: validated, split over host threads
+            out.append(("  trijax's eager call (validated; one host thread per core)", f"{first['eager_ratio']:.3g}x",
+                        first["eager_ratio"] >= 4000))
         out.append(("gradients >= 3000x SoftMobility's (same setting; its forward mode)",
                     f"{first['grad_ratio']:.3g}x (peer {first['peer_grad_rate']:.3g}/s)", first["grad_ratio"] >= 3000))
     return out

@@ -136,3 +136,33 @@ def test_sweep_input_errors(gaits, tmp_path):
         tj.sweep(efficiency, lambda i: gaits, ROBOT, tmp_path / "b", count=COUNT, chunk=CHUNK, name="x")
     with pytest.raises(ValueError, match="batched Gait"):
         tj.sweep(efficiency, tj.generic_gait(0.1), ROBOT, tmp_path / "c")
+
+
+def test_sweep_of_large_chunks_split_over_host_threads(tmp_path, monkeypatch):
+    """Chunks of 2048 gaits run as two parts of 1024 on two host threads (`_core/_streams.py`):
+    the numbers are the unsplit map's to rounding, and an invalid gait of the second part of
+    the second chunk is named by its index in the sweep after the first chunk is written."""
+    from trijax._core import _streams
+
+    chunk = 2 * _streams.MIN_ROWS_PER_STREAM
+    count = chunk + 1030  # the second chunk padded
+    rng = np.random.default_rng(9)
+    raw = tj.Gait(np.ones((count, 3)), rng.normal(size=(count, 3, 2)), rng.normal(size=(count, 3, 2)))
+    gaits = raw.with_amplitude(0.15)
+    monkeypatch.setenv("TRIJAX_STREAMS", "1")
+    direct = tj.period_summary(gaits, ROBOT, refine=False)
+    monkeypatch.setenv("TRIJAX_STREAMS", "2")
+    calls = []
+    real = _streams.split_rows
+    monkeypatch.setattr("trijax._scale._sweep.split_rows", lambda *a, **k: calls.append(k["parts"]) or real(*a, **k))
+    out = tj.sweep(efficiency, gaits, ROBOT, tmp_path / "s", chunk=chunk, nodes=tj.default_nodes(2), progress=False)
+    assert calls == [2, 2]
+    np.testing.assert_allclose(out["net"], direct.net, rtol=1e-10, atol=1e-16)
+    np.testing.assert_allclose(out["eta"], direct.speed_per_power, rtol=1e-10)
+    bad_row = chunk + 1027  # the second part of the second chunk (rows 1024-2047 of it)
+    cos = np.array(gaits.cos)
+    cos[bad_row, 2, 0] = 0.9  # side m dips below 2R
+    bad = tj.Gait(gaits.mean, cos, gaits.sin)
+    with pytest.raises(ValueError, match=rf"gait {bad_row} of the sweep"):
+        tj.sweep(efficiency, bad, ROBOT, tmp_path / "bad", chunk=chunk, nodes=tj.default_nodes(2), progress=False)
+    assert sorted(f for f in os.listdir(tmp_path / "bad") if f.startswith("chunk_")) == ["chunk_000000.npz"]

@@ -93,6 +93,10 @@ def split_rows(kernel, tree, *args, parts: int, wait: bool = True):
         finally:  # every part finished (or failed) before this returns or raises
             concurrent.futures.wait(futures)
         outs += [f.result() for f in futures]
+        for leaf in jax.tree_util.tree_leaves(outs[0]):
+            if np.shape(leaf)[:1] != (per,):
+                raise ValueError(f"an output of shape {np.shape(leaf)} for a part of {per} rows: every output's "
+                                 "leading axis must be the rows")
         return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=0)[:size], *outs)
 
     return finish() if wait else finish

@@ -28,11 +28,13 @@ import jax
 import numpy as np
 
 from .. import _checks as checks
+from .._compile import SERIAL_CPU, cpu_jit
 from .._core._gait import Gait
 from .._core._guard import raise_invalid
 from .._core._period import PeriodSummary, _summary, check_nodes
 from .._core._robot import Robot
 from .._core._sharding import flatten_batch, pad_rows
+from .._core._streams import parts_for, split_rows
 from .._core._validate import validate as validate_gaits
 from .._io import _runfolder
 from .._io._progress import Progress
@@ -126,18 +128,19 @@ def _as_dict(out) -> dict:
 
 
 @functools.lru_cache(maxsize=32)
-def _evaluator(fn, nodes, refine):
+def _evaluator(fn, nodes, refine, serial=False):
     """The jitted chunk evaluation, cached so that rerunning a sweep does not recompile:
     `(results, diagnosis)`, NaN in every output of an invalid gait; with `check`, the host
     refuses the chunk before writing it (`sweep`). No host callback, so the program can be
-    kept in JAX's persistent cache, and one program serves both settings of `check`."""
+    kept in JAX's persistent cache, and one program serves both settings of `check`.
+    `serial`: compiled to run on its calling thread, for a chunk split over host threads
+    (`_core/_streams.py`)."""
 
-    @jax.jit
     def evaluate(g, r):
         summary, diag = _summary(g, r, nodes, "nan", refine)
         return _as_dict(fn(summary)), diag
 
-    return evaluate
+    return cpu_jit(evaluate, SERIAL_CPU) if serial else jax.jit(evaluate)
 
 
 def _readable(file, size):
@@ -277,7 +280,8 @@ def sweep(
 def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes, refine, check, validate, progress,
          on_chunk):
     """The chunks of `sweep` not yet on disk, computed and written."""
-    evaluate = _evaluator(fn, nodes, refine)
+    parts = parts_for(chunk)  # a chunk split over host threads (`_core/_streams.py`) where it is large
+    evaluate = _evaluator(fn, nodes, refine, serial=parts > 1)
     sizes = [min(chunk, count - i * chunk) for i in range(chunks)]
     todo = []
     for i in range(chunks):
@@ -293,7 +297,7 @@ def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes,
 
     def write(i, result, size, g):
         nonlocal done_chunks, done_gaits
-        out, diag = result
+        out, diag = result() if callable(result) else result
         if check:  # refuse the chunk, naming the gait, before anything of it is written
             diag = jax.tree_util.tree_map(lambda x: np.asarray(x)[:size], diag)
             raise_invalid(g, robot, diag, nodes, offset=i * chunk, label=lambda j: f"gait {j} of the sweep")
@@ -316,7 +320,11 @@ def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes,
             size = g.mean.shape[0]
             # Pad the last chunk: one compiled shape for every chunk. Asynchronous: the
             # chunk is certified (`validate`) and the previous one written while it runs.
-            out = evaluate(pad_rows(g, chunk) if size < chunk else g, robot)
+            padded = pad_rows(g, chunk) if size < chunk else g
+            if parts > 1:
+                out = split_rows(evaluate, jax.tree_util.tree_map(np.asarray, padded), robot, parts=parts, wait=False)
+            else:
+                out = evaluate(padded, robot)
             if validate:
                 try:
                     validate_gaits(g, robot)
