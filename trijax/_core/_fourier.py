@@ -180,9 +180,10 @@ def interpolation_slack(cos, sin, nodes: int, xp=np):
 
 def amplitude_bound(cos, sin, xp=np):
     """`B = sum_n |p_n| >= max_tau |p(tau) - c_0|` (last axis: harmonics). The sum is
-    written out: XLA's CPU code reduces a short last axis several times slower than the
-    same arithmetic in one elementwise kernel (`benchmarks/bench_surrogate.py`)."""
-    return sum(xp.hypot(cos[..., h], sin[..., h]) for h in range(cos.shape[-1]))
+    written out: both numpy and XLA's CPU code reduce a short last axis several times
+    slower than they add its slices (`benchmarks/bench_surrogate.py`)."""
+    size = xp.hypot if xp is not np else (lambda c, s: np.sqrt(c * c + s * s))  # numpy's hypot is slower
+    return sum(size(cos[..., h], sin[..., h]) for h in range(cos.shape[-1]))
 
 
 def certified_by_amplitude(const, cos, sin, threshold=0.0, xp=np):

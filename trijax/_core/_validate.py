@@ -110,12 +110,13 @@ def _check_collinear(mean, cos, sin, batch):
 
 
 def _triangle_polynomials(mean, cos, sin, margin):
-    """For each side `i`, `s_j + s_k - s_i - margin * perimeter` as `(const, cos, sin)`."""
-    perim = mean.sum(axis=-1)
+    """For each side `i`, `s_j + s_k - s_i - margin * perimeter` as `(const, cos, sin)`:
+    the sum of the three sides less twice side `i`."""
+    # Sums written out: numpy reduces an axis of three slower than it adds the slices.
+    perim = mean[:, 0] + mean[:, 1] + mean[:, 2]
+    total_cos, total_sin = cos[:, 0] + cos[:, 1] + cos[:, 2], sin[:, 0] + sin[:, 1] + sin[:, 2]
     for i in range(3):
-        sign = np.ones(3)
-        sign[i] = -1.0
-        yield i, mean @ sign - margin * perim, np.einsum("i,bih->bh", sign, cos), np.einsum("i,bih->bh", sign, sin)
+        yield i, perim - 2.0 * mean[:, i] - margin * perim, total_cos - 2.0 * cos[:, i], total_sin - 2.0 * sin[:, i]
 
 
 def _certain(mean, cos, sin, radius, model, margin):
