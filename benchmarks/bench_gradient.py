@@ -13,9 +13,7 @@ rates are the best rounds'.
 For a scalar that adds one number per gait, as this one does, `tj.value_and_grad_of_sum`
 takes each chunk's forward and backward pass back to back (no pass over the batch twice);
 it is timed too, in its own interleaved rounds with the forward pass, after its gradient is
-checked against `jax.grad`'s (to 1e-12); at batches large enough, also as eager calls, which
-split the batch over one host thread per core, against the eager forward pass (no
-validation or refinement, as the gradient). It is the gradient's floor for any scalar: a
+checked against `jax.grad`'s (to 1e-12). It is the gradient's floor for any scalar: a
 general function of the batch's net motions needs every chunk's cotangent before any
 chunk's backward pass, hence the forward pass again (or its residuals stored).
 
@@ -34,7 +32,6 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import trijax as tj  # noqa: E402
-from trijax._core._streams import parts_for  # noqa: E402  (whether an eager batch is split)
 from _common import (  # noqa: E402
     RADIUS, RESULTS, baseline, benchmark_gaits, fmt_ratio, mean_call_time, ratio, take, write_json,
 )
@@ -49,24 +46,16 @@ def functions(robot, mean):
     return loss, forward, jax.jit(jax.grad(loss, argnums=(0, 1)))
 
 
-def _squared_displacement(summary):
-    return summary.net[..., 0] ** 2 + summary.net[..., 1] ** 2
+def summed_gradient(robot, mean):
+    """The same gradient by `tj.value_and_grad_of_sum` (module docstring), jitted."""
+    def fn(summary):
+        return summary.net[..., 0] ** 2 + summary.net[..., 1] ** 2
 
-
-def summed_gradient(robot, mean, jit=True):
-    """The same gradient by `tj.value_and_grad_of_sum` (module docstring), jitted, or
-    (`jit=False`) its eager call, which splits a large batch over host threads."""
     def grad(cos, sin):
-        g = tj.value_and_grad_of_sum(_squared_displacement, tj.Gait(mean, cos, sin), robot, validate=False)[1]
+        g = tj.value_and_grad_of_sum(fn, tj.Gait(mean, cos, sin), robot, validate=False)[1]
         return g.cos, g.sin
 
-    return jax.jit(grad) if jit else grad
-
-
-def eager_forward(robot, mean):
-    """The forward pass as an eager call (no validation, no refinement: the nodes of the
-    gradient), split over host threads as the eager gradient is."""
-    return lambda cos, sin: tj.net_motion(tj.Gait(mean, cos, sin), robot, validate=False, refine=False)
+    return jax.jit(grad)
 
 
 def check_gradient(robot, gait, h=1e-6):
@@ -133,19 +122,6 @@ def main(argv=None, base=None):
         print(f"{'':7s} tj.value_and_grad_of_sum: {r['sum_ratio']:.2f}x the forward pass (rounds "
               f"{min(sum_ratios):.2f}-{max(sum_ratios):.2f}), {b / ts:.3g} gradients/s; max rel. diff to jax.grad "
               f"{diff:.1e}", flush=True)
-        if parts_for(b) > 1:  # eager calls of a concrete batch: both split over host threads
-            e_fwd, e_grad = eager_forward(robot, g.mean), summed_gradient(robot, g.mean, jit=False)
-            e_diff = max(float(jnp.max(jnp.abs(x - y)) / jnp.max(jnp.abs(y)))
-                         for x, y in zip(e_grad(g.cos, g.sin), want))
-            if not e_diff < 1e-12:
-                raise RuntimeError(f"eager value_and_grad_of_sum differs from jax.grad by {e_diff:.1e}")
-            tfe, tse, e_ratios = paired_times(e_fwd, e_grad, (g.cos, g.sin), rounds=args.rounds)
-            r.update(eager_streams=parts_for(b), eager_forward_rate=b / tfe, eager_sum_rate=b / tse,
-                     eager_sum_ratio=float(np.median(e_ratios)),
-                     eager_sum_ratio_range=[float(min(e_ratios)), float(max(e_ratios))], eager_rel_diff=e_diff)
-            print(f"{'':7s} both eagerly, split over {parts_for(b)} host threads: forward {b / tfe:.3g}/s, "
-                  f"tj.value_and_grad_of_sum {b / tse:.3g}/s, {r['eager_sum_ratio']:.2f}x (rounds "
-                  f"{min(e_ratios):.2f}-{max(e_ratios):.2f}); max rel. diff to jax.grad {e_diff:.1e}", flush=True)
     write_json(args.out, "bench_gradient.json", dict(model=args.model, rows=rows))
     return rows
 

@@ -84,11 +84,6 @@ def targets(base, period, gradient, simulate, surrogate, compile_rows, peer=None
                 out.append((f"  the same by tj.value_and_grad_of_sum (a sum over gaits; batch {batch})",
                             f"{g['sum_ratio']:.2f}x (median of paired rounds, {lo:.2f}-{hi:.2f})",
                             g["sum_ratio"] <= 3.0))
-            if "eager_sum_ratio" in g:  # both as eager calls, split over host threads
-                lo, hi = g["eager_sum_ratio_range"]
-                out.append((f"  both eagerly, split over {g['eager_streams']} host threads (batch {batch})",
-                            f"{g['eager_sum_ratio']:.2f}x ({lo:.2f}-{hi:.2f}); {g['eager_sum_rate']:.3g} gradients/s",
-                            g["eager_sum_ratio"] <= 3.0))
     out.append((f"surrogate >= 1e7 gaits/s (batch 1e6; this run {surrogate['batch']:.0e})", f"{surrogate['rate']:.3g}/s",
                 surrogate["rate"] >= 1e7))
     fast = [r for r in simulate if r["model"] == "rpy" and r["batch"] == 10_000 and r["max_rel_err"] <= TARGET_ACCURACY]

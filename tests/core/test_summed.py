@@ -73,37 +73,3 @@ def test_refuses_an_invalid_gait_and_a_bad_function(gaits):
         tj.value_and_grad_of_sum(lambda s: s.net, gaits, ROBOT, validate=False)
     with pytest.raises(ValueError, match="fn must be a function"):
         tj.value_and_grad_of_sum("speed", gaits, ROBOT)
-
-
-def test_a_large_concrete_batch_split_over_host_threads(gaits, monkeypatch):
-    """Two parts of 1024-odd gaits on two host threads (`_core/_streams.py`), the batch in
-    two axes: every gait's gradient is its gradient in a batch of its own (here the first
-    `COUNT` rows, evaluated alone), the value is the sum of the map's values, and an invalid
-    gait of the second part is named by its batch index."""
-    from trijax._core import _streams, _summed
-
-    monkeypatch.setenv("TRIJAX_STREAMS", "2")
-    rows = 2 * _streams.MIN_ROWS_PER_STREAM + 10
-    rng = np.random.default_rng(4)
-    big = tj.Gait(np.ones((rows, 3)), rng.normal(size=(rows, 3, 2)), rng.normal(size=(rows, 3, 2))).with_amplitude(0.15)
-    big = tj.Gait(*(np.concatenate([np.asarray(getattr(gaits, k)), np.asarray(getattr(big, k))[COUNT:]])
-                    for k in ("mean", "cos", "sin")))
-    shaped = jax.tree_util.tree_map(lambda x: x.reshape((2, rows // 2) + x.shape[1:]), big)
-    calls = []
-    monkeypatch.setattr(_summed, "split_rows", lambda *a, **k: calls.append(k["parts"]) or _streams.split_rows(*a, **k))
-    value, grad = tj.value_and_grad_of_sum(efficiency, shaped, ROBOT)
-    assert calls == [2] and grad.cos.shape == (2, rows // 2, 3, 2)
-    _, alone = tj.value_and_grad_of_sum(efficiency, gaits, ROBOT)  # the first COUNT rows
-    for name in ("mean", "cos", "sin"):
-        got = np.asarray(getattr(grad, name)).reshape((rows,) + np.shape(getattr(gaits, name))[1:])[:COUNT]
-        want = np.asarray(getattr(alone, name))
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
-    direct = np.asarray(efficiency(tj.period_summary(big, ROBOT, refine=False)))
-    assert float(value) == pytest.approx(float(np.sum(direct)), rel=1e-12)
-    bad = np.array(shaped.cos)
-    bad[1, 1000, 2, 0] = 0.9  # side m of gait [1, 1000] (row 2033, in the second part) dips below 2R
-    bad = tj.Gait(shaped.mean, bad, shaped.sin)
-    with pytest.raises(ValueError, match=r"gait\[1, 1000\]"):
-        tj.value_and_grad_of_sum(efficiency, bad, ROBOT, validate=False)
-    nan_value, _ = tj.value_and_grad_of_sum(efficiency, bad, ROBOT, validate=False, check=False)
-    assert np.isnan(float(nan_value))

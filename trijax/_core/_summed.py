@@ -19,16 +19,12 @@ import functools
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from .. import _checks as checks
-from .._compile import SERIAL_CPU, cpu_jit, on_default_device
-from .._precision import to_device
 from ._gait import Gait
 from ._guard import kernel_mode, mode_for, raise_invalid
 from ._period import CHUNK, _prepare, _summary
-from ._sharding import flatten_batch, over_batch
-from ._streams import parts_for, split_rows
+from ._sharding import over_batch
 from ._validate import is_traced, validate as validate_gait
 
 
@@ -57,37 +53,22 @@ def value_and_grad_of_sum(fn, gait: Gait, robot, *, nodes: int | None = None, ch
     nodes = _prepare(gait, robot, nodes)
     mode = mode_for(check, gait, robot)
     certify = checks.flag("validate", validate) and not is_traced(gait, robot)
-    batch = gait.batch_shape
-    size = int(np.prod(batch)) if batch else 0
-    split = 1 if is_traced(gait, robot) or size <= CHUNK else parts_for(size)
-    if split > 1 and all(on_default_device(x) for x in jax.tree_util.tree_leaves(gait)):
-        # A concrete batch split over host threads (`_streams`): per-gait values and
-        # gradients of each part, summed and joined on the host.
-        flat = flatten_batch(jax.tree_util.tree_map(np.asarray, gait), len(batch))
-        finish = split_rows(_per_gait_serial, flat, robot, fn, nodes, kernel_mode(mode), parts=split, wait=False)
-        if certify:
-            validate_gait(gait, robot)
-        values, grad, diag = finish()
-        value = to_device(np.sum(values))
-        grad = jax.tree_util.tree_map(lambda x: to_device(x.reshape(batch + x.shape[1:])), grad)
-        diag = jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), diag)
-    else:
-        # Dispatched first, the gaits certified on the host while it runs (as
-        # `period_summary` does): the kernel's own guard makes it safe on any gait.
-        value, grad, diag = _summed(fn, gait, robot, nodes, kernel_mode(mode))
-        if certify:
-            validate_gait(gait, robot)
+    # Dispatched first, the gaits certified on the host while it runs (as `period_summary`
+    # does): the kernel's own guard makes it safe on any gait.
+    value, grad, diag = _summed(fn, gait, robot, nodes, kernel_mode(mode))
+    if certify:
+        validate_gait(gait, robot)
     if mode == "flag":
         raise_invalid(gait, robot, diag, nodes)
     return value, grad
 
 
-def _per_gait_impl(gait: Gait, robot, fn, nodes: int, mode: str):
-    """`(values, gradients, diagnosis)` per gait of a flat batch (leading axis), over the
-    per-period map's own chunks of at most `CHUNK` gaits (`_sharding.over_batch`: equal
-    chunks, the batch padded with copies of its last gait, the padding dropped). Each
-    row's gradient depends on that row alone, so the padding's rows, dropped, change
-    nothing."""
+@functools.partial(jax.jit, static_argnames=("fn", "nodes", "mode"))
+def _summed(fn, gait: Gait, robot, nodes: int, mode: str):
+    """`(L, dL/dgait, diagnosis)`, over the per-period map's own chunks of at most `CHUNK`
+    gaits (`_sharding.over_batch`: equal chunks, the batch padded with copies of its last
+    gait, the padding dropped). Each row's gradient depends on that row alone, so the
+    padding's rows, dropped, change nothing."""
 
     def rows(g):  # one chunk (leading axis): per gait, its value, gradient and diagnosis
         def total(g):
@@ -101,20 +82,10 @@ def _per_gait_impl(gait: Gait, robot, fn, nodes: int, mode: str):
         (_, (values, diag)), grad = jax.value_and_grad(total, has_aux=True)(g)
         return values, grad, diag
 
-    return over_batch(None, gait, gait.batch_shape, CHUNK, rows=rows)
-
-
-# For the parts of a large concrete batch, one per host thread (`_streams`).
-_per_gait_serial = cpu_jit(_per_gait_impl, SERIAL_CPU, static_argnames=("fn", "nodes", "mode"))
-
-
-@functools.partial(jax.jit, static_argnames=("fn", "nodes", "mode"))
-def _summed(fn, gait: Gait, robot, nodes: int, mode: str):
-    """`(L, dL/dgait, diagnosis)` (`_per_gait_impl`, for any batch axes or none)."""
     batch = gait.batch_shape
     one = not batch  # a single gait: a batch of one
     tree = jax.tree_util.tree_map(lambda x: x[None], gait) if one else gait
-    values, grad, diag = _per_gait_impl(tree, robot, fn, nodes, mode)
+    values, grad, diag = over_batch(None, tree, batch or (1,), CHUNK, rows=rows)
     if one:
         grad, diag = jax.tree_util.tree_map(lambda x: x[0], (grad, diag))
     return jnp.sum(values), grad, diag
