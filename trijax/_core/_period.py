@@ -490,6 +490,10 @@ def period_summary(
       `jit`/`vmap`/`grad`, `jax.errors.JaxRuntimeError` naming the row, the side and the
       time (a quadrature node), from every field (`_guard`). `check=False` instead gives
       NaN in every output of an invalid gait's row, for masked sweeps.
+
+    Called eagerly on a batch of at least `2 * _streams.MIN_ROWS_PER_STREAM` gaits, the
+    batch is split over one host thread per core (`_streams`; `TRIJAX_STREAMS=1` turns it
+    off): the same numbers to rounding.
     """
     return _run(gait, robot, nodes, check, validate, _all, refine)
 
