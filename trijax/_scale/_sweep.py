@@ -200,6 +200,9 @@ def sweep(
     - `progress`: one status line on stderr. `on_chunk(index, results)`: called after each
       chunk is on disk (a hook for monitoring, or for stopping early by raising).
 
+    A chunk of at least `2 * _streams.MIN_ROWS_PER_STREAM` gaits is split over one host
+    thread per core (`trijax/_core/_streams.py`; `TRIJAX_STREAMS=1` turns it off).
+
     **Memory** does not grow with `count`: at most two chunks are in flight (one computed
     while the previous one is written), each `chunk * (8 (3 + 6H) + output bytes)` on the
     host and on the device, plus the per-period map's working set of `CHUNK = 256` gaits
