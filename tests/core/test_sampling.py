@@ -67,12 +67,20 @@ def test_mask_skips_the_grid_only_for_chunks_certified_whole(model, radius, wide
     (bad,), (edge,) = np.flatnonzero(~ok)[:1], np.flatnonzero(ok & ~sure)[:1]
     cos[chunk + 17], sin[chunk + 17] = wide.cos[bad], wide.sin[bad]
     cos[2 * chunk + 40], sin[2 * chunk + 40] = wide.cos[edge], wide.sin[edge]
+    if model == "rpy":
+        # A gait that the amplitude bound certifies 1e-9 from contact, where the grid's
+        # slack (about 4e-6 here) would refuse it: valid in a chunk certified whole and in
+        # one checked on the grid alike.
+        for row in (5, chunk + 50):
+            cos[row], sin[row] = 0.0, 0.0
+            cos[row, 0, 0] = 1.0 - 2 * radius - 1e-9
     gaits = tj.Gait(gaits.mean, cos, sin)
     sure = certain(gaits).reshape(3, chunk).all(axis=-1)
     np.testing.assert_array_equal(sure, [True, False, False])
     mask = np.asarray(tj.is_valid(gaits, robot))
     np.testing.assert_array_equal(mask, _validate_each(gaits, robot))
     assert not mask[chunk + 17] and mask[2 * chunk + 40] and mask.sum() == 3 * chunk - 1
+    assert model != "rpy" or (mask[5] and mask[chunk + 50])
     np.testing.assert_array_equal(np.asarray(jax.vmap(lambda g: tj.is_valid(g, robot))(gaits)), mask)
 
 

@@ -254,7 +254,9 @@ def _mask_one(gait, robot, margin, nodes: int):
     if robot.collinear:
         return _mask_on_grid(gait, robot, const, cos, sin, threshold, nodes)
     # As `validate` (`_certain`): a chunk whose every gait is certified by the amplitude
-    # bounds alone skips the grid. Under `vmap` both branches run.
+    # bounds alone skips the grid. Under `vmap` both branches run. A gait so certified is
+    # valid also where the grid's slack would refuse it: its verdict does not depend on
+    # the other gaits of its chunk.
     certain = jnp.all(_fourier.certified_by_amplitude(const, cos, sin, threshold, jnp), axis=-1)
     certain = certain & jnp.all(gait.mean > 0, axis=-1)
     if not robot.model.always_definite:
@@ -262,7 +264,7 @@ def _mask_one(gait, robot, margin, nodes: int):
                                        for i in range(3)], axis=-1)
         certain = certain & robot.model.certifies_definite(lower, robot.radius, xp=jnp)
     return jax.lax.cond(jnp.all(certain), lambda: certain,
-                        lambda: _mask_on_grid(gait, robot, const, cos, sin, threshold, nodes))
+                        lambda: certain | _mask_on_grid(gait, robot, const, cos, sin, threshold, nodes))
 
 
 def _mask_on_grid(gait, robot, const, cos, sin, threshold, nodes: int):
