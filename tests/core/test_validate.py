@@ -117,8 +117,8 @@ def test_batched_validation_names_the_gait():
 
 def test_amplitude_certificate_changes_no_verdict_and_no_message(monkeypatch):
     """`validate` skips the grid for gaits certified by their amplitude bounds alone
-    (`_validate._certain`). Over batches spanning two chunks, with gaits near contact, near
-    a flat triangle and invalid ones in either chunk, its verdict and message are those of
+    (`_validate._certain`). Over batches spanning three chunks, with gaits near contact, near
+    a flat triangle and invalid ones in any chunk, its verdict and message are those of
     the grid alone (the certificate switched off)."""
     from trijax._core import _validate
 
