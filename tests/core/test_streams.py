@@ -92,3 +92,19 @@ def test_streams_setting(monkeypatch):
             _streams.streams()
     monkeypatch.delenv("TRIJAX_STREAMS")
     assert _streams.streams() >= 1
+
+
+def test_the_threads_take_over_a_float64_switch_of_the_calling_thread(monkeypatch):
+    # JAX's float64 switch as a context is the calling thread's alone: the parts' threads
+    # must compute in float64 as the caller does, not in the process's float32 default.
+    monkeypatch.setenv("TRIJAX_STREAMS", "2")
+    gaits, robot = _gaits(), tj.Robot(0.1, "rpy")
+    reference = np.asarray(tj.net_motion(gaits, robot, validate=False, refine=False))
+    jax.config.update("jax_enable_x64", False)
+    try:
+        with jax.enable_x64(True):
+            net = tj.net_motion(gaits, robot, validate=False, refine=False)
+    finally:
+        jax.config.update("jax_enable_x64", True)
+    assert net.dtype == np.float64
+    np.testing.assert_array_equal(np.asarray(net), reference)

@@ -77,19 +77,21 @@ def split_rows(kernel, tree, *args, parts: int, wait: bool = True):
     part is raised here. With `wait=False` the parts run while the caller goes on, and the
     return value is a function that waits for them and returns the result."""
     if parts == 1:
-        out = _run(kernel, tree, args)
+        out = _run(kernel, tree, args, bool(jax.config.jax_enable_x64))
         return out if wait else (lambda: out)
     size = batch_size(tree)
     per = -(-size // parts)
     padded = pad_rows(tree, parts * per)
     pieces = [jax.tree_util.tree_map(lambda x, i=i: x[i * per:(i + 1) * per], padded) for i in range(parts)]
-    # Waiting, the calling thread runs the first part itself.
+    # Waiting, the calling thread runs the first part itself. JAX's float64 switch may be
+    # the calling thread's own (`jax.enable_x64` as a context): the threads take it over.
+    x64 = bool(jax.config.jax_enable_x64)
     pool = _executor(parts - 1 if wait else parts)
-    futures = [pool.submit(_run, kernel, piece, args) for piece in pieces[1 if wait else 0:]]
+    futures = [pool.submit(_run, kernel, piece, args, x64) for piece in pieces[1 if wait else 0:]]
 
     def finish():
         try:
-            outs = [_run(kernel, pieces[0], args)] if wait else []
+            outs = [_run(kernel, pieces[0], args, x64)] if wait else []
         finally:  # every part finished (or failed) before this returns or raises
             concurrent.futures.wait(futures)
         outs += [f.result() for f in futures]
@@ -102,5 +104,16 @@ def split_rows(kernel, tree, *args, parts: int, wait: bool = True):
     return finish() if wait else finish
 
 
-def _run(kernel, piece, args):
-    return jax.tree_util.tree_map(np.asarray, kernel(piece, *args))  # waits for this part
+def _run(kernel, piece, args, x64: bool):
+    with _enable_x64(x64):
+        return jax.tree_util.tree_map(np.asarray, kernel(piece, *args))  # waits for this part
+
+
+def _enable_x64(value: bool):
+    """JAX's float64 switch for this thread only (`jax.enable_x64`; in older JAX
+    `jax.experimental.enable_x64`)."""
+    if hasattr(jax, "enable_x64"):
+        return jax.enable_x64(value)
+    from jax.experimental import enable_x64  # pragma: no cover - JAX before the public name
+
+    return enable_x64(value)  # pragma: no cover
