@@ -180,8 +180,8 @@ def interpolation_slack(cos, sin, nodes: int, xp=np):
 
 def amplitude_bound(cos, sin, xp=np):
     """`B = sum_n |p_n| >= max_tau |p(tau) - c_0|` (last axis: harmonics). The sum is
-    written out: both numpy and XLA's CPU code reduce a short last axis several times
-    slower than they add its slices (`benchmarks/bench_surrogate.py`)."""
+    written out: XLA's CPU code reduces a short last axis several times slower than it adds
+    its slices (`benchmarks/bench_surrogate.py`), and so does numpy (`validate`'s profile)."""
     size = xp.hypot if xp is not np else (lambda c, s: np.sqrt(c * c + s * s))  # numpy's hypot is slower
     return sum(size(cos[..., h], sin[..., h]) for h in range(cos.shape[-1]))
 

@@ -370,8 +370,7 @@ def _run(gait: Gait, robot: Robot, nodes, check: bool, validate: bool, select, r
         pending = _eager(gait, robot, nodes, kernel, _all if refine else select)
         if certify:
             validate_gait(gait, robot)
-        if callable(pending):  # a batch split over host threads: its parts are waited for here
-            pending = pending()
+        pending = pending()  # the result (the parts of a batch split over host threads waited for)
     if refine and eager:
         # Concrete gaits are refined row by row on the host: the finer program is compiled
         # only when some gait needs it, and only those gaits pay for it. The whole summary
@@ -402,8 +401,9 @@ def _eager(gait: Gait, robot: Robot, nodes: int, mode: str, select):
     rows is unchanged), on the host, so that no eager array operation compiles either; the
     padding is dropped from every output. Batches of a bucket's size, and batches placed
     anywhere but on the default device alone, are evaluated as they are (and where they are).
-    A batch large enough to split over host threads (`_streams.parts_for`) is, and then the
-    return value is a function that waits for the result."""
+    A batch large enough to split over host threads (`_streams.parts_for`) is. Returns a
+    function that returns the result (dispatched, not waited for: the caller validates
+    meanwhile)."""
     batch = gait.batch_shape
     size = int(np.prod(batch)) if batch else 0
     placed = all(on_default_device(x) for x in jax.tree_util.tree_leaves(gait))
@@ -413,10 +413,12 @@ def _eager(gait: Gait, robot: Robot, nodes: int, mode: str, select):
         finish = split_rows(_evaluate_serial, flat, robot, nodes, mode, select, parts=parts, wait=False)
         return lambda: jax.tree_util.tree_map(lambda y: to_device(y.reshape(batch + y.shape[1:])), finish())
     if not batch or bucket(size) == size or not placed:
-        return _eager_kernel(max(size, 1))(gait, robot, nodes, mode, select)
+        out = _eager_kernel(max(size, 1))(gait, robot, nodes, mode, select)
+        return lambda: out
     flat = flatten_batch(jax.tree_util.tree_map(np.asarray, gait), len(batch))
     out = _eager_kernel(bucket(size))(pad_rows(flat, bucket(size)), robot, nodes, mode, select)
-    return jax.tree_util.tree_map(lambda y: to_device(np.asarray(y)[:size].reshape(batch + y.shape[1:])), out)
+    out = jax.tree_util.tree_map(lambda y: to_device(np.asarray(y)[:size].reshape(batch + y.shape[1:])), out)
+    return lambda: out
 
 
 def _refine_rows(gait: Gait, robot: Robot, nodes: int, mode: str, summary: PeriodSummary, diag):

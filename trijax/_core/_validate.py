@@ -257,11 +257,10 @@ def _mask_one(gait, robot, margin, nodes: int):
     # bounds alone skips the grid. Under `vmap` both branches run. A gait so certified is
     # valid also where the grid's slack would refuse it: its verdict does not depend on
     # the other gaits of its chunk.
+    # (A certified side exceeds 2R > 0: its mean is positive.)
     certain = jnp.all(_fourier.certified_by_amplitude(const, cos, sin, threshold, jnp), axis=-1)
-    certain = certain & jnp.all(gait.mean > 0, axis=-1)
     if not robot.model.always_definite:
-        lower = gait.mean - jnp.stack([_fourier.amplitude_bound(gait.cos[..., i, :], gait.sin[..., i, :], jnp)
-                                       for i in range(3)], axis=-1)
+        lower = gait.mean - _fourier.amplitude_bound(gait.cos, gait.sin, jnp)
         certain = certain & robot.model.certifies_definite(lower, robot.radius, xp=jnp)
     return jax.lax.cond(jnp.all(certain), lambda: certain,
                         lambda: certain | _mask_on_grid(gait, robot, const, cos, sin, threshold, nodes))

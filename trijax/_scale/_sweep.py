@@ -300,7 +300,7 @@ def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes,
 
     def write(i, result, size, g):
         nonlocal done_chunks, done_gaits
-        out, diag = result() if callable(result) else result
+        out, diag = result()  # waits for the chunk
         if check:  # refuse the chunk, naming the gait, before anything of it is written
             diag = jax.tree_util.tree_map(lambda x: np.asarray(x)[:size], diag)
             raise_invalid(g, robot, diag, nodes, offset=i * chunk, label=lambda j: f"gait {j} of the sweep")
@@ -327,7 +327,8 @@ def _run(folder, fn, fname, gaits_of, first, robot, count, chunk, chunks, nodes,
             if parts > 1:
                 out = split_rows(evaluate, jax.tree_util.tree_map(np.asarray, padded), robot, parts=parts, wait=False)
             else:
-                out = evaluate(padded, robot)
+                dispatched = evaluate(padded, robot)
+                out = lambda dispatched=dispatched: dispatched  # noqa: E731  (as split_rows: waited for in `write`)
             if validate:
                 try:
                     validate_gaits(g, robot)
