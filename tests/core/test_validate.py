@@ -162,6 +162,38 @@ def test_amplitude_certificate_changes_no_verdict_and_no_message(monkeypatch):
     assert {700: "spheres overlap", 2600: "not a valid triangle", 4100: "spheres overlap"}.items() <= found.items()
 
 
+def test_host_definiteness_checks_compile_one_program_per_power_of_two():
+    # `validate`'s definiteness checks for a model without a theorem (`_validate._on_rows`):
+    # batches of 5 to 8 gaits near contact share one compiled program per check (their rows
+    # padded to 8), and give the matrices and verdicts of the model's eager arithmetic.
+    from trijax._core import _fourier, _validate
+    from trijax._core._geometry import body_positions
+    from trijax._core._models import interaction_matrix
+
+    rng = np.random.default_rng(7)
+    robot = tj.Robot(0.3, "oseen")
+    raw = tj.Gait(np.ones(3), rng.normal(size=(60, 3, 2)), rng.normal(size=(60, 3, 2)))
+    gaits = raw.with_amplitude(rng.uniform(0.05, 0.3, 60))
+    mean, cos, sin = (np.asarray(x) for x in (gaits.mean, gaits.cos, gaits.sin))
+    lower = mean - _fourier.amplitude_bound(cos, sin)
+    near = np.flatnonzero(~robot.model.certifies_definite(lower, 0.3))[:8]  # the bound is inconclusive
+    assert near.size == 8
+    mean, cos, sin, lower = mean[near], cos[near], sin[near], lower[near]
+    checks = (_validate._definite_by_bound, _validate._sampled_matrices)
+    tj.validate(tj.Gait(mean[:5], cos[:5], sin[:5]), robot)  # valid: every check ran
+    compiled = [f._cache_size() for f in checks]
+    for k in (6, 7, 8):
+        tj.validate(tj.Gait(mean[:k], cos[:k], sin[:k]), robot)
+    assert [f._cache_size() for f in checks] == compiled
+    sides = np.swapaxes(_fourier.on_grid(mean, cos, sin, 64), -1, -2)
+    for k in (1, 5, 8):
+        np.testing.assert_allclose(_validate._sampled_matrices(sides[:k], 0.3, robot.model),
+                                   interaction_matrix(body_positions(sides[:k]), 0.3, robot.model),
+                                   rtol=1e-14, atol=1e-15)
+        assert np.array_equal(_validate._definite_by_bound(lower[:k], 0.3, robot.model),
+                              robot.model.certifies_definite(lower[:k], 0.3))
+
+
 def test_invalid_gait_under_jit_raises_not_nan():
     # m = 1 + 1.1 cos(tau) > k + l near tau = 0: no triangle at the first node.
     bad = tj.Gait(np.ones(3), np.array([[0.0], [0.0], [1.1]]), np.zeros((3, 1)))

@@ -30,13 +30,15 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _checks as checks
+from .._compile import QUICK_CPU_COMPILE, cpu_jit
 from . import _fourier
 from ._gait import Gait
+from ._geometry import _body_positions as body_positions  # the sides are checked before
 from ._linalg import is_positive_definite
-from ._models import interaction_matrix
+from ._models import _grand_mobility_matrix, interaction_matrix
 from ._robot import Robot
 from ._shapes import NAMES, row_label, triangle_inequality
-from ._sharding import over_batch
+from ._sharding import over_batch, pad_rows
 
 DEFAULT_TRIANGLE_MARGIN = 1e-3
 _CHUNK = 2048
@@ -131,8 +133,33 @@ def _certain(mean, cos, sin, radius, model, margin):
     for _, const, c, s in _triangle_polynomials(mean, cos, sin, margin) if margin is not None else ():
         sure &= _fourier.certified_by_amplitude(const, c, s)
     if not model.always_definite and sure.any():
-        sure &= model.certifies_definite(mean - _fourier.amplitude_bound(cos, sin), radius)
+        sure &= _definite_by_bound(mean - _fourier.amplitude_bound(cos, sin), radius, model)
     return sure
+
+
+def _on_rows(fn):
+    """`fn(rows, *args)` on the host's arrays as one compiled program per power of two of
+    rows: `rows` padded with copies of its last row, the padding dropped from the result.
+    Eagerly, the model's arithmetic would dispatch each of its operations, and compile each
+    anew for every new number of rows (README, "Validation of the non-definite models")."""
+    program = cpu_jit(fn, cpu_options=QUICK_CPU_COMPILE)
+
+    def call(rows, *args):
+        rows = np.asarray(rows, dtype=np.float64)
+        n = rows.shape[0]
+        padded = pad_rows(rows, 1 << max(n - 1, 0).bit_length()) if n else rows
+        return jax.tree_util.tree_map(lambda x: np.asarray(x)[:n], program(padded, *args))
+
+    call._cache_size = program._cache_size  # compiled programs in memory (tests count them)
+    return call
+
+
+# The model's block-Gershgorin certificate of lower bounds `(B, 3)` of the sides, and its
+# matrices on a grid of sides `(B, n, 3)`, for the host's checks below.
+_definite_by_bound = _on_rows(lambda lower, radius, model: model.certifies_definite(lower, radius, xp=jnp))
+_sampled_matrices = _on_rows(lambda sides, radius, model: interaction_matrix(body_positions(sides), radius, model))
+_sampled_grand_matrices = _on_rows(lambda sides, robot: _grand_mobility_matrix(body_positions(sides, robot.collinear),
+                                                                                robot))
 
 
 def _validate_chunk(mean, cos, sin, radius, model, margin, batch, rows):
@@ -165,7 +192,7 @@ def _validate_chunk(mean, cos, sin, radius, model, margin, batch, rows):
                 f"{margin * perim[j]:.3g} (= {margin:g} x mean perimeter) near tau = {tau[j]:.4f}"
             )
     if not model.always_definite:
-        unsure = ~model.certifies_definite(_lower_bound(sides, cos, sin), radius)
+        unsure = ~_definite_by_bound(_lower_bound(sides, cos, sin), radius, model)
         if unsure.any():
             idx = np.nonzero(unsure)[0]
             _check_definite(mean[idx], cos[idx], sin[idx], radius, model, batch, rows[idx])
@@ -178,12 +205,10 @@ def _lower_bound(sides, cos, sin):
 
 
 def _check_definite(mean, cos, sin, radius, model, batch, rows):
-    from ._geometry import _body_positions as body_positions  # local: import-light; sides checked
-
     h = cos.shape[-1]
     tau = _fourier.grid(h, _fourier.default_grid(h))[0]
     sides = np.swapaxes(_fourier.on_grid(mean, cos, sin, tau.size), -1, -2)  # (B, n, 3)
-    mat = np.asarray(interaction_matrix(body_positions(sides), radius, model))
+    mat = _sampled_matrices(sides, radius, model)
     lam = np.linalg.eigvalsh(mat).min(axis=-1)
     bad = ~(lam > 1e-12).all(axis=-1)
     if bad.any():
@@ -203,13 +228,10 @@ def _check_grand_definite(mean, cos, sin, robot, batch, offset):
     is checked on the validation grid (sampled, as `_check_definite`), the rotational rows
     and columns scaled by `R sqrt(4/3)` (a congruence: the signs of the eigenvalues are kept,
     the self blocks become 1)."""
-    from ._geometry import _body_positions as body_positions  # the sides are checked already
-    from ._models import grand_mobility_matrix
-
     h = cos.shape[-1]
     tau = _fourier.grid(h, _fourier.default_grid(h))[0]
     sides = np.swapaxes(_fourier.on_grid(mean, cos, sin, tau.size), -1, -2)  # (B, n, 3)
-    mat = np.asarray(grand_mobility_matrix(body_positions(sides, robot.collinear), robot, validate=False))
+    mat = _sampled_grand_matrices(sides, robot)
     scale = np.concatenate([np.ones(6), np.full(3, float(robot.radius) * np.sqrt(4.0 / 3.0))])
     lam = np.linalg.eigvalsh(mat * scale[:, None] * scale[None, :]).min(axis=-1)
     bad = ~(lam > 1e-12).all(axis=-1)
@@ -285,12 +307,10 @@ def _mask_on_grid(gait, robot, const, cos, sin, threshold, nodes: int):
         certified = model.certifies_definite(lower[..., :3], robot.radius, xp=jnp)
         # Where the bound is inconclusive: the smallest eigenvalue on the validation grid
         # (sampled, as `validate` does), by the signs of the LDL^T pivots.
-        from ._geometry import _body_positions as body_positions  # invalid rows replaced below
-
         def sampled():
             h = gait.harmonics
             sides = jnp.swapaxes(_fourier.on_grid(gait.mean, gait.cos, gait.sin, _fourier.default_grid(h)), -1, -2)
-            sides = jnp.where(ok[..., None, None], sides, 1.0)  # keep the geometry defined
+            sides = jnp.where(ok[..., None, None], sides, 1.0)  # keep the geometry defined (invalid rows)
             mat = interaction_matrix(body_positions(sides), robot.radius, model)
             return jnp.all(is_positive_definite(mat, 1e-12), axis=-1)  # min eigenvalue > 1e-12
 
