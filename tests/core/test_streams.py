@@ -108,3 +108,29 @@ def test_the_threads_take_over_a_float64_switch_of_the_calling_thread(monkeypatc
         jax.config.update("jax_enable_x64", True)
     assert net.dtype == np.float64
     np.testing.assert_array_equal(np.asarray(net), reference)
+
+
+def test_the_threads_take_over_the_calling_threads_switches():
+    # JAX's switches set as a context are the calling thread's alone (`jax.debug_nans` and
+    # the others of `_streams._THREAD_SWITCHES`): a part run by another thread sees them.
+    import jax.numpy as jnp
+
+    log = jax.jit(jnp.log)
+    rows = np.ones(20)
+    rows[15] = -1.0  # a NaN in the second part only
+    with jax.debug_nans(True):
+        with pytest.raises(FloatingPointError, match="nan"):
+            _streams.split_rows(log, rows, parts=2)
+    out = _streams.split_rows(log, rows, parts=2)  # without the context: NaN, no error
+    assert np.isnan(out[15]) and np.all(out[:15] == 0.0)
+    seen = []
+
+    def probe(t):  # each part records the switches its thread sees
+        seen.append(_streams._callers_switches())
+        return t
+
+    with jax.numpy_rank_promotion("raise"), jax.default_matmul_precision("highest"):
+        wanted = _streams._callers_switches()
+        _streams.split_rows(probe, rows, parts=2, wait=False)()  # both parts on other threads
+    assert len(seen) == 2 and all(v == wanted for v in seen)
+    assert wanted["jax_numpy_rank_promotion"] == "raise" and wanted["jax_default_matmul_precision"] == "highest"

@@ -17,6 +17,7 @@ process may run on, when JAX's default backend is the CPU and there is one JAX p
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import os
 import threading
 
@@ -76,22 +77,21 @@ def split_rows(kernel, tree, *args, parts: int, wait: bool = True):
     concatenated in order, as numpy arrays, the padding dropped. An error raised for any
     part is raised here. With `wait=False` the parts run while the caller goes on, and the
     return value is a function that waits for them and returns the result."""
+    switches = _callers_switches()
     if parts == 1:
-        out = _run(kernel, tree, args, bool(jax.config.jax_enable_x64))
+        out = _run(kernel, tree, args, switches)
         return out if wait else (lambda: out)
     size = batch_size(tree)
     per = -(-size // parts)
     padded = pad_rows(tree, parts * per)
     pieces = [jax.tree_util.tree_map(lambda x, i=i: x[i * per:(i + 1) * per], padded) for i in range(parts)]
-    # Waiting, the calling thread runs the first part itself. JAX's float64 switch may be
-    # the calling thread's own (`jax.enable_x64` as a context): the threads take it over.
-    x64 = bool(jax.config.jax_enable_x64)
+    # Waiting, the calling thread runs the first part itself.
     pool = _executor(parts - 1 if wait else parts)
-    futures = [pool.submit(_run, kernel, piece, args, x64) for piece in pieces[1 if wait else 0:]]
+    futures = [pool.submit(_run, kernel, piece, args, switches) for piece in pieces[1 if wait else 0:]]
 
     def finish():
         try:
-            outs = [_run(kernel, pieces[0], args, x64)] if wait else []
+            outs = [_run(kernel, pieces[0], args, switches)] if wait else []
         finally:  # every part finished (or failed) before this returns or raises
             concurrent.futures.wait(futures)
         outs += [f.result() for f in futures]
@@ -104,16 +104,40 @@ def split_rows(kernel, tree, *args, parts: int, wait: bool = True):
     return finish() if wait else finish
 
 
-def _run(kernel, piece, args, x64: bool):
-    with _enable_x64(x64):
+def _run(kernel, piece, args, switches):
+    with _switched(switches):
         return jax.tree_util.tree_map(np.asarray, kernel(piece, *args))  # waits for this part
 
 
-def _enable_x64(value: bool):
-    """JAX's float64 switch for this thread only (`jax.enable_x64`; in older JAX
-    `jax.experimental.enable_x64`)."""
-    if hasattr(jax, "enable_x64"):
-        return jax.enable_x64(value)
-    from jax.experimental import enable_x64  # pragma: no cover - JAX before the public name
+# JAX's switches that a caller may set for its own thread alone (`with jax.debug_nans(True):`)
+# and that change what a program computes or checks; the parts' threads take them over.
+# (Before, only the float64 switch was carried: a `jax.debug_nans` context did not reach a
+# part run by another thread.)
+_THREAD_SWITCHES = {
+    "jax_enable_x64": lambda: jax.enable_x64 if hasattr(jax, "enable_x64") else _experimental_x64(),
+    "jax_debug_nans": lambda: jax.debug_nans,
+    "jax_debug_infs": lambda: jax.debug_infs,
+    "jax_default_matmul_precision": lambda: jax.default_matmul_precision,
+    "jax_numpy_rank_promotion": lambda: jax.numpy_rank_promotion,
+    "jax_numpy_dtype_promotion": lambda: jax.numpy_dtype_promotion,
+}
 
-    return enable_x64(value)  # pragma: no cover
+
+def _experimental_x64():  # pragma: no cover - JAX before the public `jax.enable_x64`
+    from jax.experimental import enable_x64
+
+    return enable_x64
+
+
+def _callers_switches() -> dict:
+    """The calling thread's values of `_THREAD_SWITCHES` (its own where it set them)."""
+    return {name: getattr(jax.config, name) for name in _THREAD_SWITCHES if hasattr(jax.config, name)}
+
+
+def _switched(switches: dict):
+    """A context that sets this thread's switches to `switches` where they differ."""
+    stack = contextlib.ExitStack()
+    for name, value in switches.items():
+        if getattr(jax.config, name) != value:
+            stack.enter_context(_THREAD_SWITCHES[name]()(value))
+    return stack
