@@ -74,6 +74,8 @@ def parser(name: str, doc: str | None) -> argparse.ArgumentParser:
     )
     p.add_argument("--quick", action="store_true", help="small grids, for tests (seconds)")
     p.add_argument("--out", type=Path, default=None, help=f"output folder (default experiments/out/{name}/)")
+    p.add_argument("--no-compile-cache", action="store_true",
+                   help="compile everything afresh: keep no compiled programs for the next run (tj.enable_compile_cache)")
     return p
 
 
@@ -118,6 +120,9 @@ def run(main, name: str):
 
 def parse(p: argparse.ArgumentParser, name: str, argv=None) -> argparse.Namespace:
     args = p.parse_args(argv)
+    if not args.no_compile_cache:
+        # Before anything is compiled; a cache folder already set for JAX (the tests') stays.
+        tj.enable_compile_cache()
     args.out = Path(args.out) if args.out is not None else HERE / "out" / name
     args.out.mkdir(parents=True, exist_ok=True)
     # Quick runs use small grids, not small figures: legible at column width (150 dpi).

@@ -4,8 +4,11 @@ of the lasting compilation caches (the command line's and the test suite's); `st
 programs kept across processes: loaded, not traced; the same results; never a stale or
 unknowable program."""
 
+import json
 import os
 import pickle
+import subprocess
+import sys
 from unittest import mock
 
 import equinox as eqx
@@ -16,9 +19,8 @@ import pytest
 import trijax as tj
 from helpers import jax_events
 from trijax import _compile
-from trijax._app._cli import compile_cache_dir
-from trijax._compile import (CLASSIC_CPU_EMITTERS, QUICK_CPU_COMPILE, RUN_ONCE_CPU, StoredJit, cpu_jit,
-                             keep_programs, stored_jit, user_cache_dir)
+from trijax._compile import (CLASSIC_CPU_EMITTERS, QUICK_CPU_COMPILE, RUN_ONCE_CPU, StoredJit, compile_cache_dir,
+                             cpu_jit, keep_programs, stored_jit, user_cache_dir)
 
 
 @pytest.mark.parametrize("options", [CLASSIC_CPU_EMITTERS, QUICK_CPU_COMPILE, RUN_ONCE_CPU],
@@ -62,6 +64,57 @@ def test_cache_folders(monkeypatch, tmp_path):
     monkeypatch.setenv("TRIJAX_CACHE_DIR", str(tmp_path / "mine"))  # the command line's own choice
     assert compile_cache_dir() == str(tmp_path / "mine")
     assert not (tmp_path / "xdg").exists() and not (tmp_path / "home").exists()  # nothing created
+
+
+_CACHED_RUN = """
+import json, os, sys
+import jax, jax.numpy as jnp
+import trijax as tj
+from trijax import _compile
+events = []
+jax.monitoring.register_event_duration_secs_listener(
+    lambda event, duration, **kw: events.append((event, kw.get("fun_name"))))
+jax.monitoring.register_event_listener(lambda event, **kw: events.append((event, None)))
+folder = tj.enable_compile_cache()
+again = tj.enable_compile_cache()  # JAX's cache folder is set now: nothing changes
+gait = tj.Gait(jnp.ones(3), 0.05 * jnp.eye(3)[:, :2], jnp.zeros((3, 2)))
+net = tj.net_motion(gait, tj.Robot(0.1, "rpy"), validate=False, refine=False)
+print(json.dumps(dict(folder=folder, again=again, programs=_compile._KEEP["folder"],
+                      jax_folder=jax.config.jax_compilation_cache_dir, net=[float(x) for x in net],
+                      traced=[n for e, n in events if e.endswith("jaxpr_trace_duration")],
+                      requests=len([e for e, _ in events if e.endswith("compile_requests_use_cache")]),
+                      hits=len([e for e, _ in events if e.endswith("/cache_hits")]))))
+"""
+
+
+def test_enable_compile_cache_keeps_programs_for_the_next_process(tmp_path):
+    # `tj.enable_compile_cache()` in a process with no cache folder set: the folder of
+    # `compile_cache_dir()`, created; a second process with it reads every program from the
+    # cache, compiles none, traces no kept program (the per-period kernel), and gets the
+    # same numbers.
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION_CACHE", "JAX_PERSISTENT_CACHE"))}
+    env.update(XDG_CACHE_HOME=str(tmp_path / "xdg"), TRIJAX_CACHE_DIR="")
+
+    def run():
+        out = subprocess.run([sys.executable, "-c", _CACHED_RUN], env=env, capture_output=True, text=True,
+                             timeout=300)
+        assert out.returncode == 0, out.stderr[-3000:]
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    first, second = run(), run()
+    folder = str(tmp_path / "xdg" / "trijax" / "xla")
+    assert first["folder"] == first["jax_folder"] == folder and first["again"] is None
+    assert first["programs"] == os.path.join(folder, "programs") and os.listdir(first["programs"])
+    assert "_evaluate_summary" in first["traced"] and first["requests"] > 0 and first["hits"] == 0
+    assert "_evaluate_summary" not in second["traced"] and second["hits"] == second["requests"] == first["requests"]
+    assert second["net"] == first["net"]
+
+
+def test_enable_compile_cache_leaves_a_configured_cache_alone():
+    # The suite's own cache folder is set (tests/conftest.py): nothing changes.
+    before = (jax.config.jax_compilation_cache_dir, _compile._KEEP["folder"])
+    assert before[0] and tj.enable_compile_cache() is None
+    assert (jax.config.jax_compilation_cache_dir, _compile._KEEP["folder"]) == before
 
 
 # ----------------------------------------------------------------------------------------

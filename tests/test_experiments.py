@@ -345,3 +345,14 @@ def test_input_the_library_refuses_ends_in_its_one_line(tmp_path, capsys):
     with pytest.raises(SystemExit):
         C.run(refused, "landscape")
     assert capsys.readouterr().err == "python experiments/landscape.py: error: gait[0]: spheres overlap\n"
+
+
+def test_the_experiments_keep_their_compiled_programs_unless_told_not_to(tmp_path, monkeypatch):
+    # `parse` (every script's first step) enables the compile cache before anything is
+    # compiled, as the command line does; `--no-compile-cache` leaves JAX's configuration.
+    calls = []
+    monkeypatch.setattr(C.tj, "enable_compile_cache", lambda *a, **k: calls.append(a) or None)
+    C.parse(C.parser("landscape", None), "landscape", ["--quick", "--out", str(tmp_path / "a")])
+    assert calls == [()]
+    args = C.parse(C.parser("landscape", None), "landscape", ["--no-compile-cache", "--out", str(tmp_path / "b")])
+    assert calls == [()] and args.no_compile_cache

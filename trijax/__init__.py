@@ -13,6 +13,7 @@ from ._precision import enable_float64 as _enable_float64
 _enable_float64()
 
 from ._version import __version__ as __version__
+from ._compile import compile_cache_dir as compile_cache_dir, enable_compile_cache as enable_compile_cache
 from ._core._gait import Gait as Gait, stack as stack_gaits
 from ._core._geometry import body_positions as body_positions, lab_positions as lab_positions
 from ._core._models import (

@@ -111,6 +111,38 @@ def user_cache_dir(name: str) -> str:
     return os.path.join(base, "trijax", name)
 
 
+def compile_cache_dir() -> str:
+    """The folder of `enable_compile_cache`: `$TRIJAX_CACHE_DIR`, else
+    `$XDG_CACHE_HOME/trijax/xla`, else `~/.cache/trijax/xla` (not created here)."""
+    return os.environ.get("TRIJAX_CACHE_DIR") or user_cache_dir("xla")
+
+
+def enable_compile_cache(folder: str | os.PathLike | None = None) -> str | None:
+    """Keep this process's compiled programs for later ones: JAX's persistent compilation
+    cache in `folder` (default `compile_cache_dir()`), every program however quick to
+    compile, and the traced programs of trijax's costliest functions (`stored_jit`) in its
+    `programs` folder, so that a script run again skips compiling, and for those functions
+    tracing, what an earlier run did. The results are the same bit for bit. The command line
+    does this unless `--no-compile-cache`; the experiments likewise.
+
+    It changes JAX's configuration for the whole process, so call it first, before anything
+    is compiled. Returns the folder, or `None` where nothing changed: a cache folder already
+    set for JAX (`JAX_COMPILATION_CACHE_DIR`, or `jax_compilation_cache_dir`) is left as it
+    is, and a folder that cannot be created costs only the cache."""
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR") or jax.config.jax_compilation_cache_dir:
+        return None
+    folder = os.fspath(folder) if folder is not None else compile_cache_dir()
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:
+        return None
+    jax.config.update("jax_compilation_cache_dir", folder)
+    # Every program: a small one takes longer to compile than to load.
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    keep_programs(os.path.join(folder, "programs"))
+    return folder
+
+
 # ----------------------------------------------------------------------------------------
 # Programs kept across processes: `stored_jit`
 # ----------------------------------------------------------------------------------------

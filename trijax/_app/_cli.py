@@ -980,37 +980,6 @@ def build_parser():
     return parser
 
 
-def compile_cache_dir() -> str:
-    """The persistent compilation cache of the command line: `$TRIJAX_CACHE_DIR`, else
-    `$XDG_CACHE_HOME/trijax/xla`, else `~/.cache/trijax/xla`."""
-    from .._compile import user_cache_dir
-
-    return os.environ.get("TRIJAX_CACHE_DIR") or user_cache_dir("xla")
-
-
-def _enable_compile_cache() -> None:
-    """JAX's persistent compilation cache, so that a second run skips compiling what a
-    first one compiled, and the traced programs of the costliest functions in its
-    `programs` folder (`trijax._compile.keep_programs`), so that it skips tracing them too.
-    A cache directory set for JAX already (`JAX_COMPILATION_CACHE_DIR`) is respected (and
-    nothing is kept); an unwritable one only costs the cache."""
-    import jax
-
-    from .._compile import keep_programs
-
-    if os.environ.get("JAX_COMPILATION_CACHE_DIR") or jax.config.jax_compilation_cache_dir:
-        return
-    folder = compile_cache_dir()
-    try:
-        os.makedirs(folder, exist_ok=True)
-    except OSError:
-        return
-    jax.config.update("jax_compilation_cache_dir", folder)
-    # Every program: a small one takes longer to compile than to load.
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    keep_programs(os.path.join(folder, "programs"))
-
-
 _STARTED = None
 
 
@@ -1025,7 +994,9 @@ def main(argv=None) -> int:
         parser.print_help()
         return 2
     if not args.no_compile_cache:
-        _enable_compile_cache()
+        from .._compile import enable_compile_cache
+
+        enable_compile_cache()
     try:
         return args.func(args)
     except ValueError as e:
