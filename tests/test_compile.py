@@ -115,6 +115,8 @@ def test_enable_compile_cache_leaves_a_configured_cache_alone():
     before = (jax.config.jax_compilation_cache_dir, _compile._KEEP["folder"])
     assert before[0] and tj.enable_compile_cache() is None
     assert (jax.config.jax_compilation_cache_dir, _compile._KEEP["folder"]) == before
+    with pytest.raises(ValueError, match="folder must be a path"):
+        tj.enable_compile_cache(3)
 
 
 # ----------------------------------------------------------------------------------------

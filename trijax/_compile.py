@@ -125,10 +125,13 @@ def enable_compile_cache(folder: str | os.PathLike | None = None) -> str | None:
     tracing, what an earlier run did. The results are the same bit for bit. The command line
     does this unless `--no-compile-cache`; the experiments likewise.
 
-    It changes JAX's configuration for the whole process, so call it first, before anything
-    is compiled. Returns the folder, or `None` where nothing changed: a cache folder already
-    set for JAX (`JAX_COMPILATION_CACHE_DIR`, or `jax_compilation_cache_dir`) is left as it
-    is, and a folder that cannot be created costs only the cache."""
+    It changes JAX's configuration for the whole process, so call it first: what was
+    compiled before the call is not kept. Returns the folder, or `None` where nothing
+    changed: a cache folder already set for JAX (`JAX_COMPILATION_CACHE_DIR`, or
+    `jax_compilation_cache_dir`) is left as it is, and a folder that cannot be created costs
+    only the cache."""
+    if folder is not None and not isinstance(folder, (str, os.PathLike)):
+        raise ValueError(f"enable_compile_cache: folder must be a path (str or os.PathLike), got {folder!r}")
     if os.environ.get("JAX_COMPILATION_CACHE_DIR") or jax.config.jax_compilation_cache_dir:
         return None
     folder = os.fspath(folder) if folder is not None else compile_cache_dir()
