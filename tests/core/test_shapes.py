@@ -20,7 +20,8 @@ def batch(bad_row):
 
 
 SIDE_FUNCTIONS = {
-    "solve_shape": lambda s, **kw: tj.solve_shape(s, np.broadcast_to(RATES, s.shape[:-1] + (3,)), ROBOT, **kw).twist,
+    "solve_shape": lambda s, **kw: tj.solve_shape(
+        s, np.broadcast_to(RATES, s.shape[:-1] + (3,)) if hasattr(s, "shape") else RATES, ROBOT, **kw).twist,
     "local_connection": lambda s, **kw: tj.local_connection(s, ROBOT, **kw),
     "dissipation_metric": lambda s, **kw: tj.dissipation_metric(s, ROBOT, **kw),
     "rigid_mobility": lambda s, **kw: tj.rigid_mobility(s, ROBOT, **kw),
@@ -96,3 +97,56 @@ def test_towing_velocity_is_checked():
             tj.towing_drag(GOOD, ROBOT, v)
     np.testing.assert_allclose(float(tj.towing_drag(GOOD, ROBOT, np.array([2.0, 0.0]))),
                                float(tj.towing_drag(GOOD, ROBOT, np.array([0.5, 0.0]))), rtol=1e-15)
+
+
+@pytest.mark.parametrize("name", list(SIDE_FUNCTIONS))
+def test_sides_as_lists_are_arrays_and_other_objects_are_refused(name):
+    # Before 2026-12-25 a list of sides was a TypeError ("list indices must be integers")
+    # or an AttributeError from inside the function, and `robot=None` an AttributeError.
+    f = SIDE_FUNCTIONS[name]
+    np.testing.assert_array_equal(np.asarray(f(GOOD.tolist())), np.asarray(f(jnp.asarray(GOOD))))
+    for bad, kind in ((None, "NoneType"), ("abc", "str"), ([1.0, [1.0, 2.0], 1.0], "list"), (GOOD + 0j, "ndarray")):
+        with pytest.raises(ValueError, match=rf"^{name}: sides must be an array of real numbers, got {kind}"):
+            f(bad)
+    calls = {"solve_shape": lambda r: tj.solve_shape(GOOD, RATES, r), "local_connection": lambda r: tj.local_connection(GOOD, r),
+             "dissipation_metric": lambda r: tj.dissipation_metric(GOOD, r),
+             "rigid_mobility": lambda r: tj.rigid_mobility(GOOD, r),
+             "towing_drag": lambda r: tj.towing_drag(GOOD, r, np.array([1.0, 0.0]))}
+    with pytest.raises(ValueError, match=rf"^{name}: expected a trijax.Robot, got NoneType"):
+        calls[name](None)
+
+
+def test_positions_as_lists_and_a_robot_that_is_not_one():
+    good = np.asarray(tj.body_positions(GOOD.tolist()))
+    np.testing.assert_array_equal(good, np.asarray(tj.body_positions(jnp.asarray(GOOD))))
+    for name, f in POSITION_FUNCTIONS.items():
+        np.testing.assert_array_equal(np.asarray(f(good.tolist())), np.asarray(f(good)))
+    with pytest.raises(ValueError, match="^mobility_matrix: expected a trijax.Robot, got str"):
+        tj.mobility_matrix(good, "rpy")
+    with pytest.raises(ValueError, match="^body_positions: sides must be an array of real numbers, got NoneType"):
+        tj.body_positions(None)
+
+
+def test_batches_that_do_not_broadcast_are_named():
+    # Before: JAX's TypeError "mul got incompatible shapes" from inside the program.
+    with pytest.raises(ValueError, match=r"^solve_shape: batch shapes do not broadcast: sides \(2, 3\), rates \(3, 3\)$"):
+        tj.solve_shape(np.stack([GOOD, GOOD]), np.stack([RATES] * 3), ROBOT)
+    with pytest.raises(ValueError, match=r"^lab_positions: batch shapes do not broadcast: sides \(2, 3\), pose \(3, 3\)$"):
+        tj.lab_positions(np.stack([GOOD, GOOD]), np.zeros((3, 3)))
+    # Batches that broadcast keep working: one rate for two shapes.
+    two = tj.solve_shape(np.stack([GOOD, GOOD]), RATES, ROBOT).twist
+    np.testing.assert_allclose(np.asarray(two[1]), np.asarray(tj.solve_shape(GOOD, RATES, ROBOT).twist), rtol=1e-14)
+
+
+def test_a_pose_and_a_mobility_point_must_be_finite_and_of_their_shapes():
+    # Before: NaN positions and mobilities came back silently, and a point of shape (3,) was taken.
+    with pytest.raises(ValueError, match=r"^lab_positions: non-finite pose \[nan, 0.0, 0.0\]"):
+        tj.lab_positions(GOOD, np.array([np.nan, 0.0, 0.0]))
+    with pytest.raises(ValueError, match=r"^rigid_mobility: non-finite point \[nan, 0.0\]"):
+        tj.rigid_mobility(GOOD, ROBOT, point=np.array([np.nan, 0.0]))
+    with pytest.raises(ValueError, match=r"^rigid_mobility: point must have shape \(\.\.\., 2\) \(body x, y\), got \(3,\)"):
+        tj.rigid_mobility(GOOD, ROBOT, point=np.zeros(3))
+    np.testing.assert_array_equal(np.asarray(tj.lab_positions(GOOD, [0.1, 0.2, 0.3])),
+                                  np.asarray(tj.lab_positions(GOOD, np.array([0.1, 0.2, 0.3]))))
+    np.testing.assert_array_equal(np.asarray(tj.rigid_mobility(GOOD, ROBOT, point=[0.1, 0.0])),
+                                  np.asarray(tj.rigid_mobility(GOOD, ROBOT, point=np.array([0.1, 0.0]))))

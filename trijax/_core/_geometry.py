@@ -13,10 +13,11 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._typing import Array, Float, Positions, Sides
 from ._linalg import reciprocal
-from ._shapes import check_geometry
+from ._shapes import as_array, broadcast_batches, check_geometry
 
 
 def body_components(k, l, m):
@@ -56,7 +57,7 @@ def body_positions(sides: Sides, collinear: bool = False) -> Positions:
     `collinear=True`: `collinear_components`, the gait's `k` not read). Sides that are not
     `(..., 3)`, and eagerly sides that are not a triangle (`_shapes.check_geometry`), are a
     `ValueError`."""
-    check_geometry(sides, "body_positions", collinear)
+    sides = check_geometry(sides, "body_positions", collinear)
     return _body_positions(sides, collinear)
 
 
@@ -79,10 +80,14 @@ def body_positions_and_velocities(sides: Sides, rates: Sides) -> tuple[Positions
 def lab_positions(sides: Sides, pose: Float[Array, "... 3"], collinear: bool = False) -> Positions:
     """Lab-frame sphere centres `x_nu = X + Rot(theta) rho_nu` for pose `(X, Y, theta)`
     (sides checked as for `body_positions`, the pose's shape `(..., 3)`)."""
-    check_geometry(sides, "lab_positions", collinear)
+    sides = check_geometry(sides, "lab_positions", collinear)
+    pose = as_array(pose, "lab_positions", "pose")
     shape = tuple(jnp.shape(pose))
     if len(shape) < 1 or shape[-1] != 3:
         raise ValueError(f"lab_positions: pose must have shape (..., 3) (X, Y, theta), got {shape}")
+    broadcast_batches("lab_positions", sides=(sides, 1), pose=(pose, 1))
+    if not isinstance(pose, jax.core.Tracer) and not np.isfinite(np.asarray(pose)).all():
+        raise ValueError(f"lab_positions: non-finite pose {np.asarray(pose).tolist()!r:.80}")
     return _lab_positions(sides, pose, collinear)
 
 

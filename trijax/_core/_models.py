@@ -228,7 +228,7 @@ def mobility_matrix(positions: Positions, robot, *, validate: bool = True) -> Fl
     """Planar 6x6 mobility `v = M f` of `robot`'s spheres at `positions` (`f = -F`, the forces
     the spheres exert on the fluid).
     `validate`: called eagerly, check the positions first (`_shapes`)."""
-    check_positions(positions, robot, "mobility_matrix", values=validate)
+    positions = check_positions(positions, robot, "mobility_matrix", values=validate)
     return _mobility_matrix(positions, robot)
 
 
@@ -241,7 +241,7 @@ def _mobility_matrix(positions: Positions, robot) -> Float[Array, "... 6 6"]:
 def resistance_matrix(positions: Positions, robot, *, validate: bool = True) -> Float[Array, "... 6 6"]:
     """Planar 6x6 resistance `F = -R v` (fluid forces on the spheres) of `robot`'s spheres.
     `validate`: called eagerly, check the positions first (`_shapes`)."""
-    check_positions(positions, robot, "resistance_matrix", values=validate)
+    positions = check_positions(positions, robot, "resistance_matrix", values=validate)
     return _resistance_matrix(positions, robot)
 
 
@@ -257,7 +257,7 @@ def grand_mobility_matrix(positions: Positions, robot, *, validate: bool = True)
     "Rotational blocks"). A mobility-law model only; the spin solve applies the same blocks
     element by element, this dense form is for inspection and checks.
     `validate`: called eagerly, check the positions first (`_shapes`)."""
-    check_positions(positions, robot, "grand_mobility_matrix", values=validate)
+    positions = check_positions(positions, robot, "grand_mobility_matrix", values=validate)
     return _grand_mobility_matrix(positions, robot)
 
 

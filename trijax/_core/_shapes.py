@@ -54,14 +54,51 @@ def _shape(x) -> tuple:
     return tuple(np.shape(x)) if not isinstance(x, jax.core.Tracer) else tuple(x.shape)
 
 
-def check_sides(sides, robot, what: str, name: str = "sides", values: bool = True) -> None:
-    """`ValueError` for sides that are not `(..., 3)`; with `values`, eagerly, also for
-    sides that are not a shape of `robot` (module docstring)."""
+def as_array(x, what: str, name: str):
+    """`x` as an array: JAX arrays and tracers as they are, anything else (a list, a tuple,
+    a numpy array) as a float64 JAX array; a `ValueError` naming `name` for what is not an
+    array of real numbers (a string, `None`, complex values, a ragged list)."""
+    if isinstance(x, jax.Array):
+        return x
+    try:
+        if x is None or isinstance(x, str) or np.iscomplexobj(x):  # numpy reads None as NaN
+            raise TypeError
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}: {name} must be an array of real numbers, got {type(x).__name__} {x!r:.60}") from None
+    return jax.numpy.asarray(a)
+
+
+def check_robot(robot, what: str) -> None:
+    """`ValueError` unless `robot` is a `trijax.Robot`."""
+    from ._robot import Robot  # local: the robot module imports the models, which import this one
+
+    if not isinstance(robot, Robot):
+        raise ValueError(f"{what}: expected a trijax.Robot, got {type(robot).__name__}")
+
+
+def broadcast_batches(what: str, **named) -> tuple:
+    """The common batch shape of arrays whose last `ndim` axes are the item (`named`:
+    `name=(array, ndim)`), or a `ValueError` naming the shapes that do not broadcast."""
+    batches = {name: _shape(x)[: len(_shape(x)) - nd] for name, (x, nd) in named.items()}
+    try:
+        return np.broadcast_shapes(*batches.values())
+    except ValueError:
+        shapes = ", ".join(f"{name} {_shape(x)}" for name, (x, _) in named.items())
+        raise ValueError(f"{what}: batch shapes do not broadcast: {shapes}") from None
+
+
+def check_sides(sides, robot, what: str, name: str = "sides", values: bool = True):
+    """`sides` as an array (`as_array`); `ValueError` for a `robot` that is not a `Robot`,
+    and for sides that are not `(..., 3)`; with `values`, eagerly, also for sides that are
+    not a shape of `robot` (module docstring)."""
+    check_robot(robot, what)
+    sides = as_array(sides, what, name)
     shape = _shape(sides)
     if len(shape) < 1 or shape[-1] != 3:
         raise ValueError(f"{what}: {name} must have shape (..., 3) (k, l, m), got {shape}")
     if not checks.flag("validate", values) or _traced(sides, robot.radius):
-        return
+        return sides
     s = np.asarray(sides, dtype=np.float64)
     batch = s.shape[:-1]
     flat = s.reshape(-1, 3)
@@ -71,18 +108,21 @@ def check_sides(sides, robot, what: str, name: str = "sides", values: bool = Tru
     _check_apart(flat, robot, what, name, batch)
     if not robot.collinear:
         _check_triangle(flat, what, name, batch, flat_ok=False)
+    return sides
 
 
-def check_geometry(sides, what: str, collinear: bool = False) -> None:
+def check_geometry(sides, what: str, collinear: bool = False):
     """For the geometry alone (no spheres, `body_positions`): `ValueError` for sides that
     are not `(..., 3)`; eagerly, also for non-finite or non-positive sides and, unless
     `collinear` (whose `k` is not read), for sides that break a triangle inequality by more
-    than rounding (a flat triangle is a shape: the collinear limit)."""
+    than rounding (a flat triangle is a shape: the collinear limit). Returns `sides` as an
+    array (`as_array`)."""
+    sides = as_array(sides, what, "sides")
     shape = _shape(sides)
     if len(shape) < 1 or shape[-1] != 3:
         raise ValueError(f"{what}: sides must have shape (..., 3) (k, l, m), got {shape}")
     if _traced(sides):
-        return
+        return sides
     flat = np.asarray(sides, dtype=np.float64).reshape(-1, 3)
     used = flat[:, 1:] if collinear else flat
     ok = np.isfinite(used).all(axis=-1) & (used > 0).all(axis=-1)
@@ -92,6 +132,7 @@ def check_geometry(sides, what: str, collinear: bool = False) -> None:
                          f"got {flat[i].tolist()}")
     if not collinear:
         _check_triangle(flat, what, "sides", shape[:-1], flat_ok=True)
+    return sides
 
 
 def _check_triangle(flat, what: str, name: str, batch, flat_ok: bool) -> None:
@@ -107,29 +148,34 @@ def _check_triangle(flat, what: str, name: str, batch, flat_ok: bool) -> None:
                          f"{low[i]:.6g} {'<' if flat_ok else '<='} 0")
 
 
-def check_rates(rates, what: str, values: bool = True) -> None:
-    """`ValueError` for side rates that are not `(..., 3)`; with `values`, eagerly, also for
-    non-finite ones."""
+def check_rates(rates, what: str, values: bool = True):
+    """`rates` as an array (`as_array`); `ValueError` for side rates that are not `(..., 3)`;
+    with `values`, eagerly, also for non-finite ones."""
+    rates = as_array(rates, what, "rates")
     shape = _shape(rates)
     if len(shape) < 1 or shape[-1] != 3:
         raise ValueError(f"{what}: rates must have shape (..., 3), got {shape}")
     if not checks.flag("validate", values) or _traced(rates):
-        return
+        return rates
     q = np.asarray(rates, dtype=np.float64)
     finite = np.isfinite(q.reshape(-1, 3)).all(axis=-1)
     if not finite.all():
         raise ValueError(f"{_row(what, 'rates', int(np.argmin(finite)), q.shape[:-1])}: non-finite rate")
+    return rates
 
 
-def check_positions(positions, robot, what: str, values: bool = True) -> None:
-    """`ValueError` for sphere positions that are not `(..., 3, 2)`; with `values`, eagerly,
+def check_positions(positions, robot, what: str, values: bool = True):
+    """`positions` as an array (`as_array`); `ValueError` for a `robot` that is not a
+    `Robot`, and for sphere positions that are not `(..., 3, 2)`; with `values`, eagerly,
     also for positions that are not finite or put two spheres closer than `2R` (module
     docstring)."""
+    check_robot(robot, what)
+    positions = as_array(positions, what, "positions")
     shape = _shape(positions)
     if len(shape) < 2 or shape[-2:] != (3, 2):
         raise ValueError(f"{what}: positions must have shape (..., 3, 2), got {shape}")
     if not checks.flag("validate", values) or _traced(positions, robot.radius):
-        return
+        return positions
     from ._models import SIDE_ENDS  # local: the models module uses this one
 
     p = np.asarray(positions, dtype=np.float64)
@@ -140,6 +186,7 @@ def check_positions(positions, robot, what: str, values: bool = True) -> None:
         raise ValueError(f"{_row(what, 'positions', int(np.argmin(finite)), batch)}: non-finite position")
     dist = np.stack([np.hypot(*(flat[:, a] - flat[:, b]).T) for a, b in SIDE_ENDS], axis=-1)
     _check_apart(dist, robot, what, "positions", batch)
+    return positions
 
 
 def _check_apart(lengths, robot, what: str, name: str, batch) -> None:

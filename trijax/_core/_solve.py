@@ -70,7 +70,7 @@ import numpy as np
 from ._geometry import body_components
 from ._models import SIDE_ENDS
 from ._linalg import reciprocal, solve_spd, solve_sym3
-from ._shapes import check_rates, check_sides
+from ._shapes import broadcast_batches, check_rates, check_sides
 from .._typing import Array, Float, Positions, Sides, Twist
 
 
@@ -403,8 +403,9 @@ def solve_shape(sides: Sides, rates: Sides, robot, *, validate: bool = True) -> 
     shapes first (`_shapes`: a `ValueError` naming the row and side for overlapping spheres,
     a broken triangle or a non-finite value).
     """
-    check_sides(sides, robot, "solve_shape", values=validate)
-    check_rates(rates, "solve_shape", values=validate)
+    sides = check_sides(sides, robot, "solve_shape", values=validate)
+    rates = check_rates(rates, "solve_shape", values=validate)
+    broadcast_batches("solve_shape", sides=(sides, 1), rates=(rates, 1))
     return _solve_shape(sides, rates, robot)
 
 
@@ -434,7 +435,7 @@ def body_twist(sides: Sides, rates: Sides, robot) -> Twist:
 def local_connection(sides: Sides, robot, *, validate: bool = True) -> Float[Array, "... 3 3"]:
     """The local connection `A(q)`, `xi = A(q) q_dot` (column `j`: unit rate of side `j`).
     `validate` as for `solve_shape`."""
-    check_sides(sides, robot, "local_connection", values=validate)
+    sides = check_sides(sides, robot, "local_connection", values=validate)
     return _local_connection(sides, robot)
 
 
@@ -454,7 +455,7 @@ def dissipation_metric(sides: Sides, robot, *, validate: bool = True) -> Float[A
     keeps derivatives of `G`, needed by the small-amplitude theory, first order).
     `validate` as for `solve_shape`.
     """
-    check_sides(sides, robot, "dissipation_metric", values=validate)
+    sides = check_sides(sides, robot, "dissipation_metric", values=validate)
     return _dissipation_metric(sides, robot)
 
 

@@ -400,10 +400,10 @@ def towing_drag(sides, robot: Robot, velocity, *, validate: bool = True) -> Floa
     first (`_core/_shapes.py`)."""
     from .._core._geometry import _body_positions  # the sides are checked here, or not at all
     from .._core._models import resistance_matrix
-    from .._core._shapes import check_sides
+    from .._core._shapes import as_array, check_sides
 
-    check_sides(sides, robot, "towing_drag", values=validate)
-    velocity = jnp.asarray(velocity, jnp.float64)
+    sides = check_sides(sides, robot, "towing_drag", values=validate)
+    velocity = jnp.asarray(as_array(velocity, "towing_drag", "velocity"), jnp.float64)
     if velocity.ndim < 1 or velocity.shape[-1] != 2:
         raise ValueError(f"towing_drag: velocity must have shape (..., 2), got {velocity.shape}")
     if not isinstance(velocity, jax.core.Tracer):

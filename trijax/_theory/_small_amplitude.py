@@ -66,7 +66,7 @@ def connection(mean, robot: Robot) -> Connection:
     the spheres apart, a triangle); its shape is checked always."""
     if not isinstance(robot, Robot):
         raise ValueError(f"connection(mean, robot) needs a trijax.Robot, got {type(robot).__name__}")
-    check_sides(mean, robot, "connection", name="mean")
+    mean = check_sides(mean, robot, "connection", name="mean")
     return _connection(mean, robot)
 
 
