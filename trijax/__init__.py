@@ -47,10 +47,10 @@ from ._core._library import (
 )
 from ._core._se2 import (
     MeanMotion as MeanMotion,
-    compose as compose_motions,
-    inverse as inverse_motion,
-    mean_motion_from_net as mean_motion_from_net,
-    power as power_motion,
+    compose_motions as compose_motions,
+    inverse_motion as inverse_motion,
+    mean_motion_from_net_checked as mean_motion_from_net,
+    power_motion as power_motion,
 )
 from ._core._solve import (
     Solution as Solution,

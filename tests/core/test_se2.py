@@ -2,6 +2,7 @@
 computation with 3x3 homogeneous matrices, the exponential and logarithm, powers, and
 shape errors."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -43,3 +44,39 @@ def test_group_laws_agree_with_homogeneous_matrices(rng):
 def test_a_wrong_shape_is_a_value_error(call):
     with pytest.raises(ValueError, match=r"must have shape \(\.\.\., 3\) \(x, y, theta\), got \(4, 2\)"):
         call(jnp.ones((4, 2)), jnp.ones(3))
+
+
+def test_the_public_motions_take_lists_and_refuse_non_finite_or_unbroadcastable_ones():
+    # Before 2026-12-25 a list was a TracerArrayConversionError from inside the jitted
+    # function, a NaN motion gave NaN, and two batches that do not broadcast a TypeError.
+    g, h = [0.1, -0.2, 0.3], [0.05, 0.02, -1.0]
+    np.testing.assert_array_equal(np.asarray(tj.compose_motions(g, h)),
+                                  np.asarray(tj.compose_motions(jnp.asarray(g), jnp.asarray(h))))
+    np.testing.assert_allclose(np.asarray(tj.compose_motions(g, tj.inverse_motion(g))), 0.0, atol=1e-16)
+    np.testing.assert_allclose(np.asarray(tj.power_motion(g, 3)),
+                               np.asarray(tj.compose_motions(tj.compose_motions(g, g), g)), atol=1e-15)
+    with pytest.raises(ValueError, match=r"^compose_motions: non-finite g2: \[nan, 0.0, 0.0\]"):
+        tj.compose_motions(g, [np.nan, 0.0, 0.0])
+    with pytest.raises(ValueError, match=r"^power_motion: n must be an array of real numbers, got str"):
+        tj.power_motion(g, "2")
+    with pytest.raises(ValueError, match=r"^power_motion: non-finite n"):
+        tj.power_motion(g, np.nan)
+    with pytest.raises(ValueError, match=r"^compose_motions: batch shapes do not broadcast: g1 \(2, 3\), g2 \(3, 3\)"):
+        tj.compose_motions(np.zeros((2, 3)), np.zeros((3, 3)))
+    # Under jit and grad the public functions are the jitted ones, traced through.
+    x = jnp.asarray(g)
+    np.testing.assert_allclose(np.asarray(jax.jit(tj.compose_motions)(x, x)), np.asarray(tj.compose_motions(g, g)),
+                               rtol=1e-15)
+    assert np.isfinite(np.asarray(jax.grad(lambda y: tj.compose_motions(y, y)[0])(x))).all()
+
+
+def test_mean_motion_at_rest_and_rotating_in_place():
+    # A rigid gait does not move: its mean motion is the identity, straight (radius inf)
+    # with curvature 0 (0/0 was NaN before 2026-12-25); a rotation without translation
+    # turns on the spot: curvature +-inf, radius 0.
+    rest = tj.mean_motion(tj.Gait((1.0, 1.0, 1.0), np.zeros((3, 2)), np.zeros((3, 2))), tj.Robot(0.1))
+    assert float(rest.speed) == 0.0 and float(rest.curvature) == 0.0 and float(rest.radius) == np.inf
+    spin = tj.mean_motion_from_net([0.0, 0.0, -0.2])
+    assert float(spin.curvature) == -np.inf and float(spin.radius) == 0.0
+    moving = tj.mean_motion_from_net([0.1, 0.0, 0.2])
+    np.testing.assert_allclose(float(moving.curvature) * float(moving.radius), 1.0, rtol=1e-14)

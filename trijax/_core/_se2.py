@@ -11,9 +11,12 @@ eqn-X-final: its Ptolemaic orbit).
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._trig import sinc
 from .._typing import Array, Float, Motion
@@ -103,7 +106,7 @@ class MeanMotion(eqx.Module):
     omega: Float[Array, "..."]  # Omega_bar = dtheta / 2 pi
     velocity: Float[Array, "... 2"]  # V_bar, body frame at tau = 0
     speed: Float[Array, "..."]  # |V_bar|
-    curvature: Float[Array, "..."]  # Omega_bar / |V_bar| (signed, 0 for a straight swimmer)
+    curvature: Float[Array, "..."]  # Omega_bar / |V_bar| (signed; 0 for a straight swimmer and at rest)
     centre: Float[Array, "... 2"]  # fixed point of the per-period map (inf if no rotation)
     radius: Float[Array, "..."]  # |V_bar| / |Omega_bar| (inf if |dtheta| < 64 eps: straight)
 
@@ -120,12 +123,47 @@ def mean_motion_from_net(net: Motion) -> MeanMotion:
     with_rotation = jnp.abs(net[..., 2]) > 64 * jnp.finfo(jnp.float64).eps
     safe = jnp.where(with_rotation, omega, 1.0)
     centre = jnp.where(with_rotation, 1j * v / safe, jnp.inf)
+    # A robot at rest (a rigid gait) turns on no circle: curvature 0 as for a straight
+    # swimmer (0/0 was NaN); one that rotates in place has infinite curvature.
+    rest = (speed == 0) & ~with_rotation
     return MeanMotion(
         net=net,
         omega=omega,
         velocity=xi[..., :2],
         speed=speed,
-        curvature=omega / speed,
+        curvature=jnp.where(rest, 0.0, omega / jnp.where(rest, 1.0, speed)),
         centre=jnp.stack([centre.real, centre.imag], axis=-1),
         radius=jnp.where(with_rotation, speed / jnp.abs(safe), jnp.inf),
     )
+
+
+# ----------------------------------------------------------------------------------------
+# The public entry points (`trijax.compose_motions`, ...): the functions above, with their
+# arguments read as arrays (a list or a tuple of numbers too) and, called eagerly, refused
+# when not finite. The library calls the jitted functions themselves.
+# ----------------------------------------------------------------------------------------
+
+
+def _public(fn, name: str, params: tuple[str, ...]):
+    from ._shapes import as_array, broadcast_batches  # local: the shapes module imports the models
+
+    @functools.wraps(fn)
+    def call(*args):
+        if len(args) != len(params):
+            raise ValueError(f"{name} takes {len(params)} argument(s) ({', '.join(params)}), got {len(args)}")
+        arrays = [as_array(a, name, p) for a, p in zip(args, params)]
+        _motions(**{p: a for a, p in zip(arrays, params) if p != "n"})
+        broadcast_batches(name, **{p: (a, 0 if p == "n" else 1) for a, p in zip(arrays, params)})
+        for a, p in zip(arrays, params):
+            if not isinstance(a, jax.core.Tracer) and not np.isfinite(np.asarray(a)).all():
+                raise ValueError(f"{name}: non-finite {p}: {np.asarray(a).tolist()!r:.80}")
+        return fn(*arrays)
+
+    call.__name__ = call.__qualname__ = name
+    return call
+
+
+compose_motions = _public(compose, "compose_motions", ("g1", "g2"))
+inverse_motion = _public(inverse, "inverse_motion", ("g",))
+power_motion = _public(power, "power_motion", ("g", "n"))
+mean_motion_from_net_checked = _public(mean_motion_from_net, "mean_motion_from_net", ("net",))
