@@ -79,10 +79,18 @@ def test_family_rejects_bad_input(family):
     c, s = jnp.full((2, 3, 1), 0.01), jnp.zeros((2, 3, 1))
     with pytest.raises(ValueError, match=r"^chain: start must be a pose \(x, y, theta\), got shape \(2,\)"):
         tj.chain(family, c, s, start=jnp.zeros(2))
+    # A NaN start gave NaN poses, and a NaN stroke the message "non-finite value in
+    # gait.mean", before 2026-12-25.
+    with pytest.raises(ValueError, match=r"^chain: start must be finite"):
+        tj.chain(family, c, s, start=(0.0, 0.0, np.nan))
+    with pytest.raises(ValueError, match=r"^chain: sin\[1, 2, 0\] \(period 1\) is not finite"):
+        tj.chain(family, c, s.at[1, 2, 0].set(np.inf))
     with pytest.raises(ValueError, match="^chain needs a trijax.Family"):
         tj.chain(ROBOT, c, s)
     with pytest.raises(ValueError, match=r"^transition\(first, second, robot\) needs two trijax.Gait"):
         tj.transition("a", tj.generic_gait(0.1), ROBOT)
+    with pytest.raises(ValueError, match=r"^transition: periods cannot be chosen"):  # a TypeError before
+        tj.transition(tj.generic_gait(0.1), tj.generic_gait(0.1), ROBOT, periods=0)
     with pytest.raises(ValueError, match="largest eps"):
         tj.Family(ROBOT, eps=0.3)
     with pytest.raises(ValueError, match="base must be three positive"):

@@ -66,6 +66,15 @@ def test_baseline_reaches_target(library):
         tj.baseline(library, start, jnp.zeros(2))
     with pytest.raises(ValueError, match="target must be finite"):
         tj.baseline(library, start, jnp.array([0.0, np.inf, 0.0]))
+    # A sequence holds every period: a distant target (1e4 L: about 4e6 periods of the
+    # fastest stroke) ran out of memory or time, and 1e300 L was an OverflowError, before
+    # 2026-12-25. The limit is named, and a target within it is reached.
+    for far in (1e4, 1e300):
+        with pytest.raises(ValueError, match=r"^baseline: the fastest leg \(distance .*\) takes .* periods of its "
+                                             r"primitive, more than 100000: choose a nearer target"):
+            tj.baseline(library, start, start + jnp.array([far, 0.0, 0.0]))
+    with pytest.raises(ValueError, match=r"^baseline: periods must be at most 100000, got 1000000"):
+        tj.baseline(library, start, target, periods=10**6)
 
 
 def test_baseline_in_a_given_number_of_periods(library, family):

@@ -208,6 +208,7 @@ def chain(family: Family, cos, sin, start=(0.0, 0.0, 0.0), *, check: bool = True
     start = jnp.asarray(start, jnp.float64)
     if start.ndim < 1 or start.shape[-1] != 3:
         raise ValueError(f"chain: start must be a pose (x, y, theta), got shape {start.shape}")
+    checks.values("chain", None, start=start)  # when concrete
     # Padded with idle periods (zero strokes: the base shape held, whose per-period map is
     # exactly the identity and whose energy is exactly zero) to a power of two, or a
     # multiple of 256: chains of 17 to 32 periods share one compiled kernel and one scan
@@ -216,6 +217,10 @@ def chain(family: Family, cos, sin, start=(0.0, 0.0, 0.0), *, check: bool = True
     if cos.ndim != 3 or cos.shape[1] != 3 or cos.shape[0] < 1 or sin.shape != cos.shape:
         raise ValueError(f"chain: cos and sin must both be (N, 3, H) (one member per period), got {cos.shape} and "
                          f"{sin.shape}")
+    for name, x in (("cos", cos), ("sin", sin)):
+        if not isinstance(x, jax.core.Tracer) and not np.isfinite(np.asarray(x)).all():
+            bad = np.argwhere(~np.isfinite(np.asarray(x)))[0]
+            raise ValueError(f"chain: {name}[{', '.join(map(str, bad))}] (period {bad[0]}) is not finite")
     n = cos.shape[0]
     size = 1 << max(0, n - 1).bit_length() if n <= 256 else 256 * -(-n // 256)
     pad = [(0, size - n)] + [(0, 0)] * (cos.ndim - 1)
@@ -259,6 +264,10 @@ def transition(first: Gait, second: Gait, robot: Robot, **simulate_options) -> T
     from .._core._integrate import simulate  # diffrax, only when integrating (trijax/__init__.py)
 
     samples = simulate_options.pop("samples_per_period", 2)
+    taken = {"periods", "gait", "robot"} & set(simulate_options)
+    if taken:
+        raise ValueError(f"transition: {', '.join(sorted(taken))} cannot be chosen (one half period of the stroke "
+                         "is integrated); the other options of trijax.simulate can")
     traj = simulate(stroke, robot, periods=1, samples_per_period=samples, **simulate_options)
     half = traj.poses[samples // 2]
     summary = period_summary(stroke, robot, validate=False)

@@ -178,6 +178,11 @@ class Sequence(eqx.Module):
         return PERIOD * self.cos.shape[0]
 
 
+# The longest sequence `baseline` builds (its coefficients are held period by period: about
+# 100 bytes per period and harmonic).
+MAX_PERIODS = 10**5
+
+
 def _leg(library: Library, name: str, target_net, amount: float, per_period: float, periods: int):
     """`(cos, sin)` `(periods, 3, H)`: whole periods of `name` rescaled so that `periods` of
     them move `amount` in total (motion ~ amplitude^2), matched exactly on the full model."""
@@ -209,6 +214,8 @@ def baseline(library: Library, start, target, *, straight: str = "fastest", peri
     if straight not in ("fastest", "efficient"):
         raise ValueError(f"straight must be 'fastest' or 'efficient', got {straight!r}")
     checks.integer("periods", periods, optional=True)
+    if periods is not None and periods > MAX_PERIODS:
+        raise ValueError(f"baseline: periods must be at most {MAX_PERIODS}, got {periods}")
     rel = np.asarray(compose(inverse(start), target))  # target in the start frame
     dist = math.hypot(rel[0], rel[1])
     phi = math.atan2(rel[1], rel[0]) if dist > 0 else 0.0
@@ -222,8 +229,16 @@ def baseline(library: Library, start, target, *, straight: str = "fastest", peri
             continue
         prim = np.asarray(library.nets[library.index(name)])
         per = prim[0] if name == straight else prim[2]
-        legs.append((name, amount, net, per, max(1, math.ceil(abs(amount) / abs(per) - 1e-12))))
+        need = abs(amount) / abs(per)
+        if not need <= MAX_PERIODS:  # a sequence holds every period's coefficients
+            raise ValueError(f"baseline: the {name} leg ({'distance' if name == straight else 'angle'} "
+                             f"{abs(amount):.4g}) takes {need:.3g} periods of its primitive, more than "
+                             f"{MAX_PERIODS}: choose a nearer target")
+        legs.append((name, amount, net, per, max(1, math.ceil(need - 1e-12))))
     counts = [leg[4] for leg in legs]
+    if sum(counts) > MAX_PERIODS:
+        raise ValueError(f"baseline: its legs take {sum(counts)} periods, more than {MAX_PERIODS}: "
+                         "choose a nearer target")
     idle = 0 if legs else 1  # at the target already: one idle period (or `periods` of them)
     if periods is not None:
         fewest = sum(counts)
