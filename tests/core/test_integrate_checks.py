@@ -21,6 +21,18 @@ def test_invalid_gait_raises_under_jit_naming_simulate():
         tj.simulate(NOT_A_TRIANGLE, ROBOT)
 
 
+def test_too_few_solver_steps_is_a_value_error_eagerly():
+    # diffrax's step budget, exhausted, was a JaxRuntimeError ("INTERNAL: CpuCallback
+    # error") before 2026-12-25; under jit it still is (the error surfaces in the caller's
+    # program). The same call with the default budget integrates.
+    gait = tj.generic_gait(0.1)
+    with pytest.raises(ValueError, match=r"^simulate: the integration needed more than max_steps = 3 solver steps"):
+        tj.simulate(gait, ROBOT, max_steps=3)
+    with pytest.raises(jax.errors.JaxRuntimeError, match="maximum number of solver steps"):
+        jax.block_until_ready(jax.jit(lambda g: tj.simulate(g, ROBOT, max_steps=3).poses)(gait))
+    assert np.isfinite(np.asarray(tj.simulate(gait, ROBOT, max_steps=64).poses)).all()
+
+
 def test_unchecked_batch_gives_nan_only_in_the_invalid_row():
     good = tj.generic_gait(0.1)
     batch = tj.stack_gaits([good, NOT_A_TRIANGLE, good])

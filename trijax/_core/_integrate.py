@@ -9,6 +9,8 @@ the exact per-period rigid motion (`g(tau + 2 pi n) = G^n g(tau)`).
 
 from __future__ import annotations
 
+import functools
+
 import diffrax
 import equinox as eqx
 import jax
@@ -275,7 +277,8 @@ def _simulate(gaits, robot, periods, samples_per_period, rtol, atol, solver, max
     if mode == "flag":  # eagerly: refuse an invalid gait before integrating anything
         raise_invalid(local_part(gaits), robot, jax.tree_util.tree_map(local_part, _diagnose_jit(gaits, robot)),
                       _default_nodes(gaits.harmonics), label=(lambda i: "gait") if single else None)
-    return _integrator(int(np.prod(gaits.batch_shape)))(
+    call = functools.partial(
+        _integrator(int(np.prod(gaits.batch_shape))),
         gaits,
         robot,
         pose0,
@@ -292,6 +295,15 @@ def _simulate(gaits, robot, periods, samples_per_period, rtol, atol, solver, max
         single=bool(single),
         squeeze=bool(squeeze),
     )
+    if mode != "flag":
+        return call()
+    try:  # eagerly, diffrax's step budget is a ValueError, not a runtime error of the program
+        return jax.block_until_ready(call())
+    except jax.errors.JaxRuntimeError as e:
+        if "maximum number of solver steps" not in str(e):
+            raise
+        raise ValueError(f"simulate: the integration needed more than max_steps = {int(max_steps)} solver steps "
+                         f"(rtol = {float(rtol):g}, atol = {float(atol):g}); allow more max_steps") from None
 
 
 def simulate(
