@@ -51,3 +51,21 @@ def test_init_takes_an_integer_seed_and_scales_harmonic_n_by_one_over_n():
     std = np.asarray(by_seed["coef"]).std(axis=(0, 1, 2))  # per harmonic, over 24000 draws each
     np.testing.assert_allclose(std, 0.5 / np.arange(1, 4), rtol=0.03)  # one standard error 0.46%
     assert space.params_shape(5, starts=7)["coef"].shape == (7, 3, 2, 3)
+
+
+def test_a_non_finite_gait_and_bad_options_are_refused():
+    # An infinite coefficient in a warm start ran the whole optimisation to NaN values, its
+    # message named "no oscillation" for a NaN one, and `free_mean="yes"` was taken as
+    # True, before 2026-12-25.
+    space = tj.GaitSpace(ROBOT, harmonics=2)
+    cos = np.zeros((3, 2))
+    cos[1, 0] = np.inf
+    bad = tj.Gait((1.0, 1.0, 1.0), cos, np.zeros((3, 2)))
+    with pytest.raises(ValueError, match=r"^params_from_gait: the gait has non-finite cos coefficients"):
+        space.params_from_gait(bad)
+    with pytest.raises(ValueError, match=r"^the init gait has non-finite cos coefficients"):
+        tj.optimize(space, tj.Problem("efficiency"), tj.OptimizeConfig(starts=2, steps=2), init=bad)
+    with pytest.raises(ValueError, match="^free_mean must be True or False, got 'yes'"):
+        tj.GaitSpace(ROBOT, free_mean="yes")
+    with pytest.raises(ValueError, match="^mean must be three positive finite side lengths, got 'abc'"):
+        tj.GaitSpace(ROBOT, mean="abc")

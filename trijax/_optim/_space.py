@@ -97,7 +97,11 @@ class GaitSpace(eqx.Module):
                  gap: float = 0.0, margin: float = 0.01, free_mean: bool = False):
         if not isinstance(robot, Robot):
             raise ValueError(f"GaitSpace(robot, ...) needs a trijax.Robot first, got {type(robot).__name__}")
-        mean_np = np.asarray(mean, dtype=float)
+        free_mean = checks.flag("free_mean", free_mean)
+        try:
+            mean_np = np.asarray(mean, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"mean must be three positive finite side lengths, got {mean!r:.60}") from None
         if mean_np.shape != (3,) or not np.all(np.isfinite(mean_np)) or np.any(mean_np <= 0):
             raise ValueError(f"mean must be three positive finite side lengths, got {mean}")
         checks.integer("harmonics", harmonics)
@@ -180,10 +184,22 @@ class GaitSpace(eqx.Module):
         """
         if self.free_mean:
             raise ValueError("params_from_gait supports a fixed mean only")
+        if not isinstance(gait, Gait):
+            raise ValueError(f"params_from_gait: expected a trijax.Gait, got {type(gait).__name__}")
         if gait.harmonics > self.harmonics:
             raise ValueError(f"gait has {gait.harmonics} harmonics, the space {self.harmonics}")
         checks.number("fraction", fraction, "(0, 1)")
+        finite_gait(gait, "params_from_gait: the gait")
         return _params_from_gait(self, gait, jnp.asarray(fraction, jnp.float64))
+
+
+def finite_gait(gait: Gait, what: str) -> None:
+    """`ValueError` naming the field of a concrete `gait` that holds a NaN or an infinity
+    (traced gaits pass: they are checked where they are used)."""
+    for field in ("mean", "cos", "sin"):
+        x = getattr(gait, field)
+        if not isinstance(x, jax.core.Tracer) and not np.isfinite(np.asarray(x)).all():
+            raise ValueError(f"{what} has non-finite {field} coefficients: {np.asarray(x).tolist()!r:.100}")
 
 
 # The maps between parameters and gaits run once or a few times per run, eagerly (inside
