@@ -2,6 +2,7 @@
 must, and skips traced values (checked where they become concrete)."""
 
 import math
+import os
 import re
 
 import jax
@@ -9,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import trijax as tj
 from trijax import _checks as checks
 
 
@@ -122,3 +124,20 @@ def test_real_passes_real_numbers_and_arrays_as_they_are():
     for bad in ("2", None, True, np.bool_(False), 1j, np.array([1j]), [1, "a"], [[1], [1, 2]], object()):
         with pytest.raises(ValueError, match=r"^f needs a real number or array, got "):
             checks.real("f", bad)
+
+
+def test_path_is_a_str_or_a_path_like_and_its_callers_say_so(tmp_path):
+    import pathlib
+
+    assert checks.path("p", pathlib.Path("a") / "b") == os.path.join("a", "b")
+    for bad in (None, 3, b"bytes"):
+        with pytest.raises(ValueError, match=r"^p must be a path \(str or os.PathLike\), got "):
+            checks.path("p", bad)
+    # Python's own error was a TypeError from inside `os.fspath`, naming no argument.
+    gait = tj.generic_gait(0.1)
+    with pytest.raises(ValueError, match="^save_gait: path must be a path"):
+        tj.save_gait(None, gait)
+    with pytest.raises(ValueError, match="^load_gait: path must be a path"):
+        tj.load_gait(None)
+    with pytest.raises(ValueError, match="^a run folder must be a path"):
+        tj.sweep(lambda s: {"x": s.net}, tj.stack_gaits([gait, gait]), tj.Robot(0.1), None, name="x", progress=False)

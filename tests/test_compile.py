@@ -119,6 +119,23 @@ def test_enable_compile_cache_leaves_a_configured_cache_alone():
         tj.enable_compile_cache(3)
 
 
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs a folder nobody can write to, even as root")
+def test_enable_compile_cache_refuses_a_folder_it_cannot_write_to(tmp_path, monkeypatch):
+    # Before 2026-12-25 a folder that existed but could not be written to was taken, and
+    # JAX then warned at every program it could not keep (an error under `-W error`).
+    monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR", raising=False)
+    suites = jax.config.jax_compilation_cache_dir
+    before = _compile._KEEP["folder"]
+    (tmp_path / "file").write_text("")
+    jax.config.update("jax_compilation_cache_dir", None)
+    try:  # nothing compiles in between
+        taken = [tj.enable_compile_cache(folder) for folder in ("/proc", tmp_path / "file", tmp_path / "file" / "sub")]
+        now = jax.config.jax_compilation_cache_dir
+    finally:
+        jax.config.update("jax_compilation_cache_dir", suites)
+    assert taken == [None, None, None] and now is None and _compile._KEEP["folder"] == before
+
+
 # ----------------------------------------------------------------------------------------
 # Programs kept across processes (`stored_jit`, `keep_programs`). A new `StoredJit` of the
 # same function is what a new process sees: nothing in memory, only the folder.

@@ -20,6 +20,7 @@ mathematics, `"(0, 1]"` (a bracket: the end belongs to it).
 """
 
 import math
+import os
 import re
 
 import jax
@@ -157,6 +158,14 @@ def leaf(name: str, x, ok=lambda v: True, what: str = "finite") -> jax.Array:
         if not (math.isfinite(v) and ok(v)):
             raise ValueError(f"{name} must be {what}, got {v!r}")
     return arr
+
+
+def path(name: str, value) -> str:
+    """`value` as a path string (`os.fspath`): a `str` or an `os.PathLike`, else a
+    `ValueError` naming `name` (Python's own is a `TypeError` from deep inside `open`)."""
+    if not isinstance(value, (str, os.PathLike)):
+        raise ValueError(f"{name} must be a path (str or os.PathLike), got {_show(value)}")
+    return os.fspath(value)
 
 
 def values(where: str | None, rule=None, **arrays) -> None:

@@ -48,9 +48,12 @@ import os
 import pickle
 import re
 import sys
+import tempfile
 import threading
 
 import jax
+
+from . import _checks as checks
 
 CLASSIC_CPU_EMITTERS = {"xla_cpu_use_fusion_emitters": False}
 # Rounding then differs from the default options' in the last bits, as between two shapes.
@@ -128,15 +131,18 @@ def enable_compile_cache(folder: str | os.PathLike | None = None) -> str | None:
     It changes JAX's configuration for the whole process, so call it first: what was
     compiled before the call is not kept. Returns the folder, or `None` where nothing
     changed: a cache folder already set for JAX (`JAX_COMPILATION_CACHE_DIR`, or
-    `jax_compilation_cache_dir`) is left as it is, and a folder that cannot be created costs
-    only the cache."""
-    if folder is not None and not isinstance(folder, (str, os.PathLike)):
-        raise ValueError(f"enable_compile_cache: folder must be a path (str or os.PathLike), got {folder!r}")
+    `jax_compilation_cache_dir`) is left as it is, and a folder that cannot be created or
+    written to costs only the cache."""
+    if folder is not None:
+        folder = checks.path("enable_compile_cache: folder", folder)
     if os.environ.get("JAX_COMPILATION_CACHE_DIR") or jax.config.jax_compilation_cache_dir:
         return None
     folder = os.fspath(folder) if folder is not None else compile_cache_dir()
     try:
         os.makedirs(folder, exist_ok=True)
+        # Written to, not only there: JAX would warn at every program it fails to keep.
+        with tempfile.TemporaryFile(dir=folder):
+            pass
     except OSError:
         return None
     jax.config.update("jax_compilation_cache_dir", folder)

@@ -69,3 +69,11 @@ def test_with_amplitude_and_with_harmonics():
     with pytest.raises(ValueError):
         g.with_harmonics(1)
     jax.grad(lambda e: tj.net_motion(g.with_amplitude(e), tj.Robot(0.1))[0])(0.1)  # differentiable
+
+
+def test_stack_gaits_needs_a_sequence():
+    # One gait in place of a list was a TypeError ("'Gait' object is not iterable").
+    g = tj.generic_gait(0.1)
+    with pytest.raises(ValueError, match="^stack_gaits needs a sequence of trijax.Gait \\(a list\\), got one Gait"):
+        tj.stack_gaits(g)
+    assert tj.stack_gaits((g, g)).batch_shape == (2,)

@@ -232,6 +232,8 @@ def _shift(cos, sin, phase):
 
 def stack(gaits) -> Gait:
     """Stack a sequence of gaits (same `H`; `with_harmonics` pads) into one batched `Gait`."""
+    if isinstance(gaits, Gait) or not hasattr(gaits, "__iter__"):
+        raise ValueError(f"stack_gaits needs a sequence of trijax.Gait (a list), got one {type(gaits).__name__}")
     gaits = list(gaits)
     if not gaits or not all(isinstance(g, Gait) for g in gaits):
         raise ValueError(f"stack_gaits needs a non-empty sequence of trijax.Gait, got "

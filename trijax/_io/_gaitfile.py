@@ -22,6 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .. import _checks as checks
 from .._core._gait import Gait
 from .._core._robot import Robot
 from ._runfolder import atomic_write, software_versions
@@ -51,7 +52,7 @@ def save_gait(path, gait: Gait, robot: Robot | None = None, *, provenance: dict 
         raise ValueError(f"save_gait needs a trijax.Gait, got {type(gait).__name__}")
     if robot is not None and not isinstance(robot, Robot):
         raise ValueError(f"robot must be a trijax.Robot or None, got {type(robot).__name__}")
-    path = os.fspath(path)
+    path = checks.path("save_gait: path", path)
     if not (provenance is None or isinstance(provenance, dict)):
         raise ValueError(f"provenance must be a dict (JSON values) or None, got {type(provenance).__name__}")
     header = {"format": FORMAT, "robot": _robot_entry(robot), "provenance": dict(provenance or {}),
@@ -100,7 +101,7 @@ def load_gait(path) -> SavedGait:
     """Read a gait file written by `save_gait`, a `trijax optimize` `result.json` or a
     `trijax simulate` `summary.json`: `(gait, robot, provenance)`. A file that is none of
     these is refused with a `ValueError` that says why."""
-    path = os.fspath(path)
+    path = checks.path("load_gait: path", path)
     if not os.path.isfile(path):
         raise ValueError(f"no gait file at {path!r}")
     if path.endswith(".npz"):

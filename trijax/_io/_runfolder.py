@@ -52,6 +52,7 @@ import jax
 import equinox as eqx
 import numpy as np
 
+from .. import _checks as checks
 from .._precision import to_device
 
 MANIFEST = "manifest.json"
@@ -183,7 +184,7 @@ class RunFolder:
     """
 
     def __init__(self, path: str | os.PathLike, kind: str, options: dict, claims: Iterable[str] = ()):
-        self.path = os.fspath(path)
+        self.path = checks.path("a run folder", path)
         self.kind = kind
         self.options = json.loads(canonical(options))
         self.fingerprint = fingerprint(self.options)
