@@ -1,6 +1,7 @@
 """The surrogate error maps (`_theory/_errors.py`)."""
 
 import numpy as np
+import pytest
 
 import trijax as tj
 
@@ -15,3 +16,10 @@ def test_surrogate_errors_map():
     ratio = np.asarray(errs.theory)[0] / np.asarray(errs.theory)[1]
     np.testing.assert_allclose(ratio, (0.01 / 0.05) ** 2, rtol=0.2)  # second order in eps
     assert np.all(np.isnan(np.asarray(errs.seed_omega)))  # isosceles: no rotation to compare
+    # A number for eps or delta is a list of one: the same row or column of the map (a
+    # scalar delta was JAX's vmap error before 2026-12-25). Other shapes are refused.
+    one = tj.surrogate_errors(tj.isosceles_gait(1.0), 0.05, 0.02)
+    assert np.asarray(one.seed).shape == (1, 1)
+    np.testing.assert_allclose(np.asarray(one.seed)[0, 0], seed[1, 1], rtol=1e-12)
+    with pytest.raises(ValueError, match="eps and delta must be numbers or 1-d lists"):
+        tj.surrogate_errors(tj.isosceles_gait(1.0), [[0.01]], 0.02)

@@ -46,12 +46,16 @@ class SurrogateErrors(eqx.Module):
 def surrogate_errors(shape: Gait, eps, delta, model: str = "oseen-linear", *, nodes: int | None = None) -> SurrogateErrors:
     """Relative error of `paper_surrogate` and `small_amplitude` against `period_summary`
     for the gait `shape` rescaled to peak relative amplitude `eps[i]`, robot with
-    `delta[j] = 3R/(4L)`, all in one vmapped evaluation."""
+    `delta[j] = 3R/(4L)`, all in one vmapped evaluation: each error `(len(eps), len(delta))`
+    (a number for `eps` or `delta` is read as a list of one)."""
     if not isinstance(shape, Gait) or shape.batch_shape:
         raise ValueError(f"surrogate_errors: shape must be one trijax.Gait, got {type(shape).__name__}")
     checks.values("surrogate_errors", "> 0", eps=eps, delta=delta)
-    eps = jnp.asarray(eps, jnp.float64)
-    delta = jnp.asarray(delta, jnp.float64)
+    eps = jnp.atleast_1d(jnp.asarray(eps, jnp.float64))
+    delta = jnp.atleast_1d(jnp.asarray(delta, jnp.float64))
+    if eps.ndim != 1 or delta.ndim != 1:
+        raise ValueError(f"surrogate_errors: eps and delta must be numbers or 1-d lists, got shapes {eps.shape} and "
+                         f"{delta.shape}")
     gaits = shape.with_amplitude(eps)  # (E,) gaits
     length = shape.length_scale
     radii = 4.0 * delta * length / 3.0
