@@ -172,7 +172,7 @@ BAD_INPUTS = [
                                                        np.stack([GOOD.sin, 0 * GOOD.sin])).with_amplitude(0.1),
      r"^with_amplitude: gait\[1\] does not oscillate"),
     ("gait times nan", lambda: GOOD * float("nan"), "gait scale factor must be finite"),
-    ("gait over zero", lambda: GOOD / 0, "gait scale factor must be finite, got inf"),
+    ("gait over zero", lambda: GOOD / 0, "gait divisor must be non-zero, got 0.0"),  # "an infinite factor" before
     ("peclet zero diffusivity", lambda: tj.peclet(1.0, 0.0), r"^peclet: diffusivity must be finite and positive"),
     ("peclet negative speed", lambda: tj.peclet(-1.0, 1.0), r"^peclet: speed must be finite and >= 0"),
     ("random_gaits key of floats", lambda: tj.random_gaits(np.zeros(2), 4, robot=ROBOT),
@@ -395,6 +395,25 @@ BAD_INPUTS = [
     # files
     ("load_gait missing file", lambda: tj.load_gait("/nonexistent/gait.json"), "no gait file"),
     ("save_gait unknown suffix", lambda: tj.save_gait("/tmp/gait.txt", GOOD), r"ends in \.json .* or \.npz"),
+    # found by the audit of 2026-12-25: a TypeError, or NaN results, before
+    ("match_motion NaN stroke", lambda: tj.match_motion(tj.Family(ROBOT), np.full((3, 1), np.nan), np.zeros((3, 1)),
+                                                        np.zeros(3)), "^match_motion: cos must be finite"),
+    ("averages of an infinite gait", lambda: tj.averages(tj.Gait((1.0, 1.0, 1.0), np.full((3, 1), np.inf))),
+     "^averages: the gait has non-finite cos coefficients"),
+    ("msd of a NaN pose", lambda: tj.msd(np.where(np.arange(60).reshape(2, 10, 3) == 40, np.nan, 0.0)),
+     "^msd: non-finite pose at robot 1, sample 3$"),
+    ("effective_diffusivity with too few times", lambda: tj.effective_diffusivity(np.zeros((2, 10, 3)), np.arange(5.0), 2),
+     "^effective_diffusivity: 5 times for 10 samples of the poses"),
+    ("plan init not sequences", lambda: tj.plan(tj.Family(ROBOT), np.zeros(3), np.zeros(3), 4, init=[1, 2]),
+     "^an init sequence must be a trijax Sequence or a pair"),
+    ("plan init text", lambda: tj.plan(tj.Family(ROBOT), np.zeros(3), np.zeros(3), 4, init="x"),
+     "^init must be a list of Sequences"),
+    ("plan_fewest periods None", lambda: tj.plan_fewest(tj.Family(ROBOT), np.zeros(3), np.zeros(3), None),
+     "^periods must be a non-empty sequence of positive integers, got None"),
+    ("open_loop sequence None", lambda: tj.open_loop(tj.Family(ROBOT), None, np.zeros(3), np.zeros(3)),
+     "^open_loop: sequence must be a trijax Sequence or a pair"),
+    ("brownian point of three", lambda: tj.brownian_trajectories(GOOD, ROBOT, 1e-3, 0, point=(0.0, 0.0, 0.0)),
+     r"^brownian_trajectories: point must have shape \(2,\), got \(3,\)"),
 ]
 
 

@@ -48,9 +48,22 @@ def test_damaged_or_foreign_files_are_named(tmp_path):
     doc = json.loads(open(tj.save_gait(tmp_path / "g.json", tj.generic_gait(0.1))).read())
     doc["sin"][1][0] = float("nan")  # json writes and reads NaN
     (tmp_path / "nan.json").write_text(json.dumps(doc))
+    # Before 2026-12-25: numpy's message without the file for text, NaN for null, a ragged
+    # list a bare numpy error, and a provenance that is not an object was returned as it was.
+    damaged = {"text.json": ("mean", "abc"), "null.json": ("cos", None), "ragged.json": ("cos", [[0.1], [0.1, 0.2], [0.0]]),
+               "prov.json": ("provenance", [1])}
+    for name, (field, value) in damaged.items():
+        broken = json.loads(json.dumps(doc))
+        broken["sin"][1][0] = 0.0
+        broken[field] = value
+        (tmp_path / name).write_text(json.dumps(broken))
     for name, match in (("cut.npz", "not a readable trijax gait file"), ("bad.json", "not a readable JSON"),
                         ("other.json", "no gait entry"), ("list.json", "not an object"), ("missing.json", "no gait file"),
-                        ("nan.json", "non-finite gait coefficients in 'sin'")):
+                        ("nan.json", "non-finite gait coefficients in 'sin'"),
+                        ("text.json", "the gait's 'mean' is not an array of numbers"),
+                        ("null.json", "the gait's 'cos' is not an array of numbers"),
+                        ("ragged.json", "the gait's 'cos' is not an array of numbers"),
+                        ("prov.json", "the provenance entry is a list, not an object")):
         with pytest.raises(ValueError, match=match) as err:
             tj.load_gait(tmp_path / name)
         assert name in str(err.value)

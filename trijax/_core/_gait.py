@@ -146,7 +146,11 @@ class Gait(eqx.Module):
     __rmul__ = __mul__
 
     def __truediv__(self, factor) -> "Gait":
-        return self * (1.0 / as_float64(factor, "gait scale factor"))
+        f = as_float64(factor, "gait divisor")
+        checks.values(None, None, **{"gait divisor": f})
+        if not isinstance(f, jax.core.Tracer) and (np.asarray(f) == 0).any():  # not "an infinite factor"
+            raise ValueError(f"gait divisor must be non-zero, got {np.asarray(f).tolist()}")
+        return self * (1.0 / f)
 
     def __neg__(self) -> "Gait":
         return Gait(self.mean, -self.cos, -self.sin)
@@ -228,6 +232,15 @@ def _shift(cos, sin, phase):
     n = jnp.arange(1, cos.shape[-1] + 1, dtype=jnp.float64)
     c, s = jnp.cos(n * phase), jnp.sin(n * phase)
     return cos * c + sin * s, sin * c - cos * s
+
+
+def check_finite(gait: Gait, what: str) -> None:
+    """`ValueError` naming the field of a concrete `gait` that holds a NaN or an infinity
+    (traced gaits pass: they are checked where they are used, `_guard`)."""
+    for field in ("mean", "cos", "sin"):
+        x = getattr(gait, field)
+        if not isinstance(x, jax.core.Tracer) and not np.isfinite(np.asarray(x)).all():
+            raise ValueError(f"{what} has non-finite {field} coefficients: {np.asarray(x).tolist()!r:.100}")
 
 
 def stack(gaits) -> Gait:

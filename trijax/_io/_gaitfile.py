@@ -79,13 +79,31 @@ def save_gait(path, gait: Gait, robot: Robot | None = None, *, provenance: dict 
 
 def _gait_from(entry, where: str) -> Gait:
     try:
-        fields = {name: np.asarray(entry[name], float) for name in ("mean", "cos", "sin")}
+        raw = {name: entry[name] for name in ("mean", "cos", "sin")}
     except (KeyError, TypeError) as e:
         raise ValueError(f"{where}: no gait coefficients (mean, cos, sin) found ({type(e).__name__}: {e})") from None
-    for name, x in fields.items():
-        if not np.isfinite(x).all():
+    fields = {}
+    for name, x in raw.items():
+        try:  # numpy reads `null` as NaN, and names neither the file nor the field for text
+            if x is None:
+                raise TypeError
+            fields[name] = np.asarray(x, float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{where}: the gait's {name!r} is not an array of numbers (a damaged file?)") from None
+        if not np.isfinite(fields[name]).all():
             raise ValueError(f"{where}: non-finite gait coefficients in {name!r} (a damaged file?)")
-    return Gait(fields["mean"], fields["cos"], fields["sin"])
+    try:
+        return Gait(fields["mean"], fields["cos"], fields["sin"])
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
+
+
+def _provenance_from(entry, where: str) -> dict:
+    if entry is None:
+        return {}
+    if not isinstance(entry, dict):  # `save_gait` writes a dict only
+        raise ValueError(f"{where}: the provenance entry is a {type(entry).__name__}, not an object (a damaged file?)")
+    return entry
 
 
 def _robot_from(entry, where: str) -> Robot | None:
@@ -113,7 +131,8 @@ def load_gait(path) -> SavedGait:
             raise ValueError(f"{path}: not a readable trijax gait file ({type(e).__name__}: {e})") from None
         if header.get("format") != FORMAT:
             raise ValueError(f"{path}: unknown gait file format {header.get('format')!r}")
-        return SavedGait(_gait_from(arrays, path), _robot_from(header.get("robot"), path), header.get("provenance", {}))
+        return SavedGait(_gait_from(arrays, path), _robot_from(header.get("robot"), path),
+                         _provenance_from(header.get("provenance"), path))
     try:
         with open(path, "rb") as f:
             doc = json.load(io.TextIOWrapper(f, encoding="utf-8"))
@@ -122,7 +141,8 @@ def load_gait(path) -> SavedGait:
     if not isinstance(doc, dict):
         raise ValueError(f"{path}: not a gait file (a JSON {type(doc).__name__}, not an object)")
     if doc.get("format") == FORMAT:
-        return SavedGait(_gait_from(doc, path), _robot_from(doc.get("robot"), path), doc.get("provenance", {}))
+        return SavedGait(_gait_from(doc, path), _robot_from(doc.get("robot"), path),
+                         _provenance_from(doc.get("provenance"), path))
     if isinstance(doc.get("gait"), dict):  # result.json of optimize, summary.json of simulate
         provenance = {k: doc[k] for k in ("objective", "status", "seed", "gait_name", "eps") if k in doc}
         provenance["source"] = os.path.basename(path)

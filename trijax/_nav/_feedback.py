@@ -38,7 +38,7 @@ from .._noise._map import period_noise
 from .._precision import as_float64, stack_on_host
 from .._typing import Array, Float
 from ._family import Family
-from ._library import Sequence, _pose
+from ._library import _pose, coefficients_of
 from ._stroke import StrokeModel
 
 
@@ -166,7 +166,7 @@ def open_loop(family: Family, sequence, start, target, *, robots: int = 1, kT: f
     every period start."""
     if not isinstance(family, Family):
         raise ValueError(f"open_loop needs a trijax.Family, got {type(family).__name__}")
-    cos, sin = (sequence.cos, sequence.sin) if isinstance(sequence, Sequence) else sequence
+    cos, sin = coefficients_of(sequence, "open_loop: sequence", family.harmonics)
     start, target = _pose(start, "start"), _pose(target, "target")
     _check_common(robots, int(cos.shape[0]), kT, tol_position, tol_angle)
     nodes = check_nodes(nodes, family.harmonics)

@@ -265,6 +265,22 @@ def baseline(library: Library, start, target, *, straight: str = "fastest", peri
     return Sequence(cos=cos, sin=sin, chain=chain(library.family, cos, sin, start), legs=named)
 
 
+def coefficients_of(sequence, what: str, harmonics: int | None = None):
+    """`(cos, sin)` `(N, 3, H)` of a `Sequence` or of a pair `(cos, sin)`, or a `ValueError`
+    naming `what` (unpacking anything else was a `TypeError`)."""
+    if isinstance(sequence, Sequence):
+        return sequence.cos, sequence.sin
+    if isinstance(sequence, (str, bytes)) or not hasattr(sequence, "__len__") or len(sequence) != 2:
+        raise ValueError(f"{what} must be a trijax Sequence or a pair (cos, sin) of (N, 3, H) arrays, "
+                         f"got {type(sequence).__name__}")
+    cos, sin = (as_float64(x, f"{what} {n}") for x, n in zip(sequence, ("cos", "sin")))
+    if cos.ndim != 3 or cos.shape[1] != 3 or cos.shape[0] < 1 or sin.shape != cos.shape or (
+            harmonics is not None and cos.shape[2] != harmonics):
+        want = f"(N, 3, {harmonics})" if harmonics is not None else "(N, 3, H)"
+        raise ValueError(f"{what}: cos and sin must both be {want}, got {cos.shape} and {sin.shape}")
+    return cos, sin
+
+
 def _pose(pose, name):
     pose = as_float64(pose, name)
     if pose.shape != (3,):

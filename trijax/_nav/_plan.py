@@ -45,7 +45,7 @@ from .._core._period import period_summary
 from .._core._se2 import PERIOD, compose, inverse, log as se2_log, wrap_angle
 from .._typing import Array, Float, Motion
 from ._family import Family, chain, compose_chain
-from ._library import Sequence, _pose
+from ._library import Sequence, _pose, coefficients_of
 from ._stroke import StrokeModel
 
 
@@ -172,8 +172,10 @@ def plan(family: Family, start, target, periods: int, *, starts: int = 4, steps:
     sm = stroke_model if stroke_model is not None else StrokeModel(family)
     arc = arc_start(sm, start, target, periods)
     seqs = [arc]
+    if isinstance(init, (Sequence, str)) or not hasattr(init, "__iter__"):
+        raise ValueError(f"init must be a list of Sequences or (cos, sin) pairs, got {type(init).__name__}")
     for s in init:
-        c, si = (s.cos, s.sin) if isinstance(s, Sequence) else s
+        c, si = coefficients_of(s, "an init sequence", family.harmonics)
         if c.shape[0] != periods:
             raise ValueError(f"an init sequence has {c.shape[0]} periods, the plan {periods}")
         seqs.append((c, si))
@@ -212,7 +214,8 @@ def plan_fewest(family: Family, start, target, periods, **options):
     """`(plan, tried)`: the plan with the fewest periods among `periods` (an increasing
     sequence of counts) that reaches the target; `tried` maps each count tried to whether it
     reached. `options` as for `plan`. Returns the last plan tried if none reaches."""
-    counts = [periods] if isinstance(periods, (int, np.integer)) else list(periods)
+    counts = ([periods] if isinstance(periods, (int, np.integer)) else
+              list(periods) if hasattr(periods, "__iter__") and not isinstance(periods, str) else [None])
     if not counts or any(isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1 for n in counts):
         raise ValueError(f"periods must be a non-empty sequence of positive integers, got {periods!r}")
     tried = {}

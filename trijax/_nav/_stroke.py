@@ -213,6 +213,7 @@ def match_motion(family: Family, cos, sin, target, *, iterations: int = 12, tol:
         raise ValueError(f"target must be a finite per-period motion (dx, dy, dtheta), got {np.asarray(target).tolist()}")
     checks.integer("iterations", iterations)
     checks.number("tol", tol, "> 0")
+    checks.values("match_motion", None, cos=cos, sin=sin)  # when concrete
     raw = family.unbounded(cos, sin)
     res = np.inf
     for _ in range(int(iterations)):

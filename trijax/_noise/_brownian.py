@@ -245,7 +245,8 @@ def brownian_trajectories(
             return jnp.broadcast_to(x, (n, size))
         if x.shape == batch + (size,):
             return x.reshape(n, size)
-        raise ValueError(f"{name} must have shape ({size},) or {batch + (size,)}, got {x.shape}")
+        shapes = f"({size},)" + (f" or {batch + (size,)} (one per gait)" if batch else "")
+        raise ValueError(f"brownian_trajectories: {name} must have shape {shapes}, got {x.shape}")
 
     point = per_gait(jnp.zeros(2) if point is None else point, 2, "point")
     pose0 = per_gait(initial_pose, 3, "initial_pose")

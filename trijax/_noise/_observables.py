@@ -21,6 +21,7 @@ below), whatever the correlations along each trajectory.
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -53,6 +54,12 @@ def _poses(poses, what: str, robots: int = 1):
         raise ValueError(f"{what}: poses must have shape (..., robots, times, 3) (X, Y, theta), got {x.shape}")
     if x.shape[-3] < robots:
         raise ValueError(f"{what}: the standard error needs at least {robots} robots, got {x.shape[-3]}")
+    if not isinstance(x, jax.core.Tracer):
+        finite = np.isfinite(np.asarray(x)).all(axis=-1)
+        if not finite.all():  # NaN statistics otherwise, silently
+            at = np.argwhere(~finite)[0]
+            raise ValueError(f"{what}: non-finite pose at robot {at[-2]}, sample {at[-1]}"
+                             + (f" (batch index {tuple(int(i) for i in at[:-2])})" if len(at) > 2 else ""))
     return x
 
 
@@ -94,6 +101,9 @@ def effective_diffusivity(poses, times, lag: int):
     if t.ndim != 1 or t.size < 2 or not (np.isfinite(t).all() and (np.diff(t) > 0).all()):
         raise ValueError(f"effective_diffusivity: times must be increasing finite sample times (T,), "
                          f"got shape {t.shape}")
+    samples = np.shape(poses)[-2] if np.ndim(poses) >= 3 else None
+    if samples is not None and samples != t.size:
+        raise ValueError(f"effective_diffusivity: {t.size} times for {samples} samples of the poses")
     m, e = time_averaged_msd(poses, [lag])
     dt = float(t[1] - t[0])
     return m[..., 0] / (4.0 * lag * dt), e[..., 0] / (4.0 * lag * dt)

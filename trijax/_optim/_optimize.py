@@ -64,7 +64,7 @@ import numpy as np
 from .. import _checks as checks
 from .._compile import RUN_ONCE_CPU, stored_jit
 from .._core._units import Units
-from .._core._gait import Gait
+from .._core._gait import Gait, check_finite
 from .._io import _ahead
 from .._io._progress import Phases, Progress
 from .._io._runfolder import RunFolder
@@ -72,7 +72,7 @@ from .._precision import on_host, xp_of
 from ._evaluators import EVALUATORS, FullEvaluator, Measures, make_evaluator
 from ._objectives import Problem, Scales
 from ._solvers import OPTIMIZERS, Solver, freeze
-from ._space import GaitSpace, _peak, finite_gait
+from ._space import GaitSpace, _peak
 from ._task import Task
 
 
@@ -557,7 +557,7 @@ def _init_coef(space: GaitSpace, init: Gait):
         raise ValueError("init (a warm start) needs a fixed mean: the free-mean space has no exact preimage")
     if init.harmonics > space.harmonics:
         raise ValueError(f"the init gait has {init.harmonics} harmonics, the space only {space.harmonics}")
-    finite_gait(init, "the init gait")
+    check_finite(init, "the init gait")
     cos = _pad(init.cos, space.harmonics)
     sin = _pad(init.sin, space.harmonics)
     rel = float(jnp.max(_peak(space, cos, sin) / (space.eps_max * space.mean)))  # the space's map's own peak

@@ -33,7 +33,7 @@ import numpy as np
 from .. import _checks as checks
 from .._compile import RUN_ONCE_CPU, cpu_jit
 from .._core import _fourier
-from .._core._gait import Gait
+from .._core._gait import Gait, check_finite
 from .._core._robot import Robot
 
 # In-plane orthonormal basis of {x : x1 + x2 + x3 = 0}.
@@ -50,7 +50,9 @@ def box_limits(eps_max: float, radius: float, gap: float, margin: float, perimet
 
 def max_feasible_eps(mean, robot: Robot, gap: float = 0.0, margin: float = 0.01) -> float:
     """Largest `eps_max` for which the amplitude box around `mean` is all valid triangles
-    for `robot`'s spheres (module docstring, point 2)."""
+    for `robot`'s spheres (module docstring, point 2); negative where `mean` itself is not
+    one (its spheres overlap, or its triangle is flatter than `margin`): no amplitude is
+    feasible, which `GaitSpace` and the command line then say."""
     mean = np.asarray(mean, float)
     if not isinstance(robot, Robot):
         raise ValueError(f"max_feasible_eps needs a trijax.Robot, got {type(robot).__name__}")
@@ -189,17 +191,8 @@ class GaitSpace(eqx.Module):
         if gait.harmonics > self.harmonics:
             raise ValueError(f"gait has {gait.harmonics} harmonics, the space {self.harmonics}")
         checks.number("fraction", fraction, "(0, 1)")
-        finite_gait(gait, "params_from_gait: the gait")
+        check_finite(gait, "params_from_gait: the gait")
         return _params_from_gait(self, gait, jnp.asarray(fraction, jnp.float64))
-
-
-def finite_gait(gait: Gait, what: str) -> None:
-    """`ValueError` naming the field of a concrete `gait` that holds a NaN or an infinity
-    (traced gaits pass: they are checked where they are used)."""
-    for field in ("mean", "cos", "sin"):
-        x = getattr(gait, field)
-        if not isinstance(x, jax.core.Tracer) and not np.isfinite(np.asarray(x)).all():
-            raise ValueError(f"{what} has non-finite {field} coefficients: {np.asarray(x).tolist()!r:.100}")
 
 
 # The maps between parameters and gaits run once or a few times per run, eagerly (inside

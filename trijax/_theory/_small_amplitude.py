@@ -22,7 +22,7 @@ import jax.numpy as jnp
 
 from .. import _checks as checks
 from .._core import _fourier
-from .._core._gait import Gait
+from .._core._gait import Gait, check_finite
 from .._core._robot import Robot
 from .._core._shapes import check_sides
 from .._core._se2 import exp as se2_exp
@@ -39,6 +39,7 @@ def averages(gait: Gait) -> Float[Array, "... 3 3"]:
     `_fourier.rate_averages`; antisymmetric."""
     if not isinstance(gait, Gait):
         raise ValueError(f"averages needs a trijax.Gait, got {type(gait).__name__}")
+    check_finite(gait, "averages: the gait")
     return _fourier.rate_averages(gait.cos, gait.sin)
 
 
