@@ -133,8 +133,8 @@ def adam(**change):
 
 
 def sweep_into(path, **options):
-    return tj.sweep(tj.summary_fields("net"), tj.stack_gaits([GOOD, GOOD]), ROBOT, path, progress=False,
-                    **dict(dict(chunk=2), **options))
+    gaits = options.pop("gaits") if "gaits" in options else tj.stack_gaits([GOOD, GOOD])
+    return tj.sweep(tj.summary_fields("net"), gaits, ROBOT, path, progress=False, **dict(dict(chunk=2), **options))
 
 
 S = "SWEEP"  # marks the sweep cases: they also assert that the folder is left empty
@@ -412,6 +412,11 @@ BAD_INPUTS = [
      "^periods must be a non-empty sequence of positive integers, got None"),
     ("open_loop sequence None", lambda: tj.open_loop(tj.Family(ROBOT), None, np.zeros(3), np.zeros(3)),
      "^open_loop: sequence must be a trijax Sequence or a pair"),
+    ("draw_robot without axes", lambda: tj.draw_robot(None, np.zeros((3, 2)), 0.1),
+     "^draw_robot: ax must be matplotlib axes, got NoneType"),
+    ("plot_navigation of nothing", lambda: tj.plot_navigation(None), "^plot_navigation: paths must be a non-empty list"),
+    ("sweep chunk function of one gait", S, dict(gaits=lambda i: GOOD, count=2, chunk=1),
+     "^the gait function returned one gait for chunk 0, not a batch"),
     ("brownian point of three", lambda: tj.brownian_trajectories(GOOD, ROBOT, 1e-3, 0, point=(0.0, 0.0, 0.0)),
      r"^brownian_trajectories: point must have shape \(2,\), got \(3,\)"),
 ]

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import _checks as checks
+
 
 def _plt():
     import matplotlib
@@ -177,6 +179,10 @@ def plot_navigation(paths, ax=None, base=(1.0, 1.0, 1.0), target=None, glyphs: i
     place, inside)."""
     from .._core._geometry import lab_positions
 
+    if (isinstance(paths, (str, bytes)) or not hasattr(paths, "__len__") or not len(paths)
+            or not all(hasattr(p, "__len__") and len(p) == 4 for p in paths)):
+        raise ValueError("plot_navigation: paths must be a non-empty list of (label, poses, centroid or None, "
+                         f"style) tuples, got {type(paths).__name__}")
     plt = _plt()
     if ax is None:
         _, ax = plt.subplots(figsize=(4.0, 3.6))
@@ -226,7 +232,10 @@ class RobotArtist:
     def __init__(self, ax, spheres, radius, colours=SPHERE_COLOURS, alpha=0.75, rod_colour="0.3", rod_width=1.2,
                  fill=True, zorder=3):
         plt = _plt()
-        spheres = np.asarray(spheres, float)
+        if not hasattr(ax, "add_patch"):
+            raise ValueError(f"draw_robot: ax must be matplotlib axes, got {type(ax).__name__}")
+        spheres = _centres(spheres, "draw_robot")
+        radius = checks.number("draw_robot: radius", radius, "> 0")
         self.rods, = ax.plot([], [], color=rod_colour, lw=rod_width, zorder=zorder)
         kw = dict(color=colours[0], alpha=alpha, lw=0) if fill else dict(fill=False, lw=0.7, ls="--", alpha=alpha)
         self.balls = []
@@ -240,12 +249,24 @@ class RobotArtist:
         return [self.rods, *self.balls]
 
     def move(self, spheres):
-        spheres = np.asarray(spheres, float)
+        spheres = _centres(spheres, "RobotArtist.move")
         tri = np.vstack([spheres, spheres[:1]])
         self.rods.set_data(tri[:, 0], tri[:, 1])
         for ball, c in zip(self.balls, spheres):
             ball.center = (float(c[0]), float(c[1]))
         return self.artists
+
+
+def _centres(spheres, what: str) -> np.ndarray:
+    """Sphere centres as a finite `(3, 2)` float array, or a `ValueError` naming `what`."""
+    try:
+        c = np.asarray(spheres, float)
+    except (TypeError, ValueError):
+        c = None
+    if c is None or c.shape != (3, 2) or not np.isfinite(c).all():
+        shape = "not numbers" if c is None else f"shape {c.shape}" if c.shape != (3, 2) else "non-finite values"
+        raise ValueError(f"{what}: spheres must be three finite centres (3, 2), got {shape}")
+    return c
 
 
 def draw_robot(ax, spheres, radius, **style) -> RobotArtist:

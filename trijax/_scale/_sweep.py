@@ -248,6 +248,9 @@ def sweep(
         g = get(i)
         if not isinstance(g, Gait):
             raise ValueError(f"the gait function returned {type(g).__name__} for chunk {i}, not a Gait")
+        if not g.batch_shape:
+            raise ValueError(f"the gait function returned one gait for chunk {i}, not a batch (a leading axis of "
+                             f"{min(chunk, count - i * chunk)} gaits)")
         g = _flat(g)
         want = min(chunk, count - i * chunk)
         if g.mean.shape[0] != want:
