@@ -75,7 +75,7 @@ def parser(name: str, doc: str | None) -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="small grids, for tests (seconds)")
     p.add_argument("--out", type=Path, default=None, help=f"output folder (default experiments/out/{name}/)")
     p.add_argument("--no-compile-cache", action="store_true",
-                   help="compile everything afresh: keep no compiled programs for the next run (tj.enable_compile_cache)")
+                   help="compile everything afresh and keep nothing for the next run (tj.enable_compile_cache)")
     return p
 
 

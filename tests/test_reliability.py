@@ -306,7 +306,10 @@ BAD_INPUTS = [
     ("net_motion non-finite gait", lambda: tj.net_motion(NON_FINITE, ROBOT), r"^gait: non-finite value in gait\.cos"),
     ("net_motion overlapping gait", lambda: tj.net_motion(OVERLAP, ROBOT), r"^gait: spheres overlap: side k"),
     ("net_motion not a triangle", lambda: tj.net_motion(NOT_A_TRIANGLE, ROBOT), r"^gait: not a valid triangle"),
-    ("net_motion nodes 2", lambda: tj.net_motion(GOOD, ROBOT, nodes=2), "nodes must be a multiple of 4 and at least 8"),
+    ("net_motion nodes 2**40", lambda: tj.net_motion(GOOD, ROBOT, nodes=2**40),
+     "nodes must be a multiple of 4, at least 8 and at most 65536, got 1099511627776"),  # a MemoryError before
+    ("net_motion nodes 2", lambda: tj.net_motion(GOOD, ROBOT, nodes=2),
+     "nodes must be a multiple of 4, at least 8 and at most 65536"),
     ("net_motion nodes 10", lambda: tj.net_motion(GOOD, ROBOT, nodes=10), "nodes must be a multiple of 4"),
     ("net_motion nodes True", lambda: tj.net_motion(GOOD, ROBOT, nodes=True), "nodes must be a multiple of 4"),
     ("net_motion nodes 64.0", lambda: tj.net_motion(GOOD, ROBOT, nodes=64.0), "nodes must be a multiple of 4"),
@@ -384,7 +387,8 @@ BAD_INPUTS = [
     ("LBFGS ftol 0", lambda: LBFGS(**{k: jnp.asarray(v) for k, v in dict(
         gtol=1e-6, ftol=0.0, patience=25, al_every=20, mu0=10.0, mu_growth=3.0, mu_max=1e9).items()}),
      "lbfgs: ftol must be positive"),
-    ("full evaluator nodes 6", lambda: make_evaluator("full", 6), "nodes must be a multiple of 4 and at least 8"),
+    ("full evaluator nodes 6", lambda: make_evaluator("full", 6),
+     "nodes must be a multiple of 4, at least 8 and at most 65536"),
     # sweeps: refused before anything is written
     ("sweep chunk 0", S, dict(chunk=0), "chunk must be a positive integer"),
     ("sweep chunk True", S, dict(chunk=True), "chunk must be a positive integer"),
@@ -402,7 +406,8 @@ BAD_INPUTS = [
      "^averages: the gait has non-finite cos coefficients"),
     ("msd of a NaN pose", lambda: tj.msd(np.where(np.arange(60).reshape(2, 10, 3) == 40, np.nan, 0.0)),
      "^msd: non-finite pose at robot 1, sample 3$"),
-    ("effective_diffusivity with too few times", lambda: tj.effective_diffusivity(np.zeros((2, 10, 3)), np.arange(5.0), 2),
+    ("effective_diffusivity with too few times",
+     lambda: tj.effective_diffusivity(np.zeros((2, 10, 3)), np.arange(5.0), 2),
      "^effective_diffusivity: 5 times for 10 samples of the poses"),
     ("plan init not sequences", lambda: tj.plan(tj.Family(ROBOT), np.zeros(3), np.zeros(3), 4, init=[1, 2]),
      "^an init sequence must be a trijax Sequence or a pair"),

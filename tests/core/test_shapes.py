@@ -108,7 +108,8 @@ def test_sides_as_lists_are_arrays_and_other_objects_are_refused(name):
     for bad, kind in ((None, "NoneType"), ("abc", "str"), ([1.0, [1.0, 2.0], 1.0], "list"), (GOOD + 0j, "ndarray")):
         with pytest.raises(ValueError, match=rf"^{name}: sides must be an array of real numbers, got {kind}"):
             f(bad)
-    calls = {"solve_shape": lambda r: tj.solve_shape(GOOD, RATES, r), "local_connection": lambda r: tj.local_connection(GOOD, r),
+    calls = {"solve_shape": lambda r: tj.solve_shape(GOOD, RATES, r),
+             "local_connection": lambda r: tj.local_connection(GOOD, r),
              "dissipation_metric": lambda r: tj.dissipation_metric(GOOD, r),
              "rigid_mobility": lambda r: tj.rigid_mobility(GOOD, r),
              "towing_drag": lambda r: tj.towing_drag(GOOD, r, np.array([1.0, 0.0]))}
@@ -129,9 +130,11 @@ def test_positions_as_lists_and_a_robot_that_is_not_one():
 
 def test_batches_that_do_not_broadcast_are_named():
     # Before: JAX's TypeError "mul got incompatible shapes" from inside the program.
-    with pytest.raises(ValueError, match=r"^solve_shape: batch shapes do not broadcast: sides \(2, 3\), rates \(3, 3\)$"):
+    with pytest.raises(ValueError, match=r"^solve_shape: batch shapes do not broadcast: sides \(2, 3\), "
+                                         r"rates \(3, 3\)$"):
         tj.solve_shape(np.stack([GOOD, GOOD]), np.stack([RATES] * 3), ROBOT)
-    with pytest.raises(ValueError, match=r"^lab_positions: batch shapes do not broadcast: sides \(2, 3\), pose \(3, 3\)$"):
+    with pytest.raises(ValueError, match=r"^lab_positions: batch shapes do not broadcast: sides \(2, 3\), "
+                                         r"pose \(3, 3\)$"):
         tj.lab_positions(np.stack([GOOD, GOOD]), np.zeros((3, 3)))
     # Batches that broadcast keep working: one rate for two shapes.
     two = tj.solve_shape(np.stack([GOOD, GOOD]), RATES, ROBOT).twist
@@ -144,7 +147,8 @@ def test_a_pose_and_a_mobility_point_must_be_finite_and_of_their_shapes():
         tj.lab_positions(GOOD, np.array([np.nan, 0.0, 0.0]))
     with pytest.raises(ValueError, match=r"^rigid_mobility: non-finite point \[nan, 0.0\]"):
         tj.rigid_mobility(GOOD, ROBOT, point=np.array([np.nan, 0.0]))
-    with pytest.raises(ValueError, match=r"^rigid_mobility: point must have shape \(\.\.\., 2\) \(body x, y\), got \(3,\)"):
+    with pytest.raises(ValueError, match=r"^rigid_mobility: point must have shape \(\.\.\., 2\) "
+                                         r"\(body x, y\), got \(3,\)"):
         tj.rigid_mobility(GOOD, ROBOT, point=np.zeros(3))
     np.testing.assert_array_equal(np.asarray(tj.lab_positions(GOOD, [0.1, 0.2, 0.3])),
                                   np.asarray(tj.lab_positions(GOOD, np.array([0.1, 0.2, 0.3]))))

@@ -50,8 +50,8 @@ def test_damaged_or_foreign_files_are_named(tmp_path):
     (tmp_path / "nan.json").write_text(json.dumps(doc))
     # Before 2026-12-25: numpy's message without the file for text, NaN for null, a ragged
     # list a bare numpy error, and a provenance that is not an object was returned as it was.
-    damaged = {"text.json": ("mean", "abc"), "null.json": ("cos", None), "ragged.json": ("cos", [[0.1], [0.1, 0.2], [0.0]]),
-               "prov.json": ("provenance", [1])}
+    damaged = {"text.json": ("mean", "abc"), "null.json": ("cos", None),
+               "ragged.json": ("cos", [[0.1], [0.1, 0.2], [0.0]]), "prov.json": ("provenance", [1])}
     for name, (field, value) in damaged.items():
         broken = json.loads(json.dumps(doc))
         broken["sin"][1][0] = 0.0

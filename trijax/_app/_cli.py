@@ -957,7 +957,8 @@ def build_parser():
     _robot_args(sim)
     sim.add_argument("--periods", type=_interval(1, 10**7, lo_open=False, kind=int), default=20,
                      help="periods in the figure (default 20)")
-    sim.add_argument("--nodes", type=_field("nodes"), default=None, help="quadrature nodes (a multiple of 4, >= 8)")
+    sim.add_argument("--nodes", type=_field("nodes"), default=None,
+                     help="quadrature nodes (a multiple of 4, 8 to 65536)")
     sim.add_argument("--out", default="runs/simulate", help="output folder")
     sim.add_argument("--no-plot", action="store_true")
     sim.set_defaults(func=_simulate_cmd)

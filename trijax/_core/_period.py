@@ -62,12 +62,20 @@ def default_nodes(harmonics: int) -> int:
 def check_nodes(nodes, harmonics: int) -> int:
     """The node count to use: `default_nodes(harmonics)` for `None`, else `nodes` if it is a
     multiple of 4 and at least 8 (the error estimate uses every other node, and the
-    spectral quadrature wants an even count there too). The one rule for every caller."""
+    spectral quadrature wants an even count there too), and at most `MAX_NODES` (the map
+    holds about 300 values per node and gait: `2**40` nodes was a `MemoryError`). The one
+    rule for every caller."""
     if nodes is None:
         return default_nodes(harmonics)
-    if isinstance(nodes, bool) or not isinstance(nodes, (int, np.integer)) or nodes < 8 or nodes % 4:
-        raise ValueError(f"nodes must be a multiple of 4 and at least 8, got {nodes!r}")
+    if (isinstance(nodes, bool) or not isinstance(nodes, (int, np.integer)) or nodes < 8 or nodes % 4
+            or nodes > MAX_NODES):
+        raise ValueError(f"nodes must be a multiple of 4, at least 8 and at most {MAX_NODES}, got {nodes!r}")
     return int(nodes)
+
+
+# Far beyond any gait's need: the convergence study's references take 2048 nodes
+# (`benchmarks/quadrature_convergence.py`).
+MAX_NODES = 65536
 
 
 @functools.lru_cache(maxsize=None)
