@@ -3,6 +3,8 @@ per-period map on a grid of amplitudes and sphere sizes."""
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -63,8 +65,16 @@ def surrogate_errors(shape: Gait, eps, delta, model: str = "oseen-linear", *, no
     nodes = check_nodes(nodes, shape.harmonics)
     equilateral = bool(np.ptp(np.asarray(shape.mean)) <= 1e-9 * float(np.max(np.asarray(shape.mean))))
     floor = 1e-9 * (eps / length) ** 2  # below this a simulated rotation is zero by symmetry
+    sv, so, tv, to = (x.T for x in _error_map(gaits, radii, floor, model, nodes, equilateral))
+    return SurrogateErrors(eps=eps, delta=delta, seed_velocity=sv, seed_omega=so, theory_velocity=tv, theory_omega=to)
 
-    def for_radius(gaits, radius):
+
+# One module-level program (the model, node count and mean shape static): a call with
+# shapes seen before is neither traced nor compiled again (a fresh `jit` of a closure per
+# call traced the whole vmapped map each time).
+@functools.partial(jax.jit, static_argnames=("model", "nodes", "equilateral"))
+def _error_map(gaits, radii, floor, model, nodes, equilateral):
+    def for_radius(radius):
         robot = Robot(radius, model)
         sim = period_summary(gaits, robot, nodes=nodes, validate=False)
         th = small_amplitude(gaits, robot, validate=False)
@@ -80,6 +90,4 @@ def surrogate_errors(shape: Gait, eps, delta, model: str = "oseen-linear", *, no
             out = [jnp.full_like(out[0], jnp.nan)] * 2 + out
         return out
 
-    batched = jax.jit(jax.vmap(for_radius, in_axes=(None, 0)))
-    sv, so, tv, to = (x.T for x in batched(gaits, radii))
-    return SurrogateErrors(eps=eps, delta=delta, seed_velocity=sv, seed_omega=so, theory_velocity=tv, theory_omega=to)
+    return jax.vmap(for_radius)(radii)
