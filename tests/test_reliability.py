@@ -403,7 +403,7 @@ BAD_INPUTS = [
     ("match_motion NaN stroke", lambda: tj.match_motion(tj.Family(ROBOT), np.full((3, 1), np.nan), np.zeros((3, 1)),
                                                         np.zeros(3)), "^match_motion: cos must be finite"),
     ("averages of an infinite gait", lambda: tj.averages(tj.Gait((1.0, 1.0, 1.0), np.full((3, 1), np.inf))),
-     "^averages: the gait has non-finite cos coefficients"),
+     r"^averages: gait: non-finite value in gait\.cos$"),
     ("msd of a NaN pose", lambda: tj.msd(np.where(np.arange(60).reshape(2, 10, 3) == 40, np.nan, 0.0)),
      "^msd: non-finite pose at robot 1, sample 3$"),
     ("effective_diffusivity with too few times",

@@ -137,7 +137,7 @@ def enable_compile_cache(folder: str | os.PathLike | None = None) -> str | None:
         folder = checks.path("enable_compile_cache: folder", folder)
     if os.environ.get("JAX_COMPILATION_CACHE_DIR") or jax.config.jax_compilation_cache_dir:
         return None
-    folder = os.fspath(folder) if folder is not None else compile_cache_dir()
+    folder = compile_cache_dir() if folder is None else folder
     try:
         os.makedirs(folder, exist_ok=True)
         # Written to, not only there: JAX would warn at every program it fails to keep.

@@ -55,11 +55,11 @@ def test_the_public_motions_take_lists_and_refuse_non_finite_or_unbroadcastable_
     np.testing.assert_allclose(np.asarray(tj.compose_motions(g, tj.inverse_motion(g))), 0.0, atol=1e-16)
     np.testing.assert_allclose(np.asarray(tj.power_motion(g, 3)),
                                np.asarray(tj.compose_motions(tj.compose_motions(g, g), g)), atol=1e-15)
-    with pytest.raises(ValueError, match=r"^compose_motions: non-finite g2: \[nan, 0.0, 0.0\]"):
+    with pytest.raises(ValueError, match=r"^compose_motions: g2 must be finite, got \[nan, 0.0, 0.0\]"):
         tj.compose_motions(g, [np.nan, 0.0, 0.0])
-    with pytest.raises(ValueError, match=r"^power_motion: n must be an array of real numbers, got str"):
+    with pytest.raises(ValueError, match=r"^power_motion: n must be real, got dtype <U1"):
         tj.power_motion(g, "2")
-    with pytest.raises(ValueError, match=r"^power_motion: non-finite n"):
+    with pytest.raises(ValueError, match=r"^power_motion: n must be finite"):
         tj.power_motion(g, np.nan)
     with pytest.raises(ValueError, match=r"^compose_motions: batch shapes do not broadcast: g1 \(2, 3\), g2 \(3, 3\)"):
         tj.compose_motions(np.zeros((2, 3)), np.zeros((3, 3)))

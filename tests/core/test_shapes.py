@@ -105,8 +105,9 @@ def test_sides_as_lists_are_arrays_and_other_objects_are_refused(name):
     # or an AttributeError from inside the function, and `robot=None` an AttributeError.
     f = SIDE_FUNCTIONS[name]
     np.testing.assert_array_equal(np.asarray(f(GOOD.tolist())), np.asarray(f(jnp.asarray(GOOD))))
-    for bad, kind in ((None, "NoneType"), ("abc", "str"), ([1.0, [1.0, 2.0], 1.0], "list"), (GOOD + 0j, "ndarray")):
-        with pytest.raises(ValueError, match=rf"^{name}: sides must be an array of real numbers, got {kind}"):
+    for bad, words in ((None, "a real array, got NoneType"), ("abc", "real, got dtype <U3"),
+                       ([1.0, [1.0, 2.0], 1.0], "a real array, got list"), (GOOD + 0j, "real, got dtype complex128")):
+        with pytest.raises(ValueError, match=rf"^{name}: sides must be {words}"):
             f(bad)
     calls = {"solve_shape": lambda r: tj.solve_shape(GOOD, RATES, r),
              "local_connection": lambda r: tj.local_connection(GOOD, r),
@@ -124,7 +125,7 @@ def test_positions_as_lists_and_a_robot_that_is_not_one():
         np.testing.assert_array_equal(np.asarray(f(good.tolist())), np.asarray(f(good)))
     with pytest.raises(ValueError, match="^mobility_matrix: expected a trijax.Robot, got str"):
         tj.mobility_matrix(good, "rpy")
-    with pytest.raises(ValueError, match="^body_positions: sides must be an array of real numbers, got NoneType"):
+    with pytest.raises(ValueError, match="^body_positions: sides must be a real array, got NoneType"):
         tj.body_positions(None)
 
 
@@ -143,9 +144,9 @@ def test_batches_that_do_not_broadcast_are_named():
 
 def test_a_pose_and_a_mobility_point_must_be_finite_and_of_their_shapes():
     # Before: NaN positions and mobilities came back silently, and a point of shape (3,) was taken.
-    with pytest.raises(ValueError, match=r"^lab_positions: non-finite pose \[nan, 0.0, 0.0\]"):
+    with pytest.raises(ValueError, match=r"^lab_positions: pose must be finite, got \[nan, 0.0, 0.0\]"):
         tj.lab_positions(GOOD, np.array([np.nan, 0.0, 0.0]))
-    with pytest.raises(ValueError, match=r"^rigid_mobility: non-finite point \[nan, 0.0\]"):
+    with pytest.raises(ValueError, match=r"^rigid_mobility: point must be finite, got \[nan, 0.0\]"):
         tj.rigid_mobility(GOOD, ROBOT, point=np.array([np.nan, 0.0]))
     with pytest.raises(ValueError, match=r"^rigid_mobility: point must have shape \(\.\.\., 2\) "
                                          r"\(body x, y\), got \(3,\)"):

@@ -61,9 +61,9 @@ def test_a_non_finite_gait_and_bad_options_are_refused():
     cos = np.zeros((3, 2))
     cos[1, 0] = np.inf
     bad = tj.Gait((1.0, 1.0, 1.0), cos, np.zeros((3, 2)))
-    with pytest.raises(ValueError, match=r"^params_from_gait: the gait has non-finite cos coefficients"):
+    with pytest.raises(ValueError, match=r"^params_from_gait: gait: non-finite value in gait\.cos$"):
         space.params_from_gait(bad)
-    with pytest.raises(ValueError, match=r"^the init gait has non-finite cos coefficients"):
+    with pytest.raises(ValueError, match=r"^init: non-finite value in gait\.cos$"):
         tj.optimize(space, tj.Problem("efficiency"), tj.OptimizeConfig(starts=2, steps=2), init=bad)
     with pytest.raises(ValueError, match="^free_mean must be True or False, got 'yes'"):
         tj.GaitSpace(ROBOT, free_mean="yes")

@@ -234,13 +234,20 @@ def _shift(cos, sin, phase):
     return cos * c + sin * s, sin * c - cos * s
 
 
-def check_finite(gait: Gait, what: str) -> None:
-    """`ValueError` naming the field of a concrete `gait` that holds a NaN or an infinity
-    (traced gaits pass: they are checked where they are used, `_guard`)."""
-    for field in ("mean", "cos", "sin"):
+def check_finite(gait: Gait, label: str = "gait") -> None:
+    """`ValueError` "{label}[row]: non-finite value in gait.{field}" for the first batch row of
+    a concrete `gait` holding a NaN or an infinity (`validate`'s first check, and the doors
+    that take a gait without validating it). Traced fields pass: they are checked where they
+    are used (`_guard`)."""
+    for field, item in (("mean", 1), ("cos", 2), ("sin", 2)):
         x = getattr(gait, field)
-        if not isinstance(x, jax.core.Tracer) and not np.isfinite(np.asarray(x)).all():
-            raise ValueError(f"{what} has non-finite {field} coefficients: {np.asarray(x).tolist()!r:.100}")
+        if isinstance(x, jax.core.Tracer):
+            continue
+        arr = np.asarray(x, dtype=np.float64)
+        batch = arr.shape[: arr.ndim - item]
+        bad = ~np.isfinite(arr.reshape((int(np.prod(batch)), -1))).all(axis=-1)
+        if bad.any():
+            raise ValueError(f"{row_label(label, int(np.argmax(bad)), batch)}: non-finite value in gait.{field}")
 
 
 def stack(gaits) -> Gait:

@@ -13,11 +13,12 @@ import functools
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from .._typing import Array, Float, Positions, Sides
 from ._linalg import reciprocal
-from ._shapes import as_array, broadcast_batches, check_geometry
+from .. import _checks as checks
+from .._precision import as_float64
+from ._shapes import broadcast_batches, check_geometry
 
 
 def body_components(k, l, m):
@@ -81,13 +82,12 @@ def lab_positions(sides: Sides, pose: Float[Array, "... 3"], collinear: bool = F
     """Lab-frame sphere centres `x_nu = X + Rot(theta) rho_nu` for pose `(X, Y, theta)`
     (sides checked as for `body_positions`, the pose's shape `(..., 3)`)."""
     sides = check_geometry(sides, "lab_positions", collinear)
-    pose = as_array(pose, "lab_positions", "pose")
+    pose = as_float64(pose, "lab_positions: pose")
     shape = tuple(jnp.shape(pose))
     if len(shape) < 1 or shape[-1] != 3:
         raise ValueError(f"lab_positions: pose must have shape (..., 3) (X, Y, theta), got {shape}")
     broadcast_batches("lab_positions", sides=(sides, 1), pose=(pose, 1))
-    if not isinstance(pose, jax.core.Tracer) and not np.isfinite(np.asarray(pose)).all():
-        raise ValueError(f"lab_positions: non-finite pose {np.asarray(pose).tolist()!r:.80}")
+    checks.values("lab_positions", None, pose=pose)  # when concrete
     return _lab_positions(sides, pose, collinear)
 
 

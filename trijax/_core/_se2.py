@@ -16,8 +16,9 @@ import functools
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
+from .. import _checks as checks
+from .._precision import as_float64
 from ._trig import sinc
 from .._typing import Array, Float, Motion
 
@@ -145,18 +146,16 @@ def mean_motion_from_net(net: Motion) -> MeanMotion:
 
 
 def _public(fn, name: str, params: tuple[str, ...]):
-    from ._shapes import as_array, broadcast_batches  # local: the shapes module imports the models
+    from ._shapes import broadcast_batches  # local: the shapes module imports the models
 
     @functools.wraps(fn)
     def call(*args):
         if len(args) != len(params):
             raise ValueError(f"{name} takes {len(params)} argument(s) ({', '.join(params)}), got {len(args)}")
-        arrays = [as_array(a, name, p) for a, p in zip(args, params)]
+        arrays = [as_float64(a, f"{name}: {p}") for a, p in zip(args, params)]
         _motions(**{p: a for a, p in zip(arrays, params) if p != "n"})
         broadcast_batches(name, **{p: (a, 0 if p == "n" else 1) for a, p in zip(arrays, params)})
-        for a, p in zip(arrays, params):
-            if not isinstance(a, jax.core.Tracer) and not np.isfinite(np.asarray(a)).all():
-                raise ValueError(f"{name}: non-finite {p}: {np.asarray(a).tolist()!r:.80}")
+        checks.values(name, None, **dict(zip(params, arrays)))  # when concrete
         return fn(*arrays)
 
     call.__name__ = call.__qualname__ = name

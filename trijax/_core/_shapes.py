@@ -19,6 +19,7 @@ import jax
 import numpy as np
 
 from .. import _checks as checks
+from .._precision import as_float64
 
 NAMES = ("k (spheres 1-3)", "l (spheres 1-2)", "m (spheres 2-3)")
 
@@ -54,21 +55,6 @@ def _shape(x) -> tuple:
     return tuple(np.shape(x)) if not isinstance(x, jax.core.Tracer) else tuple(x.shape)
 
 
-def as_array(x, what: str, name: str):
-    """`x` as an array: JAX arrays and tracers as they are, anything else (a list, a tuple,
-    a numpy array) as a float64 JAX array; a `ValueError` naming `name` for what is not an
-    array of real numbers (a string, `None`, complex values, a ragged list)."""
-    if isinstance(x, jax.Array):
-        return x
-    try:
-        if x is None or isinstance(x, str) or np.iscomplexobj(x):  # numpy reads None as NaN
-            raise TypeError
-        a = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what}: {name} must be an array of real numbers, got {type(x).__name__} {x!r:.60}") from None
-    return jax.numpy.asarray(a)
-
-
 def check_robot(robot, what: str) -> None:
     """`ValueError` unless `robot` is a `trijax.Robot`."""
     from ._robot import Robot  # local: the robot module imports the models, which import this one
@@ -89,11 +75,11 @@ def broadcast_batches(what: str, **named) -> tuple:
 
 
 def check_sides(sides, robot, what: str, name: str = "sides", values: bool = True):
-    """`sides` as an array (`as_array`); `ValueError` for a `robot` that is not a `Robot`,
+    """`sides` as an array (`as_float64`); `ValueError` for a `robot` that is not a `Robot`,
     and for sides that are not `(..., 3)`; with `values`, eagerly, also for sides that are
     not a shape of `robot` (module docstring)."""
     check_robot(robot, what)
-    sides = as_array(sides, what, name)
+    sides = as_float64(sides, f"{what}: {name}")
     shape = _shape(sides)
     if len(shape) < 1 or shape[-1] != 3:
         raise ValueError(f"{what}: {name} must have shape (..., 3) (k, l, m), got {shape}")
@@ -116,8 +102,8 @@ def check_geometry(sides, what: str, collinear: bool = False):
     are not `(..., 3)`; eagerly, also for non-finite or non-positive sides and, unless
     `collinear` (whose `k` is not read), for sides that break a triangle inequality by more
     than rounding (a flat triangle is a shape: the collinear limit). Returns `sides` as an
-    array (`as_array`)."""
-    sides = as_array(sides, what, "sides")
+    array (`as_float64`)."""
+    sides = as_float64(sides, f"{what}: sides")
     shape = _shape(sides)
     if len(shape) < 1 or shape[-1] != 3:
         raise ValueError(f"{what}: sides must have shape (..., 3) (k, l, m), got {shape}")
@@ -149,9 +135,9 @@ def _check_triangle(flat, what: str, name: str, batch, flat_ok: bool) -> None:
 
 
 def check_rates(rates, what: str, values: bool = True):
-    """`rates` as an array (`as_array`); `ValueError` for side rates that are not `(..., 3)`;
+    """`rates` as an array (`as_float64`); `ValueError` for side rates that are not `(..., 3)`;
     with `values`, eagerly, also for non-finite ones."""
-    rates = as_array(rates, what, "rates")
+    rates = as_float64(rates, f"{what}: rates")
     shape = _shape(rates)
     if len(shape) < 1 or shape[-1] != 3:
         raise ValueError(f"{what}: rates must have shape (..., 3), got {shape}")
@@ -165,12 +151,12 @@ def check_rates(rates, what: str, values: bool = True):
 
 
 def check_positions(positions, robot, what: str, values: bool = True):
-    """`positions` as an array (`as_array`); `ValueError` for a `robot` that is not a
+    """`positions` as an array (`as_float64`); `ValueError` for a `robot` that is not a
     `Robot`, and for sphere positions that are not `(..., 3, 2)`; with `values`, eagerly,
     also for positions that are not finite or put two spheres closer than `2R` (module
     docstring)."""
     check_robot(robot, what)
-    positions = as_array(positions, what, "positions")
+    positions = as_float64(positions, f"{what}: positions")
     shape = _shape(positions)
     if len(shape) < 2 or shape[-2:] != (3, 2):
         raise ValueError(f"{what}: positions must have shape (..., 3, 2), got {shape}")

@@ -32,7 +32,7 @@ import numpy as np
 from .. import _checks as checks
 from .._compile import QUICK_CPU_COMPILE, cpu_jit
 from . import _fourier
-from ._gait import Gait
+from ._gait import Gait, check_finite
 from ._geometry import _body_positions as body_positions  # the sides are checked before
 from ._linalg import is_positive_definite
 from ._models import _grand_mobility_matrix, interaction_matrix
@@ -74,10 +74,7 @@ def validate(gait, robot, *, triangle_margin: float = DEFAULT_TRIANGLE_MARGIN) -
     batch = mean.shape[:-1]
     h = cos.shape[-1]
     mean, cos, sin = mean.reshape(-1, 3), cos.reshape(-1, 3, h), sin.reshape(-1, 3, h)
-    for name, arr in (("mean", mean), ("cos", cos), ("sin", sin)):
-        bad = ~np.isfinite(arr).reshape(arr.shape[0], -1).all(axis=-1)
-        if bad.any():
-            raise ValueError(f"{_where(np.argmax(bad), batch)}: non-finite value in gait.{name}")
+    check_finite(gait)
     if not np.isfinite(radius) or radius <= 0:
         raise ValueError(f"robot.radius must be positive and finite, got {radius}")
     bad = ~(mean > 0).all(axis=-1)

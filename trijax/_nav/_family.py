@@ -199,6 +199,22 @@ def compose_chain(start, nets) -> jax.Array:
     return jnp.concatenate([start[None], poses], axis=0)
 
 
+def members(cos, sin, what: str, harmonics: int | None = None):
+    """`(cos, sin)` of a sequence of members as float64 arrays `(N, 3, H)` (with `harmonics`,
+    `H` that), finite where concrete, or a `ValueError` naming `what`, the entry and its period."""
+    cos, sin = as_float64(cos, f"{what}: cos"), as_float64(sin, f"{what}: sin")
+    if cos.ndim != 3 or cos.shape[1] != 3 or cos.shape[0] < 1 or sin.shape != cos.shape or (
+            harmonics is not None and cos.shape[2] != harmonics):
+        want = f"(N, 3, {harmonics})" if harmonics is not None else "(N, 3, H)"
+        raise ValueError(f"{what}: cos and sin must both be {want} (one member per period), got {cos.shape} and "
+                         f"{sin.shape}")
+    for name, x in (("cos", cos), ("sin", sin)):
+        if not isinstance(x, jax.core.Tracer) and not np.isfinite(np.asarray(x)).all():
+            bad = np.argwhere(~np.isfinite(np.asarray(x)))[0]
+            raise ValueError(f"{what}: {name}[{', '.join(map(str, bad))}] (period {bad[0]}) is not finite")
+    return cos, sin
+
+
 def chain(family: Family, cos, sin, start=(0.0, 0.0, 0.0), *, check: bool = True) -> Chain:
     """The exact motion of `N` consecutive periods of the members `(cos[k], sin[k])`
     (`(N, 3, H)`) from the pose `start` (module docstring: a product of per-period maps).
@@ -213,14 +229,7 @@ def chain(family: Family, cos, sin, start=(0.0, 0.0, 0.0), *, check: bool = True
     # exactly the identity and whose energy is exactly zero) to a power of two, or a
     # multiple of 256: chains of 17 to 32 periods share one compiled kernel and one scan
     # instead of compiling each length anew; the results are sliced back, unchanged.
-    cos, sin = as_float64(cos, "cos"), as_float64(sin, "sin")
-    if cos.ndim != 3 or cos.shape[1] != 3 or cos.shape[0] < 1 or sin.shape != cos.shape:
-        raise ValueError(f"chain: cos and sin must both be (N, 3, H) (one member per period), got {cos.shape} and "
-                         f"{sin.shape}")
-    for name, x in (("cos", cos), ("sin", sin)):
-        if not isinstance(x, jax.core.Tracer) and not np.isfinite(np.asarray(x)).all():
-            bad = np.argwhere(~np.isfinite(np.asarray(x)))[0]
-            raise ValueError(f"chain: {name}[{', '.join(map(str, bad))}] (period {bad[0]}) is not finite")
+    cos, sin = members(cos, sin, "chain")
     n = cos.shape[0]
     size = 1 << max(0, n - 1).bit_length() if n <= 256 else 256 * -(-n // 256)
     pad = [(0, size - n)] + [(0, 0)] * (cos.ndim - 1)

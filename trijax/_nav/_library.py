@@ -51,7 +51,7 @@ from .._core._se2 import PERIOD, compose, exp as se2_exp, inverse, wrap_angle
 from .._io._gaitfile import save_gait
 from .._precision import as_float64
 from .._typing import Array, Float, Motion
-from ._family import Chain, Family, chain
+from ._family import Chain, Family, chain, members
 from ._stroke import StrokeModel, match_motion, straight_stroke
 
 PRIMITIVES = ("fastest", "efficient", "left", "right", "rotor+", "rotor-", "sideways")
@@ -273,12 +273,7 @@ def coefficients_of(sequence, what: str, harmonics: int | None = None):
     if isinstance(sequence, (str, bytes)) or not hasattr(sequence, "__len__") or len(sequence) != 2:
         raise ValueError(f"{what} must be a trijax Sequence or a pair (cos, sin) of (N, 3, H) arrays, "
                          f"got {type(sequence).__name__}")
-    cos, sin = (as_float64(x, f"{what} {n}") for x, n in zip(sequence, ("cos", "sin")))
-    if cos.ndim != 3 or cos.shape[1] != 3 or cos.shape[0] < 1 or sin.shape != cos.shape or (
-            harmonics is not None and cos.shape[2] != harmonics):
-        want = f"(N, 3, {harmonics})" if harmonics is not None else "(N, 3, H)"
-        raise ValueError(f"{what}: cos and sin must both be {want}, got {cos.shape} and {sin.shape}")
-    return cos, sin
+    return members(*sequence, what, harmonics)
 
 
 def _pose(pose, name):

@@ -38,13 +38,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _checks as checks
 from .._core._geometry import body_positions
 from .._core._fusion import in_pairs
 from .._core._linalg import solve_sym3
 from .._core._models import SIDE_ENDS, resistance_matrix
-from .._core._shapes import as_array, check_sides
+from .._core._shapes import check_sides
 from .._core._solve import _Shape
 from .._core._units import ROOM_TEMPERATURE, WATER_20C, Units
+from .._precision import as_float64
 from .._typing import Array, Float, Sides
 
 
@@ -162,11 +164,11 @@ def rigid_mobility(sides: Sides, robot, point=None, *, validate: bool = True) ->
     called eagerly, check the shapes first (`_core/_shapes.py`)."""
     sides = check_sides(sides, robot, "rigid_mobility", values=validate)
     if point is not None:
-        point = as_array(point, "rigid_mobility", "point")
+        point = as_float64(point, "rigid_mobility: point")
         if jnp.ndim(point) < 1 or jnp.shape(point)[-1] != 2:
             raise ValueError(f"rigid_mobility: point must have shape (..., 2) (body x, y), got {jnp.shape(point)}")
-        if validate and not isinstance(point, jax.core.Tracer) and not np.isfinite(np.asarray(point)).all():
-            raise ValueError(f"rigid_mobility: non-finite point {np.asarray(point).tolist()!r:.80}")
+        if validate:
+            checks.values("rigid_mobility", None, point=point)  # when concrete
     k = tuple(sides[..., i] for i in range(3))
     m = rigid_mobility_components(k, robot)
     # Its six entries two per kernel (`in_pairs`). Stacked as they came, XLA fused the

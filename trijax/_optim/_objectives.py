@@ -45,6 +45,7 @@ import numpy as np
 from .. import _checks as checks
 from .._registry import register
 from .._core._robot import Robot
+from .._precision import as_float64
 from .._typing import Array, Float
 from ._evaluators import Measures
 
@@ -400,10 +401,10 @@ def towing_drag(sides, robot: Robot, velocity, *, validate: bool = True) -> Floa
     first (`_core/_shapes.py`)."""
     from .._core._geometry import _body_positions  # the sides are checked here, or not at all
     from .._core._models import resistance_matrix
-    from .._core._shapes import as_array, check_sides
+    from .._core._shapes import check_sides
 
     sides = check_sides(sides, robot, "towing_drag", values=validate)
-    velocity = jnp.asarray(as_array(velocity, "towing_drag", "velocity"), jnp.float64)
+    velocity = as_float64(velocity, "towing_drag: velocity")
     if velocity.ndim < 1 or velocity.shape[-1] != 2:
         raise ValueError(f"towing_drag: velocity must have shape (..., 2), got {velocity.shape}")
     if not isinstance(velocity, jax.core.Tracer):

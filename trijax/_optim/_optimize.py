@@ -557,7 +557,7 @@ def _init_coef(space: GaitSpace, init: Gait):
         raise ValueError("init (a warm start) needs a fixed mean: the free-mean space has no exact preimage")
     if init.harmonics > space.harmonics:
         raise ValueError(f"the init gait has {init.harmonics} harmonics, the space only {space.harmonics}")
-    check_finite(init, "the init gait")
+    check_finite(init, "init")
     cos = _pad(init.cos, space.harmonics)
     sin = _pad(init.sin, space.harmonics)
     rel = float(jnp.max(_peak(space, cos, sin) / (space.eps_max * space.mean)))  # the space's map's own peak

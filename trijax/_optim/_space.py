@@ -191,7 +191,7 @@ class GaitSpace(eqx.Module):
         if gait.harmonics > self.harmonics:
             raise ValueError(f"gait has {gait.harmonics} harmonics, the space {self.harmonics}")
         checks.number("fraction", fraction, "(0, 1)")
-        check_finite(gait, "params_from_gait: the gait")
+        check_finite(gait, "params_from_gait: gait")
         return _params_from_gait(self, gait, jnp.asarray(fraction, jnp.float64))
 
 

@@ -99,10 +99,11 @@ def _fingerprint(gait: Gait) -> str:
     return h.hexdigest()[:20]
 
 
-def _flat(gait: Gait) -> Gait:
+def _flat(gait: Gait, unbatched: str = "sweep needs a batched Gait (leading batch axes) or a chunk function") -> Gait:
+    """`gait`'s batch axes flattened into one; a gait without any is the `ValueError` `unbatched`."""
     b = len(gait.batch_shape)
     if b == 0:
-        raise ValueError("sweep needs a batched Gait (leading batch axes) or a chunk function")
+        raise ValueError(unbatched)
     return flatten_batch(gait, b)
 
 
@@ -248,11 +249,8 @@ def sweep(
         g = get(i)
         if not isinstance(g, Gait):
             raise ValueError(f"the gait function returned {type(g).__name__} for chunk {i}, not a Gait")
-        if not g.batch_shape:
-            raise ValueError(f"the gait function returned one gait for chunk {i}, not a batch (a leading axis of "
-                             f"{min(chunk, count - i * chunk)} gaits)")
-        g = _flat(g)
         want = min(chunk, count - i * chunk)
+        g = _flat(g, f"the gait function returned one gait for chunk {i}, not a batch (a leading axis of {want} gaits)")
         if g.mean.shape[0] != want:
             raise ValueError(f"chunk {i} must hold {want} gaits, got {g.mean.shape[0]}")
         return g

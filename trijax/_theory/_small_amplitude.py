@@ -39,7 +39,7 @@ def averages(gait: Gait) -> Float[Array, "... 3 3"]:
     `_fourier.rate_averages`; antisymmetric."""
     if not isinstance(gait, Gait):
         raise ValueError(f"averages needs a trijax.Gait, got {type(gait).__name__}")
-    check_finite(gait, "averages: the gait")
+    check_finite(gait, "averages: gait")
     return _fourier.rate_averages(gait.cos, gait.sin)
 
 
@@ -64,9 +64,7 @@ class Connection(eqx.Module):
 def connection(mean, robot: Robot) -> Connection:
     """Connection, curvature and metric at mean sides `mean` (`(..., 3)`), by autodiff.
     Called eagerly, `mean` must be a shape of `robot` (`_core/_shapes.check_sides`: finite,
-    the spheres apart, a triangle); its shape is checked always."""
-    if not isinstance(robot, Robot):
-        raise ValueError(f"connection(mean, robot) needs a trijax.Robot, got {type(robot).__name__}")
+    the spheres apart, a triangle); its shape is checked always, and `robot` is a `Robot`."""
     mean = check_sides(mean, robot, "connection", name="mean")
     return _connection(mean, robot)
 
